@@ -1,0 +1,234 @@
+//! The fifteen candidate trajectories of a robot, their feasibility, their
+//! scores, and the ranking that turns them into the three actions.
+//!
+//! Candidates, as (v m/s, omega rad/s) commanded for one step, with the
+//! default limits (v_max 0.7, omega_max 0.8; other limits scale them):
+//!
+//! | index | kind | commands |
+//! |---|---|---|
+//! | 0-4 | forward | v = 0.3, 0.4, 0.5, 0.6, 0.7; omega = 0 |
+//! | 5-9 | turn in place | omega = -0.8, -0.4, 0.0 (7 = hold), 0.4, 0.8; v = 0 |
+//! | 10-14 | arc | (0.3, 0.8), (0.3, -0.8), (0.5, 0.4), (0.5, -0.4), (0.6, 0.2) |
+//!
+//! Feasible: reachable within the acceleration limits, every sub-step
+//! inside the map and clear of blocked cells, and (with a communication
+//! model) the end point in radio contact with at least one teammate.
+//! Feasibility is checked cheapest first; only feasible candidates are
+//! scored. Score = gain / cost, where gain counts the not-yet-covered
+//! cells visible from the end pose (line of sight, heading rounded to
+//! 1/32 turn; for the footprint sensor, the disc at the end point) and
+//! cost = 1 + cost_length * path / (v_max dt) + cost_turn * |turn| /
+//! (omega_max dt) is at least 1, so a zero-length or zero-turn candidate
+//! never divides by zero.
+
+use crate::comm;
+use crate::config::{ActionSet, Config, SensorKind};
+use crate::coverage::Coverage;
+use crate::kinematics::{reachable, simulate, State};
+use crate::model::MapModel;
+use crate::sensor::{count_in_view, footprint_cells, heading_bin};
+
+pub const N_CANDIDATES: usize = 15;
+/// The candidate that stands still.
+pub const HOLD: usize = 7;
+
+const NOMINAL_V: f64 = 0.7;
+const NOMINAL_OMEGA: f64 = 0.8;
+const CANDIDATES: [(f64, f64); N_CANDIDATES] = [
+    (0.3, 0.0),
+    (0.4, 0.0),
+    (0.5, 0.0),
+    (0.6, 0.0),
+    (0.7, 0.0),
+    (0.0, -0.8),
+    (0.0, -0.4),
+    (0.0, 0.0),
+    (0.0, 0.4),
+    (0.0, 0.8),
+    (0.3, 0.8),
+    (0.3, -0.8),
+    (0.5, 0.4),
+    (0.5, -0.4),
+    (0.6, 0.2),
+];
+
+/// The (v, omega) command of candidate `i` under the configured limits.
+pub fn command(i: usize, cfg: &Config) -> (f64, f64) {
+    let (v, w) = CANDIDATES[i];
+    (
+        v * cfg.robot.v_max / NOMINAL_V,
+        w * cfg.robot.omega_max / NOMINAL_OMEGA,
+    )
+}
+
+/// One robot's candidates after feasibility and scoring.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Ranking {
+    /// Feasible candidates, best first (ties by candidate index).
+    pub order: [u8; N_CANDIDATES],
+    pub n_feasible: u8,
+    /// Bit i set when candidate i is feasible.
+    pub feasible: u16,
+    /// Score of each candidate (0 where infeasible).
+    pub scores: [f32; N_CANDIDATES],
+}
+
+impl Ranking {
+    /// The candidate an action index stands for, or None when that action
+    /// is masked. Action 0 of `Top3` is hold when nothing is feasible; hold
+    /// is always legal in `Raw`.
+    pub fn candidate(&self, set: ActionSet, action: usize) -> Option<usize> {
+        match set {
+            ActionSet::Top3 if action < self.n_feasible as usize => Some(self.order[action] as usize),
+            ActionSet::Top3 if action == 0 => Some(HOLD),
+            ActionSet::Top3 => None,
+            ActionSet::Raw if action == HOLD || self.feasible >> action & 1 == 1 => Some(action),
+            ActionSet::Raw => None,
+        }
+    }
+
+    /// 1 where the action is legal, for an action space of `set.size()`.
+    pub fn mask(&self, set: ActionSet, out: &mut [i8]) {
+        for (a, m) in out.iter_mut().enumerate().take(set.size()) {
+            *m = self.candidate(set, a).is_some() as i8;
+        }
+    }
+}
+
+/// Everything `rank` reads, borrowed from the world.
+pub struct Context<'a> {
+    pub model: &'a MapModel,
+    pub cfg: &'a Config,
+    pub coverage: &'a Coverage,
+    pub robots: &'a [State],
+}
+
+/// Checks, scores and orders robot `i`'s candidates. `traj` is scratch.
+pub fn rank(ctx: &Context, i: usize, traj: &mut Vec<State>) -> Ranking {
+    let (cfg, model) = (ctx.cfg, ctx.model);
+    let start = ctx.robots[i];
+    let mut ranking = Ranking {
+        order: [0; N_CANDIDATES],
+        n_feasible: 0,
+        feasible: 0,
+        scores: [0.0; N_CANDIDATES],
+    };
+    let mut n = 0;
+    for cand in 0..N_CANDIDATES {
+        let (v, w) = command(cand, cfg);
+        if !reachable(&start, v, w, &cfg.robot, cfg.dt) {
+            continue;
+        }
+        simulate(&start, v, w, &cfg.robot, cfg.dt, cfg.substeps, traj);
+        if traj.iter().any(|s| model.collides(s.x, s.y)) {
+            continue;
+        }
+        let end = traj[traj.len() - 1];
+        if let Some(radio) = &cfg.comm {
+            let linked = ctx.robots.len() == 1
+                || ctx.robots.iter().enumerate().any(|(j, mate)| {
+                    j != i && comm::linked(radio, &model.map, (end.x, end.y), (mate.x, mate.y))
+                });
+            if !linked {
+                continue;
+            }
+        }
+        let length: f64 = std::iter::once(&start)
+            .chain(traj.iter())
+            .zip(traj.iter())
+            .map(|(a, b)| ((b.x - a.x).powi(2) + (b.y - a.y).powi(2)).sqrt())
+            .sum();
+        let turn = (end.theta - start.theta).abs();
+        let cost = 1.0
+            + cfg.cost_length * length / (cfg.robot.v_max * cfg.dt)
+            + cfg.cost_turn * turn / (cfg.robot.omega_max * cfg.dt);
+        ranking.scores[cand] = (gain(ctx, &end) / cost) as f32;
+        ranking.feasible |= 1 << cand;
+        ranking.order[n] = cand as u8;
+        n += 1;
+    }
+    let scores = ranking.scores;
+    ranking.order[..n].sort_by(|&a, &b| {
+        scores[b as usize]
+            .total_cmp(&scores[a as usize])
+            .then(a.cmp(&b))
+    });
+    ranking.n_feasible = n as u8;
+    ranking
+}
+
+/// Not-yet-covered cells visible from pose `end`.
+fn gain(ctx: &Context, end: &State) -> f64 {
+    let model = ctx.model;
+    let map = &model.map;
+    let uncovered = ctx.coverage.uncovered();
+    match (ctx.cfg.sensor, &model.visibility) {
+        (SensorKind::Lidar, Some(vis)) => {
+            let Some((r, c)) = map.cell_of(end.x, end.y) else {
+                return 0.0;
+            };
+            vis.window(map.cols(), r, c).map_or(0.0, |w| {
+                count_in_view(&model.geometry, w, heading_bin(end.theta), r, c, uncovered) as f64
+            })
+        }
+        _ => {
+            let mut n = 0;
+            footprint_cells(map, end.x, end.y, model.radius, |r, c| n += uncovered.get(r, c) as u32);
+            n as f64
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ranking(feasible: &[u8]) -> Ranking {
+        let mut r = Ranking {
+            order: [0; N_CANDIDATES],
+            n_feasible: feasible.len() as u8,
+            feasible: 0,
+            scores: [0.0; N_CANDIDATES],
+        };
+        for (i, &c) in feasible.iter().enumerate() {
+            r.order[i] = c;
+            r.feasible |= 1 << c;
+        }
+        r
+    }
+
+    #[test]
+    fn masks_follow_the_ranking() {
+        let r = ranking(&[4, 12]);
+        let mut m = [9i8; 3];
+        r.mask(ActionSet::Top3, &mut m);
+        assert_eq!(m, [1, 1, 0]);
+        assert_eq!(r.candidate(ActionSet::Top3, 1), Some(12));
+        assert_eq!(r.candidate(ActionSet::Top3, 2), None);
+        let mut raw = [9i8; 15];
+        r.mask(ActionSet::Raw, &mut raw);
+        assert_eq!(raw.iter().filter(|&&v| v == 1).count(), 3, "4, 12 and hold");
+        assert_eq!(raw[HOLD], 1);
+    }
+
+    #[test]
+    fn action_zero_is_hold_when_nothing_is_feasible() {
+        let r = ranking(&[]);
+        let mut m = [9i8; 3];
+        r.mask(ActionSet::Top3, &mut m);
+        assert_eq!(m, [1, 0, 0]);
+        assert_eq!(r.candidate(ActionSet::Top3, 0), Some(HOLD));
+    }
+
+    #[test]
+    fn candidate_table_matches_the_contract() {
+        let cfg = Config::default();
+        assert_eq!(command(HOLD, &cfg), (0.0, 0.0));
+        for i in 0..5 {
+            assert_eq!(command(i, &cfg).1, 0.0);
+            assert_eq!(command(5 + i, &cfg).0, 0.0);
+            let (v, w) = command(10 + i, &cfg);
+            assert!(v > 0.0 && w != 0.0);
+        }
+    }
+}

@@ -1,0 +1,196 @@
+//! Row-major bitmaps over the map grid, and the window operations that let
+//! precomputed per-cell visibility sets meet them.
+//!
+//! A grid row is `words_per_row` u64 words; bit `c % 64` of word `c / 64`
+//! is column `c`. Bits beyond the last column are always zero, so a whole
+//! row can be ANDed or counted without masking.
+
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct GridBits {
+    rows: usize,
+    cols: usize,
+    wpr: usize,
+    words: Vec<u64>,
+}
+
+/// Words needed for `bits` bits.
+pub fn words_for(bits: usize) -> usize {
+    bits.div_ceil(64)
+}
+
+impl GridBits {
+    pub fn new(rows: usize, cols: usize) -> Self {
+        let wpr = words_for(cols);
+        GridBits {
+            rows,
+            cols,
+            wpr,
+            words: vec![0; rows * wpr],
+        }
+    }
+
+    pub fn rows(&self) -> usize {
+        self.rows
+    }
+
+    pub fn cols(&self) -> usize {
+        self.cols
+    }
+
+    pub fn words_per_row(&self) -> usize {
+        self.wpr
+    }
+
+    pub fn words(&self) -> &[u64] {
+        &self.words
+    }
+
+    pub fn row(&self, r: usize) -> &[u64] {
+        &self.words[r * self.wpr..(r + 1) * self.wpr]
+    }
+
+    pub fn row_mut(&mut self, r: usize) -> &mut [u64] {
+        &mut self.words[r * self.wpr..(r + 1) * self.wpr]
+    }
+
+    #[inline]
+    pub fn get(&self, r: usize, c: usize) -> bool {
+        self.words[r * self.wpr + c / 64] >> (c % 64) & 1 == 1
+    }
+
+    #[inline]
+    pub fn set(&mut self, r: usize, c: usize) {
+        self.words[r * self.wpr + c / 64] |= 1 << (c % 64);
+    }
+
+    #[inline]
+    pub fn clear(&mut self, r: usize, c: usize) {
+        self.words[r * self.wpr + c / 64] &= !(1 << (c % 64));
+    }
+
+    pub fn clear_all(&mut self) {
+        self.words.fill(0);
+    }
+
+    pub fn count(&self) -> usize {
+        self.words.iter().map(|w| w.count_ones() as usize).sum()
+    }
+
+    pub fn count_and(&self, other: &GridBits) -> usize {
+        self.words
+            .iter()
+            .zip(&other.words)
+            .map(|(a, b)| (a & b).count_ones() as usize)
+            .sum()
+    }
+
+    pub fn or_assign(&mut self, other: &GridBits) {
+        for (a, b) in self.words.iter_mut().zip(&other.words) {
+            *a |= b;
+        }
+    }
+
+    pub fn and_assign(&mut self, other: &GridBits) {
+        for (a, b) in self.words.iter_mut().zip(&other.words) {
+            *a &= b;
+        }
+    }
+
+    /// Calls `f(row, col)` for every set bit, in row-major order.
+    pub fn for_each(&self, mut f: impl FnMut(usize, usize)) {
+        for (i, &word) in self.words.iter().enumerate() {
+            let (r, base) = (i / self.wpr, (i % self.wpr) * 64);
+            let mut w = word;
+            while w != 0 {
+                f(r, base + w.trailing_zeros() as usize);
+                w &= w - 1;
+            }
+        }
+    }
+
+    /// Row-major bools, one per cell.
+    pub fn to_bools(&self) -> Vec<bool> {
+        let mut out = vec![false; self.rows * self.cols];
+        self.for_each(|r, c| out[r * self.cols + c] = true);
+        out
+    }
+}
+
+/// The 64 bits of `row` starting at column `start` (which may be negative
+/// or run past the end; missing columns read as zero).
+#[inline]
+pub fn read64(row: &[u64], start: isize) -> u64 {
+    if start < 0 {
+        let shift = (-start) as usize;
+        if shift >= 64 {
+            0
+        } else {
+            read64(row, 0) << shift
+        }
+    } else {
+        let (q, s) = (start as usize / 64, start as usize % 64);
+        let lo = row.get(q).map_or(0, |w| w >> s);
+        let hi = if s == 0 {
+            0
+        } else {
+            row.get(q + 1).map_or(0, |w| w << (64 - s))
+        };
+        lo | hi
+    }
+}
+
+/// ORs `value` into `row` so that its bit 0 lands on column `start`; bits
+/// that fall outside the row are dropped.
+#[inline]
+pub fn or64(row: &mut [u64], start: isize, value: u64) {
+    if start < 0 {
+        let shift = (-start) as usize;
+        if shift < 64 {
+            or64(row, 0, value >> shift);
+        }
+    } else {
+        let (q, s) = (start as usize / 64, start as usize % 64);
+        if let Some(w) = row.get_mut(q) {
+            *w |= value << s;
+        }
+        if s != 0 {
+            if let Some(w) = row.get_mut(q + 1) {
+                *w |= value >> (64 - s);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn set_get_count() {
+        let mut b = GridBits::new(3, 70);
+        b.set(0, 0);
+        b.set(1, 69);
+        b.set(2, 64);
+        assert!(b.get(1, 69) && b.get(2, 64) && !b.get(1, 68));
+        assert_eq!(b.count(), 3);
+        let mut seen = vec![];
+        b.for_each(|r, c| seen.push((r, c)));
+        assert_eq!(seen, vec![(0, 0), (1, 69), (2, 64)]);
+        b.clear(1, 69);
+        assert_eq!(b.count(), 2);
+    }
+
+    #[test]
+    fn windows_read_and_write_across_words() {
+        let row = [0b1011u64, 1u64 << 3];
+        assert_eq!(read64(&row, 0), 0b1011);
+        assert_eq!(read64(&row, 1), 0b101);
+        assert_eq!(read64(&row, -2), 0b101100);
+        assert_eq!(read64(&row, 60) & 0xff, 1 << 7);
+        let mut out = [0u64; 2];
+        or64(&mut out, 62, 0b111);
+        assert_eq!(out, [0b11 << 62, 0b1]);
+        or64(&mut out, -1, 0b10);
+        assert_eq!(out[0] & 1, 1);
+    }
+}

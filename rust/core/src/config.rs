@@ -1,0 +1,252 @@
+//! Every tunable number of a world, with its default and its domain.
+
+use crate::error::{finite, non_negative, positive, Error, Result};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SensorKind {
+    /// 2-D LiDAR: field of view centred on the heading, range-limited,
+    /// occluded by occupied and unknown cells.
+    Lidar,
+    /// The robot's own disc, no occlusion: floor-cleaning style coverage.
+    Footprint,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ActionSet {
+    /// The three best-scored feasible candidates: `Discrete(3)`.
+    Top3,
+    /// All fifteen candidates: `Discrete(15)`.
+    Raw,
+}
+
+impl ActionSet {
+    pub fn size(self) -> usize {
+        match self {
+            ActionSet::Top3 => 3,
+            ActionSet::Raw => crate::actions::N_CANDIDATES,
+        }
+    }
+}
+
+/// Differential-drive limits.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RobotParams {
+    pub radius: f64,
+    pub v_max: f64,
+    pub omega_max: f64,
+    /// Linear acceleration limit as a function of speed: (speed m/s,
+    /// limit m/s^2) points, linearly interpolated, flat beyond the ends
+    /// (motor torque falls with speed).
+    pub accel_table: Vec<(f64, f64)>,
+    /// Braking limit, m/s^2.
+    pub decel: f64,
+    /// Angular acceleration limit, rad/s^2.
+    pub alpha: f64,
+}
+
+impl Default for RobotParams {
+    fn default() -> Self {
+        RobotParams {
+            radius: 0.25,
+            v_max: 0.7,
+            omega_max: 0.8,
+            accel_table: vec![(0.0, 0.7), (0.7, 0.4)],
+            decel: 1.0,
+            alpha: 1.2,
+        }
+    }
+}
+
+impl RobotParams {
+    /// Acceleration limit at speed `v`.
+    pub fn accel_at(&self, v: f64) -> f64 {
+        let t = &self.accel_table;
+        if v <= t[0].0 {
+            return t[0].1;
+        }
+        for w in t.windows(2) {
+            let ((v0, a0), (v1, a1)) = (w[0], w[1]);
+            if v <= v1 {
+                return a0 + (a1 - a0) * (v - v0) / (v1 - v0);
+            }
+        }
+        t[t.len() - 1].1
+    }
+}
+
+/// Team reward weights: reward = coverage * (CPR_t - CPR_{t-1})
+/// - time - contact * (contacts this step).
+#[derive(Clone, Debug, PartialEq)]
+pub struct RewardWeights {
+    pub coverage: f64,
+    pub time: f64,
+    pub contact: f64,
+}
+
+impl Default for RewardWeights {
+    fn default() -> Self {
+        RewardWeights {
+            coverage: 100.0,
+            time: 0.1,
+            contact: 1.0,
+        }
+    }
+}
+
+/// Log-distance radio model: RSSI(d) = p0 - 10 n log10(max(d, 1 m))
+/// - wall_loss * (blocked cells the straight line crosses). A link holds
+/// while RSSI >= RSSI_free(range), so `range` is the free-space reach.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CommParams {
+    pub range: f64,
+    pub p0_dbm: f64,
+    pub exponent: f64,
+    pub wall_loss_db: f64,
+}
+
+impl CommParams {
+    pub fn with_range(range: f64) -> Self {
+        CommParams {
+            range,
+            p0_dbm: -40.0,
+            exponent: 2.5,
+            wall_loss_db: 3.0,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Config {
+    pub sensor: SensorKind,
+    pub sensor_range: f64,
+    pub fov_deg: f64,
+    /// Requirement level: a cell is covered when seen at least k times.
+    pub k: u8,
+    /// CPR at which the episode terminates.
+    pub target: f64,
+    pub robot: RobotParams,
+    /// Duration of one step, seconds.
+    pub dt: f64,
+    /// Integration sub-steps per step.
+    pub substeps: usize,
+    pub comm: Option<CommParams>,
+    pub action_set: ActionSet,
+    pub max_cycles: u32,
+    pub reward: RewardWeights,
+    /// Candidate cost = 1 + cost_length * (path / (v_max dt))
+    /// + cost_turn * (|turn| / (omega_max dt)); score = gain / cost.
+    pub cost_length: f64,
+    pub cost_turn: f64,
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Config {
+            sensor: SensorKind::Lidar,
+            sensor_range: 10.0,
+            fov_deg: 270.0,
+            k: 2,
+            target: 1.0,
+            robot: RobotParams::default(),
+            dt: 1.0,
+            substeps: 10,
+            comm: None,
+            action_set: ActionSet::Top3,
+            max_cycles: 300,
+            reward: RewardWeights::default(),
+            cost_length: 0.5,
+            cost_turn: 0.25,
+        }
+    }
+}
+
+impl Config {
+    /// Checks every value against its domain; the message names the key.
+    pub fn validate(&self) -> Result<()> {
+        positive("sensor_range", self.sensor_range)?;
+        positive("fov_deg", self.fov_deg)?;
+        if self.fov_deg > 360.0 {
+            return Err(Error::Config(format!(
+                "fov_deg must be in (0, 360], got {}",
+                self.fov_deg
+            )));
+        }
+        if self.k == 0 {
+            return Err(Error::Config("k must be >= 1".into()));
+        }
+        positive("target", self.target)?;
+        if self.target > 1.0 {
+            return Err(Error::Config(format!(
+                "target must be in (0, 1], got {}",
+                self.target
+            )));
+        }
+        let r = &self.robot;
+        positive("robot_radius", r.radius)?;
+        positive("v_max", r.v_max)?;
+        positive("omega_max", r.omega_max)?;
+        positive("decel", r.decel)?;
+        positive("alpha", r.alpha)?;
+        if r.accel_table.is_empty() {
+            return Err(Error::Config("accel_table must have at least one (speed, accel) point".into()));
+        }
+        for (i, &(v, a)) in r.accel_table.iter().enumerate() {
+            non_negative("accel_table speed", v)?;
+            positive("accel_table acceleration", a)?;
+            if i > 0 && v <= r.accel_table[i - 1].0 {
+                return Err(Error::Config(
+                    "accel_table speeds must be strictly increasing".into(),
+                ));
+            }
+        }
+        positive("dt", self.dt)?;
+        if !(1..=1000).contains(&self.substeps) {
+            return Err(Error::Config(format!(
+                "substeps must be in [1, 1000], got {}",
+                self.substeps
+            )));
+        }
+        if let Some(c) = &self.comm {
+            positive("comm_range", c.range)?;
+            finite("comm p0_dbm", c.p0_dbm)?;
+            positive("comm exponent", c.exponent)?;
+            non_negative("comm wall_loss_db", c.wall_loss_db)?;
+        }
+        if self.max_cycles == 0 {
+            return Err(Error::Config("max_cycles must be >= 1".into()));
+        }
+        finite("reward_coverage", self.reward.coverage)?;
+        finite("time_penalty", self.reward.time)?;
+        finite("contact_penalty", self.reward.contact)?;
+        non_negative("cost_length", self.cost_length)?;
+        non_negative("cost_turn", self.cost_turn)?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid_and_bad_values_named() {
+        Config::default().validate().unwrap();
+        let mut c = Config::default();
+        c.sensor_range = f64::NAN;
+        assert!(c.validate().unwrap_err().to_string().contains("sensor_range"));
+        let mut c = Config::default();
+        c.robot.radius = -1.0;
+        assert!(c.validate().unwrap_err().to_string().contains("robot_radius"));
+        let mut c = Config::default();
+        c.fov_deg = 400.0;
+        assert!(c.validate().is_err());
+    }
+
+    #[test]
+    fn accel_table_interpolates() {
+        let r = RobotParams::default();
+        assert_eq!(r.accel_at(0.0), 0.7);
+        assert!((r.accel_at(0.35) - 0.55).abs() < 1e-12);
+        assert_eq!(r.accel_at(2.0), 0.4);
+    }
+}

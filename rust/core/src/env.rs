@@ -1,0 +1,215 @@
+//! An episode source: a world together with where its map and start poses
+//! come from, and the seeded stream that draws them at every reset.
+
+use std::sync::Arc;
+
+use crate::config::Config;
+use crate::error::{Error, Result};
+use crate::map::Map;
+use crate::model::MapModel;
+use crate::rng::Rng;
+use crate::scenario::{self, Rect, Scenario};
+use crate::world::{World, MAX_ROBOTS};
+
+/// Draws of a start position before giving up on a crowded zone.
+const START_TRIES: usize = 20_000;
+/// Extra gap between robots drawn at reset, metres.
+const START_GAP: f64 = 0.1;
+
+/// What an env is built from; `None` fields take the scenario's defaults.
+#[derive(Clone, Debug, Default)]
+pub struct EnvSpec {
+    pub scenario: Option<String>,
+    pub map: Option<Map>,
+    pub n_robots: Option<usize>,
+    pub starts: Option<Vec<[f64; 3]>>,
+    pub max_cycles: Option<u32>,
+}
+
+#[derive(Clone, Debug)]
+pub struct Env {
+    /// The scenario that supplies maps; None when the user gave the map.
+    scenario: Option<&'static Scenario>,
+    cfg: Arc<Config>,
+    model: Arc<MapModel>,
+    n_robots: usize,
+    starts: Option<Vec<[f64; 3]>>,
+    zone: Rect,
+    rng: Rng,
+    world: World,
+}
+
+impl Env {
+    pub fn new(spec: EnvSpec, mut cfg: Config, seed: u64) -> Result<Env> {
+        let named = scenario::get(spec.scenario.as_deref().unwrap_or("warehouse"))?;
+        let n_robots = match (&spec.starts, spec.n_robots) {
+            (Some(s), Some(n)) if s.len() != n => {
+                return Err(Error::Start(format!(
+                    "n_robots is {n} but {} start poses were given",
+                    s.len()
+                )))
+            }
+            (Some(s), _) => s.len(),
+            (None, Some(n)) => n,
+            (None, None) => named.default_robots,
+        };
+        if n_robots == 0 || n_robots > MAX_ROBOTS {
+            return Err(Error::Start(format!(
+                "n_robots must be in [1, {MAX_ROBOTS}], got {n_robots}"
+            )));
+        }
+        cfg.max_cycles = spec.max_cycles.unwrap_or(named.max_cycles);
+        cfg.validate()?;
+        let cfg = Arc::new(cfg);
+        let mut rng = Rng::new(seed);
+        // A map given with a scenario replaces the scenario's map, and the
+        // start zone becomes the whole map.
+        let (scenario, mut model, zone) = match spec.map {
+            Some(map) => {
+                let zone = Rect {
+                    x0: map.origin()[0],
+                    y0: map.origin()[1],
+                    x1: map.origin()[0] + map.width(),
+                    y1: map.origin()[1] + map.height(),
+                };
+                (None, MapModel::new(map, &cfg)?, zone)
+            }
+            None => {
+                let map = scenario::build_map(named.name, 0)?;
+                (Some(named), MapModel::new(map, &cfg)?, named.start_zone)
+            }
+        };
+        let source = Source {
+            scenario,
+            cfg: &cfg,
+            n_robots,
+            starts: spec.starts.as_deref(),
+            zone: &zone,
+        };
+        let world = source.episode(&mut rng, &mut model)?;
+        Ok(Env {
+            scenario,
+            cfg,
+            model,
+            n_robots,
+            starts: spec.starts,
+            zone,
+            rng,
+            world,
+        })
+    }
+
+    /// Starts a new episode. With a seed the stream restarts from it, so
+    /// `reset(Some(s))` gives the episode of a new env seeded `s`; without
+    /// one the stream continues.
+    pub fn reset(&mut self, seed: Option<u64>) -> Result<()> {
+        if let Some(s) = seed {
+            self.rng = Rng::new(s);
+        }
+        // Keep an episode length set on the running world.
+        let max_cycles = self.world.config().max_cycles;
+        if max_cycles != self.cfg.max_cycles {
+            Arc::make_mut(&mut self.cfg).max_cycles = max_cycles;
+        }
+        let source = Source {
+            scenario: self.scenario,
+            cfg: &self.cfg,
+            n_robots: self.n_robots,
+            starts: self.starts.as_deref(),
+            zone: &self.zone,
+        };
+        self.world = source.episode(&mut self.rng, &mut self.model)?;
+        Ok(())
+    }
+
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    pub fn world_mut(&mut self) -> &mut World {
+        &mut self.world
+    }
+
+    pub fn n_robots(&self) -> usize {
+        self.n_robots
+    }
+
+    pub fn scenario(&self) -> Option<&'static Scenario> {
+        self.scenario
+    }
+
+    pub fn model(&self) -> &Arc<MapModel> {
+        &self.model
+    }
+}
+
+/// The parts of an env that decide its next episode.
+struct Source<'a> {
+    scenario: Option<&'static Scenario>,
+    cfg: &'a Arc<Config>,
+    n_robots: usize,
+    starts: Option<&'a [[f64; 3]]>,
+    zone: &'a Rect,
+}
+
+impl Source<'_> {
+    /// Draws the next episode's map (procedural scenarios) and start poses.
+    fn episode(&self, rng: &mut Rng, model: &mut Arc<MapModel>) -> Result<World> {
+        if let Some(s) = self.scenario {
+            // Every scenario takes its map seed first, so streams line up
+            // whether or not the layout is procedural.
+            let map_seed = rng.next_u64();
+            if s.procedural {
+                *model = MapModel::new(scenario::build_map(s.name, map_seed)?, self.cfg)?;
+            }
+        }
+        let starts = match self.starts {
+            Some(s) => s.to_vec(),
+            None => draw_starts(
+                model,
+                self.zone,
+                self.n_robots,
+                rng,
+                self.scenario.map_or("the map", |s| s.name),
+            )?,
+        };
+        World::new(model.clone(), self.cfg.clone(), &starts)
+    }
+}
+
+/// Uniform start poses inside `zone`: each on a navigable cell, clear of
+/// obstacles and apart from the others, heading uniform.
+pub fn draw_starts(
+    model: &MapModel,
+    zone: &Rect,
+    n: usize,
+    rng: &mut Rng,
+    place: &str,
+) -> Result<Vec<[f64; 3]>> {
+    let mut out: Vec<[f64; 3]> = Vec::with_capacity(n);
+    let min_gap = 2.0 * model.radius + START_GAP;
+    for _ in 0..START_TRIES {
+        if out.len() == n {
+            break;
+        }
+        let (x, y) = (rng.uniform(zone.x0, zone.x1), rng.uniform(zone.y0, zone.y1));
+        let theta = rng.uniform(-std::f64::consts::PI, std::f64::consts::PI);
+        let Some((r, c)) = model.map.cell_of(x, y) else {
+            continue;
+        };
+        if !model.navigable(r, c) || model.collides(x, y) {
+            continue;
+        }
+        if out.iter().all(|s| (s[0] - x).hypot(s[1] - y) >= min_gap) {
+            out.push([x, y, theta]);
+        }
+    }
+    if out.len() < n {
+        return Err(Error::Start(format!(
+            "could not place {n} robots in the start zone of {place} \
+             (x {}..{}, y {}..{}); use fewer robots or give starts=",
+            zone.x0, zone.x1, zone.y0, zone.y1
+        )));
+    }
+    Ok(out)
+}

@@ -1,0 +1,195 @@
+//! Differential-drive motion: the robot state and the integration of one
+//! commanded step.
+//!
+//! A step commands (v, omega) for `dt` seconds. Over each of the
+//! `substeps` sub-steps the wheel speeds ramp toward the command within the
+//! acceleration limits, then the robot moves along the exact arc of that
+//! sub-step's (v, omega). The linear limit comes from the speed-dependent
+//! table at the step's starting speed and holds for the whole step. A
+//! command is kinematically feasible when the limits let the robot reach it
+//! within the step; then it is reached by the last sub-step.
+
+use nalgebra::{UnitComplex, Vector2};
+
+use crate::config::RobotParams;
+use crate::sensor::wrap_pi;
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct State {
+    pub x: f64,
+    pub y: f64,
+    /// Heading, radians; wrapped to (-pi, pi] between steps, unwrapped
+    /// along the sub-steps of one step.
+    pub theta: f64,
+    pub v: f64,
+    pub omega: f64,
+}
+
+impl State {
+    pub fn at_rest(x: f64, y: f64, theta: f64) -> State {
+        State {
+            x,
+            y,
+            theta,
+            v: 0.0,
+            omega: 0.0,
+        }
+    }
+
+    pub fn position(&self) -> Vector2<f64> {
+        Vector2::new(self.x, self.y)
+    }
+}
+
+#[inline]
+fn approach(from: f64, to: f64, max_change: f64) -> f64 {
+    // The tolerance lets a ramp of n equal increments land exactly on its
+    // command despite rounding.
+    if (to - from).abs() <= max_change + 1e-12 {
+        to
+    } else if to > from {
+        (from + max_change).min(to)
+    } else {
+        (from - max_change).max(to)
+    }
+}
+
+/// A rotation by a small angle, by its Taylor series where that is exact to
+/// the last bit (|a| < 0.05), so that the hot loop calls no sin/cos.
+#[inline]
+fn small_rotation(a: f64) -> UnitComplex<f64> {
+    if a.abs() < 0.05 {
+        let a2 = a * a;
+        let cos = 1.0 - a2 / 2.0 * (1.0 - a2 / 12.0 * (1.0 - a2 / 30.0));
+        let sin = a * (1.0 - a2 / 6.0 * (1.0 - a2 / 20.0 * (1.0 - a2 / 42.0)));
+        UnitComplex::from_cos_sin_unchecked(cos, sin)
+    } else {
+        UnitComplex::new(a)
+    }
+}
+
+/// sin(a) / a, finite at a = 0.
+#[inline]
+fn sinc(a: f64) -> f64 {
+    if a.abs() < 0.05 {
+        let a2 = a * a;
+        1.0 - a2 / 6.0 * (1.0 - a2 / 20.0 * (1.0 - a2 / 42.0))
+    } else {
+        a.sin() / a
+    }
+}
+
+/// True when the limits let `state` reach the command within `dt`.
+pub fn reachable(state: &State, v_cmd: f64, omega_cmd: f64, p: &RobotParams, dt: f64) -> bool {
+    let eps = 1e-9;
+    let dv = v_cmd - state.v;
+    let v_ok = if dv >= 0.0 {
+        dv <= p.accel_at(state.v) * dt + eps
+    } else {
+        -dv <= p.decel * dt + eps
+    };
+    v_ok && (omega_cmd - state.omega).abs() <= p.alpha * dt + eps
+}
+
+/// Integrates one step from `start` under command (v_cmd, omega_cmd),
+/// writing the state after each sub-step into `out` (cleared first).
+pub fn simulate(
+    start: &State,
+    v_cmd: f64,
+    omega_cmd: f64,
+    p: &RobotParams,
+    dt: f64,
+    substeps: usize,
+    out: &mut Vec<State>,
+) {
+    out.clear();
+    let h = dt / substeps as f64;
+    let (mut v, mut omega, mut theta) = (start.v, start.omega, start.theta);
+    let mut pos = start.position();
+    let mut heading = UnitComplex::new(start.theta);
+    let limit = if v_cmd > v { p.accel_at(v) } else { p.decel };
+    for _ in 0..substeps {
+        v = approach(v, v_cmd, limit * h);
+        omega = approach(omega, omega_cmd, p.alpha * h);
+        // Exact arc: the chord leaves at the half-turn angle.
+        let half = omega * h / 2.0;
+        let turn = small_rotation(half);
+        heading = turn * heading;
+        let chord = v * h * sinc(half);
+        pos += Vector2::new(heading.cos_angle(), heading.sin_angle()) * chord;
+        heading = turn * heading;
+        theta += 2.0 * half;
+        out.push(State {
+            x: pos.x,
+            y: pos.y,
+            theta,
+            v,
+            omega,
+        });
+    }
+}
+
+/// The state a step ends in, heading wrapped to (-pi, pi].
+pub fn settle(s: &State) -> State {
+    State {
+        theta: wrap_pi(s.theta),
+        ..*s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const P: fn() -> RobotParams = RobotParams::default;
+
+    #[test]
+    fn straight_line_from_cruise() {
+        let s = State {
+            v: 0.5,
+            ..State::at_rest(1.0, 2.0, 0.0)
+        };
+        let mut out = vec![];
+        simulate(&s, 0.5, 0.0, &P(), 1.0, 10, &mut out);
+        let end = out.last().unwrap();
+        assert!((end.x - 1.5).abs() < 1e-12 && (end.y - 2.0).abs() < 1e-12);
+        assert_eq!(out.len(), 10);
+    }
+
+    #[test]
+    fn arc_matches_closed_form() {
+        let (v, w) = (0.5, 0.4);
+        let s = State {
+            v,
+            omega: w,
+            ..State::at_rest(0.0, 0.0, 0.3)
+        };
+        let mut out = vec![];
+        simulate(&s, v, w, &P(), 1.0, 10, &mut out);
+        let e = out.last().unwrap();
+        let (x, y) = ((v / w) * ((0.3 + w).sin() - 0.3f64.sin()), -(v / w) * ((0.3 + w).cos() - 0.3f64.cos()));
+        assert!((e.x - x).abs() < 1e-12 && (e.y - y).abs() < 1e-12, "{e:?} vs ({x}, {y})");
+        assert!((e.theta - 0.7).abs() < 1e-12);
+    }
+
+    #[test]
+    fn ramps_within_limits() {
+        let s = State::at_rest(0.0, 0.0, 0.0);
+        let mut out = vec![];
+        simulate(&s, 0.7, 0.0, &P(), 1.0, 10, &mut out);
+        let mut prev = 0.0;
+        for st in &out {
+            assert!(st.v - prev <= P().accel_at(0.0) * 0.1 + 1e-12);
+            prev = st.v;
+        }
+        assert!(reachable(&s, 0.7, 0.0, &P(), 1.0));
+        assert_eq!(out.last().unwrap().v, 0.7);
+        // At 0.3 m/s the limit is about 0.57 m/s^2: +0.4 m/s fits in 1 s, not in 0.5 s.
+        let cruise = State { v: 0.3, ..s };
+        assert!(reachable(&cruise, 0.7, 0.0, &P(), 1.0));
+        assert!(!reachable(&cruise, 0.7, 0.0, &P(), 0.5));
+        assert!(reachable(&s, 0.5, 0.0, &P(), 1.0));
+        assert!(!reachable(&State { omega: 0.8, ..s }, 0.0, -0.8, &P(), 1.0));
+        assert!(reachable(&State { v: 0.7, ..s }, 0.0, 0.0, &P(), 1.0));
+    }
+}

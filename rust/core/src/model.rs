@@ -1,0 +1,217 @@
+//! The static half of a world: the map and every table derived from it
+//! once (clearance, line of sight, heatmap blocks). Worlds share it behind
+//! an `Arc`, so cloning a world copies only its dynamic state.
+
+use std::sync::Arc;
+
+use crate::bits::GridBits;
+use crate::config::{Config, SensorKind};
+use crate::error::{Error, Result};
+use crate::map::Map;
+use crate::sensor::{Geometry, Visibility};
+
+/// Side of the coverage heatmap of the encoding.
+pub const HEATMAP: usize = 16;
+
+/// Largest visibility table a world may build, bytes.
+pub const MAX_TABLE_BYTES: usize = 1 << 30;
+
+#[derive(Debug)]
+pub struct MapModel {
+    pub map: Map,
+    pub blocked: GridBits,
+    pub free: GridBits,
+    /// Distance from each cell centre to the nearest blocked cell or map
+    /// edge, capped at `clearance_cap` (metres).
+    clearance: Vec<f32>,
+    pub radius: f64,
+    pub sensor: SensorKind,
+    pub geometry: Geometry,
+    /// Line of sight per free cell (empty for the footprint sensor).
+    pub visibility: Option<Visibility>,
+    /// Heatmap block (row-major from the lower-left) of each cell.
+    pub block_of: Vec<u8>,
+}
+
+impl MapModel {
+    pub fn new(map: Map, cfg: &Config) -> Result<Arc<MapModel>> {
+        cfg.validate()?;
+        let (rows, cols) = (map.rows(), map.cols());
+        let mut blocked = GridBits::new(rows, cols);
+        let mut free = GridBits::new(rows, cols);
+        for r in 0..rows {
+            for c in 0..cols {
+                if map.blocks(r, c) {
+                    blocked.set(r, c);
+                } else {
+                    free.set(r, c);
+                }
+            }
+        }
+        let radius = cfg.robot.radius;
+        let res = map.resolution();
+        let geometry = Geometry::new(cfg.sensor_range / res, cfg.fov_deg);
+        let visibility = match cfg.sensor {
+            SensorKind::Footprint => None,
+            SensorKind::Lidar => {
+                let bytes = Visibility::table_bytes(&geometry, free.count());
+                if bytes > MAX_TABLE_BYTES {
+                    return Err(Error::Map(format!(
+                        "a {rows} x {cols} map at {res} m with a {} m sensor range needs {} MiB of \
+                         line-of-sight tables (limit {} MiB); load it at a coarser resolution",
+                        cfg.sensor_range,
+                        bytes >> 20,
+                        MAX_TABLE_BYTES >> 20
+                    )));
+                }
+                Some(Visibility::build(&map, &geometry))
+            }
+        };
+        let clearance = clearance_map(&map, radius + 2.0 * res);
+        let block_of = (0..rows * cols)
+            .map(|i| {
+                let (r, c) = (i / cols, i % cols);
+                let br = ((2 * r + 1) * HEATMAP / (2 * rows)).min(HEATMAP - 1);
+                let bc = ((2 * c + 1) * HEATMAP / (2 * cols)).min(HEATMAP - 1);
+                (br * HEATMAP + bc) as u8
+            })
+            .collect();
+        Ok(Arc::new(MapModel {
+            map,
+            blocked,
+            free,
+            clearance,
+            radius,
+            sensor: cfg.sensor,
+            geometry,
+            visibility,
+            block_of,
+        }))
+    }
+
+    /// True when this model was built for the same map and the same
+    /// sensor and robot geometry as `cfg` asks for.
+    pub fn fits(&self, cfg: &Config) -> bool {
+        let geo = Geometry::new(cfg.sensor_range / self.map.resolution(), cfg.fov_deg);
+        self.radius == cfg.robot.radius
+            && self.sensor == cfg.sensor
+            && self.geometry.radius == geo.radius
+            && self.geometry.half_fov == geo.half_fov
+    }
+
+    pub fn clearance(&self, r: usize, c: usize) -> f64 {
+        self.clearance[r * self.map.cols() + c] as f64
+    }
+
+    /// A cell a robot can stand in with room to turn and move on: its
+    /// centre is at least a quarter cell farther than the radius from any
+    /// obstacle. Reachability floods through these.
+    pub fn navigable(&self, r: usize, c: usize) -> bool {
+        self.clearance(r, c) >= self.radius + 0.25 * self.map.resolution() - 1e-9
+    }
+
+    /// True when the robot disc at (x, y) overlaps the map edge or a
+    /// blocked cell (touching is allowed).
+    pub fn collides(&self, x: f64, y: f64) -> bool {
+        let m = &self.map;
+        let Some((r, c)) = m.cell_of(x, y) else {
+            return true;
+        };
+        // The centre's clearance bounds the point's clearance from below.
+        let (cx, cy) = m.centre(r, c);
+        let off = ((x - cx).powi(2) + (y - cy).powi(2)).sqrt();
+        if (self.clearance[r * m.cols() + c] as f64) - off >= self.radius + 1e-6 {
+            return false;
+        }
+        disc_hits(m, x, y, self.radius)
+    }
+}
+
+/// Exact disc test against the map edge and blocked cells.
+fn disc_hits(m: &Map, x: f64, y: f64, radius: f64) -> bool {
+    let (ox, oy) = (m.origin()[0], m.origin()[1]);
+    if x - radius < ox || y - radius < oy || x + radius > ox + m.width() || y + radius > oy + m.height() {
+        return true;
+    }
+    let mut hit = false;
+    crate::sensor::footprint_cells(m, x, y, radius, |r, c| hit |= m.blocks(r, c));
+    hit
+}
+
+/// Clearance of each cell centre, capped at `cap`.
+fn clearance_map(m: &Map, cap: f64) -> Vec<f32> {
+    let (rows, cols, res) = (m.rows(), m.cols(), m.resolution());
+    let reach = (cap / res).ceil() as isize + 1;
+    let mut out = vec![0f32; rows * cols];
+    for r in 0..rows {
+        for c in 0..cols {
+            if m.blocks(r, c) {
+                continue;
+            }
+            let (x, y) = m.centre(r, c);
+            let edge = [
+                x - m.origin()[0],
+                y - m.origin()[1],
+                m.origin()[0] + m.width() - x,
+                m.origin()[1] + m.height() - y,
+            ];
+            let mut best = edge.iter().copied().fold(cap, f64::min);
+            for dr in -reach..=reach {
+                for dc in -reach..=reach {
+                    let (rr, cc) = (r as isize + dr, c as isize + dc);
+                    if rr < 0 || cc < 0 || rr >= rows as isize || cc >= cols as isize {
+                        continue;
+                    }
+                    if !m.blocks(rr as usize, cc as usize) {
+                        continue;
+                    }
+                    // Distance from the centre to the blocked square.
+                    let gx = (dc.unsigned_abs() as f64 - 0.5).max(0.0) * res;
+                    let gy = (dr.unsigned_abs() as f64 - 0.5).max(0.0) * res;
+                    best = best.min((gx * gx + gy * gy).sqrt());
+                }
+            }
+            out[r * cols + c] = best as f32;
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::map::{FREE, OCCUPIED};
+
+    fn corridor() -> Arc<MapModel> {
+        // 5 rows x 6 cols at 0.5 m, a pillar at (2, 3).
+        let mut g = vec![FREE; 30];
+        g[2 * 6 + 3] = OCCUPIED;
+        MapModel::new(Map::new(5, 6, g, 0.5, [0.0; 3]).unwrap(), &Config::default()).unwrap()
+    }
+
+    #[test]
+    fn clearance_and_collisions() {
+        let m = corridor();
+        assert!((m.clearance(2, 2) - 0.25).abs() < 1e-6);
+        assert!((m.clearance(0, 0) - 0.25).abs() < 1e-6, "map edge counts");
+        assert!((m.clearance(2, 1) - 0.75).abs() < 1e-6);
+        assert!(!m.navigable(2, 2) && m.navigable(2, 1));
+        assert!(!m.collides(0.75, 1.25));
+        assert!(m.collides(1.3, 1.25), "disc reaches the pillar's left face at x = 1.5");
+        assert!(!m.collides(1.25, 1.25), "touching is allowed");
+        assert!(m.collides(0.2, 1.0), "past the map edge");
+        assert!(m.collides(-1.0, 1.0));
+    }
+
+    #[test]
+    fn heatmap_blocks_follow_cell_centres() {
+        // 40 cells a side: blocks of 2.5 cells, by where each centre falls.
+        let m = MapModel::new(Map::new(40, 40, vec![FREE; 1600], 0.5, [0.0; 3]).unwrap(), &Config::default()).unwrap();
+        let block = |r: usize, c: usize| m.block_of[r * 40 + c] as usize;
+        assert_eq!((block(0, 0), block(1, 1), block(2, 2)), (0, 0, 17));
+        assert_eq!(block(2, 0), 16);
+        assert_eq!(block(39, 39), HEATMAP * HEATMAP - 1);
+        // A map smaller than the heatmap leaves some blocks empty.
+        assert_eq!(corridor().block_of[0], 17);
+    }
+}

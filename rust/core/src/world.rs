@@ -1,0 +1,437 @@
+//! The world: robots, counts and the step that moves them.
+//!
+//! One step executes a joint action: every robot's chosen candidate is
+//! integrated over the sub-steps; a robot that would hit an obstacle (only
+//! hold can, when braking from speed) stops at its last safe sub-step;
+//! robots that would come closer than two radii stop at their last safe
+//! sub-step too, and each such pair is one contact. Then each robot adds
+//! one detection to every cell it saw from any of its sub-steps, and the
+//! candidates of the next step are ranked.
+
+use std::sync::Arc;
+
+use crate::actions::{self, Context, Ranking, HOLD};
+use crate::bits::GridBits;
+use crate::config::{Config, SensorKind};
+use crate::coverage::{self, Coverage};
+use crate::error::{Error, Result};
+use crate::kinematics::{settle, simulate, State};
+use crate::metrics::Metrics;
+use crate::model::MapModel;
+use crate::sensor::{footprint_cells, or_window};
+
+/// Largest team a world holds (masks of one u64).
+pub const MAX_ROBOTS: usize = 64;
+
+/// What one step did.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StepInfo {
+    /// Team reward: the sum of the three terms.
+    pub reward: f64,
+    pub reward_coverage: f64,
+    pub reward_time: f64,
+    pub reward_contact: f64,
+    /// Robot pairs that came into contact this step.
+    pub contacts: u32,
+    /// Bit i set when robot i's action was masked and ran as hold.
+    pub masked: u64,
+    pub terminated: bool,
+    pub truncated: bool,
+}
+
+#[derive(Clone, Debug)]
+pub struct World {
+    model: Arc<MapModel>,
+    cfg: Arc<Config>,
+    robots: Vec<State>,
+    coverage: Coverage,
+    rankings: Vec<Ranking>,
+    /// Cells each robot's disc has swept (for overlap_max).
+    swept: Vec<GridBits>,
+    path_length: Vec<f64>,
+    steps: u32,
+    contacts: u32,
+    masked_actions: u32,
+    steps_to_full: Option<u32>,
+    done: bool,
+}
+
+/// Checks start poses: finite, on the map, clear of obstacles, apart.
+pub fn check_starts(model: &MapModel, starts: &[[f64; 3]]) -> Result<()> {
+    if starts.is_empty() || starts.len() > MAX_ROBOTS {
+        return Err(Error::Start(format!(
+            "need between 1 and {MAX_ROBOTS} robots, got {}",
+            starts.len()
+        )));
+    }
+    let r = model.radius;
+    for (i, s) in starts.iter().enumerate() {
+        if s.iter().any(|v| !v.is_finite()) {
+            return Err(Error::Start(format!("start {i} {s:?} is not finite")));
+        }
+        if !model.map.contains(s[0], s[1]) {
+            return Err(Error::Start(format!(
+                "start {i} ({}, {}) lies outside the map (x in [{}, {}), y in [{}, {}))",
+                s[0],
+                s[1],
+                model.map.origin()[0],
+                model.map.origin()[0] + model.map.width(),
+                model.map.origin()[1],
+                model.map.origin()[1] + model.map.height()
+            )));
+        }
+        if model.collides(s[0], s[1]) {
+            return Err(Error::Start(format!(
+                "start {i} ({}, {}) puts the robot (radius {r} m) inside an obstacle or across the map edge",
+                s[0], s[1]
+            )));
+        }
+        for (j, t) in starts[..i].iter().enumerate() {
+            let d = (s[0] - t[0]).hypot(s[1] - t[1]);
+            if d < 2.0 * r {
+                return Err(Error::Start(format!(
+                    "starts {j} and {i} are {d:.3} m apart; robots of radius {r} m need at least {} m",
+                    2.0 * r
+                )));
+            }
+        }
+    }
+    Ok(())
+}
+
+impl World {
+    /// A world at its first scan from `starts` (x, y, theta).
+    pub fn new(model: Arc<MapModel>, cfg: Arc<Config>, starts: &[[f64; 3]]) -> Result<World> {
+        cfg.validate()?;
+        if !model.fits(&cfg) {
+            return Err(Error::Config(
+                "the map model was built for another sensor or robot radius".into(),
+            ));
+        }
+        check_starts(&model, starts)?;
+        let map = &model.map;
+        let robots: Vec<State> = starts
+            .iter()
+            .map(|s| State::at_rest(s[0], s[1], crate::sensor::wrap_pi(s[2])))
+            .collect();
+        let start_cells: Vec<_> = robots
+            .iter()
+            .map(|s| map.cell_of(s.x, s.y).expect("checked above"))
+            .collect();
+        let reach = coverage::reachable(&model, &start_cells);
+        let cover = Coverage::new(&model, coverage::coverable(&model, &reach), cfg.k);
+        let n = robots.len();
+        let mut world = World {
+            swept: vec![GridBits::new(map.rows(), map.cols()); n],
+            path_length: vec![0.0; n],
+            rankings: Vec::with_capacity(n),
+            coverage: cover,
+            robots,
+            model,
+            cfg,
+            steps: 0,
+            contacts: 0,
+            masked_actions: 0,
+            steps_to_full: None,
+            done: false,
+        };
+        let mut seen = GridBits::new(world.model.map.rows(), world.model.map.cols());
+        let mut window = vec![0u64; world.model.geometry.window_len()];
+        for i in 0..n {
+            let s = world.robots[i];
+            seen.clear_all();
+            world.sense(&[s], &mut seen, &mut window);
+            world.coverage.add(&world.model, &seen);
+            world.sweep(i, &[s]);
+        }
+        world.finish_step();
+        world.rank_all();
+        Ok(world)
+    }
+
+    pub fn model(&self) -> &Arc<MapModel> {
+        &self.model
+    }
+
+    pub fn config(&self) -> &Arc<Config> {
+        &self.cfg
+    }
+
+    pub fn n_robots(&self) -> usize {
+        self.robots.len()
+    }
+
+    pub fn robots(&self) -> &[State] {
+        &self.robots
+    }
+
+    pub fn coverage(&self) -> &Coverage {
+        &self.coverage
+    }
+
+    pub fn rankings(&self) -> &[Ranking] {
+        &self.rankings
+    }
+
+    pub fn steps(&self) -> u32 {
+        self.steps
+    }
+
+    pub fn done(&self) -> bool {
+        self.done
+    }
+
+    pub fn cpr(&self) -> f64 {
+        self.coverage.cpr()
+    }
+
+    /// Sets the episode length; an episode already past it ends at its next step.
+    pub fn set_max_cycles(&mut self, max_cycles: u32) -> Result<()> {
+        if max_cycles == 0 {
+            return Err(Error::Config("max_cycles must be >= 1".into()));
+        }
+        Arc::make_mut(&mut self.cfg).max_cycles = max_cycles;
+        Ok(())
+    }
+
+    /// Action masks of every robot, row-major (n_robots x action space).
+    pub fn masks(&self, out: &mut [i8]) {
+        let a = self.cfg.action_set.size();
+        for (ranking, row) in self.rankings.iter().zip(out.chunks_exact_mut(a)) {
+            ranking.mask(self.cfg.action_set, row);
+        }
+    }
+
+    /// Executes one joint action (one action index per robot).
+    pub fn step(&mut self, actions: &[usize]) -> Result<StepInfo> {
+        if self.done {
+            return Err(Error::Action(
+                "the episode is over (terminated or truncated); call reset()".into(),
+            ));
+        }
+        let n = self.robots.len();
+        if actions.len() != n {
+            return Err(Error::Action(format!(
+                "expected {n} actions (one per robot), got {}",
+                actions.len()
+            )));
+        }
+        let set = self.cfg.action_set;
+        let mut masked = 0u64;
+        let mut chosen = [HOLD; MAX_ROBOTS];
+        for (i, &a) in actions.iter().enumerate() {
+            if a >= set.size() {
+                return Err(Error::Action(format!(
+                    "robot_{i}: action {a} is outside Discrete({})",
+                    set.size()
+                )));
+            }
+            match self.rankings[i].candidate(set, a) {
+                Some(c) => chosen[i] = c,
+                None => masked |= 1 << i,
+            }
+        }
+        let s = self.cfg.substeps;
+        let mut trajs = Vec::with_capacity(n * s);
+        let mut traj = Vec::with_capacity(s);
+        let mut moving = vec![0usize; n];
+        for (i, robot) in self.robots.iter().enumerate() {
+            let (v, w) = actions::command(chosen[i], &self.cfg);
+            simulate(robot, v, w, &self.cfg.robot, self.cfg.dt, s, &mut traj);
+            moving[i] = traj
+                .iter()
+                .position(|p| self.model.collides(p.x, p.y))
+                .unwrap_or(s);
+            trajs.extend_from_slice(&traj);
+        }
+        let contacts = self.resolve_contacts(&trajs, &mut moving);
+        let before = self.coverage.cpr();
+
+        let mut seen = GridBits::new(self.model.map.rows(), self.model.map.cols());
+        let mut window = vec![0u64; self.model.geometry.window_len()];
+        for i in 0..n {
+            let path = &trajs[i * s..i * s + moving[i]];
+            let start = self.robots[i];
+            let end = match path.last() {
+                Some(last) if moving[i] == s => settle(last),
+                Some(last) => State {
+                    v: 0.0,
+                    omega: 0.0,
+                    ..settle(last)
+                },
+                None => State {
+                    v: 0.0,
+                    omega: 0.0,
+                    ..start
+                },
+            };
+            seen.clear_all();
+            let stay = [end];
+            let poses: &[State] = if path.is_empty() { &stay } else { path };
+            self.sense(poses, &mut seen, &mut window);
+            self.coverage.add(&self.model, &seen);
+            self.sweep(i, poses);
+            self.path_length[i] += std::iter::once(&start)
+                .chain(poses.iter())
+                .zip(poses.iter())
+                .map(|(a, b)| (b.x - a.x).hypot(b.y - a.y))
+                .sum::<f64>();
+            self.robots[i] = end;
+        }
+
+        self.steps += 1;
+        self.contacts += contacts;
+        self.masked_actions += masked.count_ones();
+        let (terminated, truncated) = self.finish_step();
+        let w = &self.cfg.reward;
+        let reward_coverage = w.coverage * (self.coverage.cpr() - before);
+        let reward_time = -w.time;
+        let reward_contact = -w.contact * contacts as f64;
+        if !self.done {
+            self.rank_all();
+        }
+        Ok(StepInfo {
+            reward: reward_coverage + reward_time + reward_contact,
+            reward_coverage,
+            reward_time,
+            reward_contact,
+            contacts,
+            masked,
+            terminated,
+            truncated,
+        })
+    }
+
+    /// Updates the episode's end flags; returns (terminated, truncated).
+    fn finish_step(&mut self) -> (bool, bool) {
+        let reached = self.coverage.cpr() >= self.cfg.target - 1e-12;
+        if reached && self.steps_to_full.is_none() {
+            self.steps_to_full = Some(self.steps);
+        }
+        let terminated = reached && self.steps > 0;
+        let truncated = !terminated && self.steps >= self.cfg.max_cycles;
+        self.done = terminated || truncated;
+        (terminated, truncated)
+    }
+
+    /// Stops robots at their last sub-step clear of every other robot;
+    /// `moving[i]` is how many sub-steps robot i executes. Returns the
+    /// number of robot pairs that made contact.
+    fn resolve_contacts(&self, trajs: &[State], moving: &mut [usize]) -> u32 {
+        let n = self.robots.len();
+        if n < 2 {
+            return 0;
+        }
+        let s = self.cfg.substeps;
+        let min_d2 = (2.0 * self.model.radius).powi(2);
+        let pos = |i: usize, k: usize, moving: &[usize]| -> (f64, f64) {
+            let m = k.min(moving[i]);
+            if m == 0 {
+                (self.robots[i].x, self.robots[i].y)
+            } else {
+                let p = &trajs[i * s + m - 1];
+                (p.x, p.y)
+            }
+        };
+        let mut touched = vec![false; n * n];
+        for k in 1..=s {
+            // Stopping a robot can bring a third one into contact with it,
+            // so repeat until nothing changes; all robots were apart at k - 1.
+            loop {
+                let mut changed = false;
+                for i in 0..n {
+                    for j in i + 1..n {
+                        let (a, b) = (pos(i, k, moving), pos(j, k, moving));
+                        if (a.0 - b.0).powi(2) + (a.1 - b.1).powi(2) < min_d2 {
+                            touched[i * n + j] = true;
+                            for r in [i, j] {
+                                if moving[r] >= k {
+                                    moving[r] = k - 1;
+                                    changed = true;
+                                }
+                            }
+                        }
+                    }
+                }
+                if !changed {
+                    break;
+                }
+            }
+        }
+        touched.iter().filter(|&&t| t).count() as u32
+    }
+
+    /// ORs into `seen` what a robot sees from `poses`.
+    fn sense(&self, poses: &[State], seen: &mut GridBits, window: &mut [u64]) {
+        let model = &self.model;
+        let map = &model.map;
+        match (&model.visibility, self.cfg.sensor) {
+            (Some(vis), SensorKind::Lidar) => {
+                // Consecutive sub-steps in one cell share a viewpoint; their
+                // fields of view merge into one heading interval.
+                let mut i = 0;
+                while i < poses.len() {
+                    let cell = map.cell_of(poses[i].x, poses[i].y);
+                    let (mut a, mut b) = (poses[i].theta, poses[i].theta);
+                    let mut j = i + 1;
+                    while j < poses.len() && map.cell_of(poses[j].x, poses[j].y) == cell {
+                        a = a.min(poses[j].theta);
+                        b = b.max(poses[j].theta);
+                        j += 1;
+                    }
+                    if let Some((r, c)) = cell {
+                        if let Some(w) = vis.window(map.cols(), r, c) {
+                            window.copy_from_slice(w);
+                            model.geometry.clear_blind(window, a, b);
+                            or_window(&model.geometry, window, r, c, seen);
+                        }
+                    }
+                    i = j;
+                }
+            }
+            _ => {
+                for p in poses {
+                    footprint_cells(map, p.x, p.y, model.radius, |r, c| seen.set(r, c));
+                }
+            }
+        }
+    }
+
+    fn sweep(&mut self, i: usize, poses: &[State]) {
+        let map = &self.model.map;
+        let swept = &mut self.swept[i];
+        for p in poses {
+            footprint_cells(map, p.x, p.y, self.model.radius, |r, c| swept.set(r, c));
+        }
+    }
+
+    fn rank_all(&mut self) {
+        let ctx = Context {
+            model: &self.model,
+            cfg: &self.cfg,
+            coverage: &self.coverage,
+            robots: &self.robots,
+        };
+        let mut traj = Vec::with_capacity(self.cfg.substeps);
+        self.rankings = (0..self.robots.len())
+            .map(|i| actions::rank(&ctx, i, &mut traj))
+            .collect();
+    }
+
+    /// The metrics of section 8 of the design, for the episode so far.
+    pub fn metrics(&self) -> Metrics {
+        Metrics::of(self)
+    }
+
+    pub(crate) fn swept(&self) -> &[GridBits] {
+        &self.swept
+    }
+
+    pub(crate) fn path_lengths(&self) -> &[f64] {
+        &self.path_length
+    }
+
+    pub(crate) fn totals(&self) -> (u32, u32, Option<u32>) {
+        (self.contacts, self.masked_actions, self.steps_to_full)
+    }
+}
