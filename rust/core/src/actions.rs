@@ -11,8 +11,11 @@
 //! | 10-14 | arc | (0.3, 0.8), (0.3, -0.8), (0.5, 0.4), (0.5, -0.4), (0.6, 0.2) |
 //!
 //! Feasible: reachable within the acceleration limits, every sub-step
-//! inside the map and clear of blocked cells, and (with a communication
+//! inside the map, clear of blocked cells and clear of every teammate's
+//! current disc (what the LiDAR shows of them), and (with a communication
 //! model) the end point in radio contact with at least one teammate.
+//! Teammates move too, so contacts can still happen; joint execution
+//! resolves them.
 //! Feasibility is checked cheapest first; only feasible candidates are
 //! scored. Score = gain / cost, where gain counts the not-yet-covered
 //! cells visible from the end pose (line of sight, heading rounded to
@@ -120,7 +123,7 @@ pub fn rank(ctx: &Context, i: usize, traj: &mut Vec<State>) -> Ranking {
             continue;
         }
         simulate(&start, v, w, &cfg.robot, cfg.dt, cfg.substeps, traj);
-        if traj.iter().any(|s| model.collides(s.x, s.y)) {
+        if traj.iter().any(|s| model.collides(s.x, s.y) || near_teammate(ctx, i, s)) {
             continue;
         }
         let end = traj[traj.len() - 1];
@@ -155,6 +158,15 @@ pub fn rank(ctx: &Context, i: usize, traj: &mut Vec<State>) -> Ranking {
     });
     ranking.n_feasible = n as u8;
     ranking
+}
+
+/// True when `s` puts robot `i` closer than two radii to a teammate.
+fn near_teammate(ctx: &Context, i: usize, s: &State) -> bool {
+    let min_d2 = (2.0 * ctx.model.radius).powi(2);
+    ctx.robots
+        .iter()
+        .enumerate()
+        .any(|(j, m)| j != i && (m.x - s.x).powi(2) + (m.y - s.y).powi(2) < min_d2)
 }
 
 /// Not-yet-covered cells visible from pose `end`.

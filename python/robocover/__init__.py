@@ -1,0 +1,52 @@
+"""robocover: multi-robot area coverage with a Rust engine.
+
+>>> import robocover
+>>> env = robocover.parallel_env(scenario="warehouse", n_robots=3)
+>>> obs, infos = env.reset(seed=0)
+>>> obs["robot_0"].shape
+(286,)
+"""
+
+from __future__ import annotations
+
+import gymnasium
+
+from . import _core
+from .errors import ActionError, ConfigError, MapError, RobocoverError, StartError
+from .maps import Map, load_map
+from .parallel import CoverageEnv, env, parallel_env, raw_env
+from .policies import GreedyPolicy, RandomPolicy
+
+__version__ = _core.__version__
+
+
+def scenarios() -> list[str]:
+    """Names of the built-in scenarios."""
+    return list(_core.scenario_names())
+
+
+def scenario_info(name: str) -> dict:
+    """Description, default team size, episode length and start zone of a scenario."""
+    return dict(_core.scenario_info(name))
+
+
+if "robocover/Coverage-v0" not in gymnasium.registry:
+    gymnasium.register(id="robocover/Coverage-v0", entry_point="robocover.gym_env:CoverageGymEnv")
+
+__all__ = [
+    "ActionError",
+    "ConfigError",
+    "CoverageEnv",
+    "GreedyPolicy",
+    "Map",
+    "MapError",
+    "RandomPolicy",
+    "RobocoverError",
+    "StartError",
+    "env",
+    "load_map",
+    "parallel_env",
+    "raw_env",
+    "scenario_info",
+    "scenarios",
+]

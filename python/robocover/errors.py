@@ -1,0 +1,25 @@
+"""The exceptions robocover raises.
+
+Each input error is also a ``ValueError``, so code that catches the builtin
+keeps working; ``RobocoverError`` catches them all.
+"""
+
+
+class RobocoverError(Exception):
+    """Base class of robocover's errors."""
+
+
+class MapError(RobocoverError, ValueError):
+    """A malformed map or map file (shape, dtype, values, thresholds)."""
+
+
+class ConfigError(RobocoverError, ValueError):
+    """A configuration value out of its domain, or an unknown key."""
+
+
+class StartError(RobocoverError, ValueError):
+    """Start poses that cannot hold: in an obstacle, off the map, overlapping."""
+
+
+class ActionError(RobocoverError, ValueError):
+    """An action outside the action space, for an unknown agent, or of a wrong type."""

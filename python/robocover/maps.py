@@ -1,0 +1,100 @@
+"""Maps: loading them from files and accepting them in any form a user has.
+
+A map is an occupancy grid (uint8, rows x cols, row 0 = lowest y; 0 free,
+1 occupied, 255 unknown) with a resolution in metres per cell and an origin
+(x, y, yaw) for its lower-left corner.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Union
+
+import numpy as np
+
+from . import _core
+from .errors import MapError
+
+Map = _core.Map
+
+MapLike = Union[str, os.PathLike, np.ndarray, Map]
+
+_CELL_VALUES = (0, 1, 255)
+
+
+def grid_from_array(array: object) -> np.ndarray:
+    """Checks a 2-D array of 0/1/255 values and returns it as C-contiguous uint8."""
+    a = np.asarray(array)
+    if a.dtype == object or a.dtype.kind not in "biuf":
+        raise MapError(f"map array must hold numbers (0, 1, 255), got dtype {a.dtype}")
+    if a.ndim != 2:
+        raise MapError(f"map array must be 2-D (rows, cols), got shape {a.shape}")
+    if a.size == 0:
+        raise MapError(f"map array is empty (shape {a.shape})")
+    if a.dtype.kind == "f":
+        if np.isnan(a).any():
+            raise MapError("map array contains NaN; cells must be 0 (free), 1 (occupied) or 255 (unknown)")
+        if not np.isfinite(a).all():
+            raise MapError("map array contains infinite values")
+    bad = ~np.isin(a, _CELL_VALUES)
+    if bad.any():
+        r, c = np.argwhere(bad)[0]
+        raise MapError(
+            f"map cell (row {r}, col {c}) has value {a[r, c].item()!r}; "
+            "expected 0 (free), 1 (occupied) or 255 (unknown)"
+        )
+    return np.ascontiguousarray(a, dtype=np.uint8)
+
+
+def load_map(
+    path: Union[str, os.PathLike],
+    *,
+    resolution: float | None = None,
+    origin: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    negate: bool = False,
+    occupied_thresh: float = 0.65,
+    free_thresh: float = 0.196,
+) -> Map:
+    """Loads a map from a ROS map_server YAML file, a PNG/PGM image or a .npy array.
+
+    For a YAML file the image, resolution, origin and thresholds come from the
+    file; for an image they come from the keyword arguments (map_server's
+    defaults); a .npy file holds the grid itself (row 0 = lowest y).
+    ``resolution`` given with a YAML file coarsens the map to that resolution
+    (a whole multiple of the file's), which fine 0.05 m scans need before the
+    LiDAR tables fit in memory.
+    """
+    p = Path(path)
+    suffix = p.suffix.lower()
+    if suffix in (".yaml", ".yml"):
+        m = _core.load_ros_yaml(p)
+        return m if resolution is None else m.coarsen(resolution)
+    if suffix in (".png", ".pgm"):
+        return _core.load_image(
+            p,
+            resolution=0.5 if resolution is None else resolution,
+            origin=origin,
+            negate=negate,
+            occupied_thresh=occupied_thresh,
+            free_thresh=free_thresh,
+        )
+    if suffix == ".npy":
+        if not p.exists():
+            raise FileNotFoundError(f"{p}: no such file")
+        grid = grid_from_array(np.load(p, allow_pickle=False))
+        return Map(grid, 0.5 if resolution is None else resolution, origin)
+    raise MapError(f"{p}: unknown map file type {suffix!r}; expected .yaml, .yml, .png, .pgm or .npy")
+
+
+def as_map(value: MapLike | None) -> Map | None:
+    """Accepts a path, a 2-D array of 0/1/255 or a Map (None passes through)."""
+    if value is None or isinstance(value, Map):
+        return value
+    if isinstance(value, (str, os.PathLike)):
+        return load_map(value)
+    if isinstance(value, (np.ndarray, list, tuple)):
+        return Map(grid_from_array(value), 0.5, (0.0, 0.0, 0.0))
+    raise MapError(
+        f"map must be a path, a 2-D array of 0/1/255 or a robocover.Map, got {type(value).__name__}"
+    )

@@ -1,0 +1,280 @@
+"""The PettingZoo environment: one agent per robot, all acting at once."""
+
+from __future__ import annotations
+
+import numbers
+from typing import Any, Sequence
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+from pettingzoo.utils.conversions import parallel_to_aec, parallel_to_aec_wrapper
+
+from . import _core
+from .errors import ActionError, ConfigError
+from .maps import MapLike
+from .world import check_seed, make_core, split_obs_mode
+
+RENDER_MODES = ["ansi"]
+
+
+class CoverageEnv(ParallelEnv):
+    """Multi-robot area coverage: N differential-drive robots with LiDARs
+    must see every coverable cell of a map at least k times.
+
+    ==================== =====================================================
+    Agents               ``robot_0`` ... ``robot_{N-1}`` (N = ``n_robots``,
+                         1 to 64; scenario default 3)
+    Action space         ``Discrete(3)``: the robot's three best-scored
+                         feasible candidate trajectories for the next second
+                         (``Discrete(15)``, every candidate, with
+                         ``action_set="raw"``)
+    Observation space    ``Box(0, 1, (256 + 5N + 15,), float32)``; 286 for
+                         N = 3. With ``obs_mode="dict"``:
+                         ``{"observation": Box, "action_mask": Box(0, 1,
+                         (3,), int8)}``
+    State space          the same Box, robot 0 first (``state()``)
+    Reward               team reward, the same for every agent:
+                         ``100 * (CPR_t - CPR_{t-1}) - 0.1 - 1.0 * contacts``
+                         (weights ``reward_coverage``, ``time_penalty``,
+                         ``contact_penalty``)
+    Termination          CPR >= ``target`` (default 1.0): every agent
+    Truncation           ``max_cycles`` steps (scenario default): every agent
+    Import               ``robocover.parallel_env(...)``
+    ==================== =====================================================
+
+    **Observation** (per agent, float32, every entry in [0, 1]):
+
+    ================ ==========================================================
+    slice            content
+    ================ ==========================================================
+    ``0:256``        16 x 16 coverage heatmap over the map, row-major from the
+                     lower-left block: mean over the block's coverable cells of
+                     ``min(count, 5) / 5``; 1.0 for a block without coverable
+                     cells
+    ``256:256+5N``   robot poses, this agent's first, the others in index
+                     order: ``(x - ox) / width``, ``(y - oy) / height``,
+                     ``theta mod 2pi / 2pi``, ``v / v_max``,
+                     ``(omega + omega_max) / (2 omega_max)``
+    last 15          up to 5 uncovered components (4-connected coverable
+                     cells seen fewer than k times, area > 2 m^2), largest
+                     first: centroid x and y over the map size, major-axis
+                     angle mod pi / pi; zeros where absent
+    ================ ==========================================================
+
+    **Actions.** Each robot has 15 candidates (five forward speeds, five
+    turn rates in place with 7 = hold, five arcs). A candidate is feasible
+    when it stays on the map and clear of obstacles at every sub-step, is
+    reachable within the acceleration limits and, with ``comm_range`` set,
+    ends within radio reach of a teammate. Feasible candidates are scored by
+    the not-yet-covered cells visible from their end pose per unit cost and
+    sorted; action i is the i-th best. ``infos[agent]["action_mask"]``
+    (int8, 1 = legal) marks the legal ones; action 0 is always legal (hold
+    when nothing is feasible). A masked action runs as hold and sets
+    ``infos[agent]["masked_action"]``; an index outside the space, an
+    unknown agent or a non-integer action raises ``ActionError`` (a
+    ``ValueError``).
+
+    **Info** per agent: ``action_mask``, ``masked_action``,
+    ``reward_coverage``, ``reward_time``, ``reward_contact``, ``contacts``
+    (robot pairs in contact this step), ``cpr``.
+
+    **Arguments.** ``scenario`` (see ``robocover.scenarios()``), ``n_robots``,
+    ``render_mode`` (``"ansi"``), ``max_cycles``, ``map`` (a path to a ROS
+    YAML, PNG/PGM or .npy file, a 2-D array of 0/1/255, or a
+    ``robocover.Map``; replaces the scenario's map), ``starts`` (``[(x, y,
+    theta), ...]`` in metres; otherwise drawn in the scenario's start zone
+    at every reset) and engine keys: ``sensor`` ("lidar" | "footprint"),
+    ``sensor_range`` (10.0 m), ``fov_deg`` (270), ``k`` (2), ``target``
+    (1.0), ``robot_radius`` (0.25 m), ``v_max`` (0.7), ``omega_max`` (0.8),
+    ``accel_table``, ``decel``, ``alpha``, ``dt`` (1.0 s), ``substeps``
+    (10), ``comm_range`` (None), ``comm_wall_loss_db``, ``obs_mode``
+    ("vector" | "dict"), ``action_set`` ("top3" | "raw"),
+    ``reward_coverage``, ``time_penalty``, ``contact_penalty``,
+    ``cost_length``, ``cost_turn``.
+    """
+
+    metadata = {
+        "name": "robocover_coverage_v0",
+        "render_modes": RENDER_MODES,
+        "is_parallelizable": True,
+        "render_fps": 5,
+    }
+
+    def __init__(
+        self,
+        scenario: str = "warehouse",
+        n_robots: int | None = None,
+        render_mode: str | None = None,
+        max_cycles: int | None = None,
+        map: MapLike | None = None,
+        starts: Sequence[Sequence[float]] | None = None,
+        **config: Any,
+    ) -> None:
+        if render_mode is not None and render_mode not in RENDER_MODES:
+            raise ConfigError(f"render_mode must be None or one of {RENDER_MODES}, got {render_mode!r}")
+        self.render_mode = render_mode
+        self.obs_mode = split_obs_mode(config)
+        self._core = make_core(scenario, n_robots, map, starts, max_cycles, config)
+        n = self._core.n_robots
+        self.possible_agents = [f"robot_{i}" for i in range(n)]
+        self.agents: list[str] = []
+        self._index = {a: i for i, a in enumerate(self.possible_agents)}
+        length, n_actions = self._core.obs_len, self._core.n_actions
+        self._n_actions = n_actions
+
+        def obs_space() -> spaces.Space:
+            vector = spaces.Box(0.0, 1.0, (length,), np.float32)
+            if self.obs_mode == "vector":
+                return vector
+            return spaces.Dict({"observation": vector, "action_mask": spaces.Box(0, 1, (n_actions,), np.int8)})
+
+        self.observation_spaces = {a: obs_space() for a in self.possible_agents}
+        self.action_spaces = {a: spaces.Discrete(n_actions) for a in self.possible_agents}
+        self.state_space = spaces.Box(0.0, 1.0, (length,), np.float32)
+        self._masks = np.ones((n, n_actions), np.int8)
+
+    def observation_space(self, agent: str) -> spaces.Space:
+        return self.observation_spaces[agent]
+
+    def action_space(self, agent: str) -> spaces.Space:
+        return self.action_spaces[agent]
+
+    @property
+    def max_cycles(self) -> int:
+        return self._core.max_cycles
+
+    @max_cycles.setter
+    def max_cycles(self, value: int) -> None:
+        if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+            raise ConfigError(f"max_cycles must be an integer, got {value!r}")
+        self._core.max_cycles = int(value)
+
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        obs, masks = self._core.reset(check_seed(seed))
+        self.agents = self.possible_agents[:]
+        self._masks = masks
+        cpr = self._core.cpr
+        infos = {
+            a: {"action_mask": masks[i], "masked_action": False, "contacts": 0, "cpr": cpr}
+            for i, a in enumerate(self.agents)
+        }
+        return self._observations(obs, masks), infos
+
+    def step(self, actions: dict[str, Any]):
+        if not self.agents:
+            raise ActionError("the episode is over (every agent is done); call reset()")
+        obs, masks, (reward, r_cov, r_time, r_contact), contacts, masked, terminated, truncated = self._core.step(
+            self._joint_action(actions)
+        )
+        self._masks = masks
+        agents = self.agents
+        cpr = self._core.cpr
+        observations = self._observations(obs, masks)
+        rewards = dict.fromkeys(agents, reward)
+        terminations = dict.fromkeys(agents, terminated)
+        truncations = dict.fromkeys(agents, truncated)
+        infos = {
+            a: {
+                "action_mask": masks[i],
+                "masked_action": bool(masked >> i & 1),
+                "reward_coverage": r_cov,
+                "reward_time": r_time,
+                "reward_contact": r_contact,
+                "contacts": contacts,
+                "cpr": cpr,
+            }
+            for i, a in enumerate(agents)
+        }
+        if terminated or truncated:
+            self.agents = []
+        return observations, rewards, terminations, truncations, infos
+
+    def _joint_action(self, actions: dict[str, Any]) -> list[int]:
+        if not isinstance(actions, dict):
+            raise ActionError(f"actions must be a dict {{agent: int}}, got {type(actions).__name__}")
+        try:
+            joint = [actions[a] for a in self.agents]
+        except KeyError:
+            missing = [a for a in self.agents if a not in actions]
+            raise ActionError(f"no action for {missing}; expected one per agent in env.agents") from None
+        if len(actions) != len(joint):
+            unknown = [a for a in actions if a not in self._index]
+            raise ActionError(f"unknown agents {unknown}; expected names among {self.possible_agents}")
+        for i, a in enumerate(joint):
+            if type(a) is not int and not isinstance(a, np.integer):
+                if isinstance(a, np.ndarray) and a.shape == () and a.dtype.kind in "iu":
+                    joint[i] = int(a)
+                    continue
+                raise ActionError(
+                    f"{self.agents[i]}: action must be an integer in [0, {self._n_actions}), "
+                    f"got {a!r} ({type(a).__name__})"
+                )
+        return joint
+
+    def _observations(self, obs: np.ndarray, masks: np.ndarray) -> dict[str, Any]:
+        if self.obs_mode == "vector":
+            return {a: obs[i] for i, a in enumerate(self.agents)}
+        return {a: {"observation": obs[i], "action_mask": masks[i]} for i, a in enumerate(self.agents)}
+
+    def state(self) -> np.ndarray:
+        return self._core.state()
+
+    def render(self):
+        if self.render_mode is None:
+            gymnasium.logger.warn("render() called without a render_mode; pass render_mode='ansi'")
+            return None
+        return self._core.render_ansi()
+
+    def close(self) -> None:
+        pass
+
+    # What the world knows, for policies, metrics and pictures.
+
+    def metrics(self) -> dict[str, Any]:
+        """The metrics of the episode so far (see the docs' metric table)."""
+        return self._core.metrics()
+
+    def counts(self) -> np.ndarray:
+        """Detection counts, uint8, map shape (row 0 = lowest y)."""
+        return self._core.counts()
+
+    def coverable(self) -> np.ndarray:
+        """Coverable cells, bool, map shape."""
+        return self._core.coverable()
+
+    def poses(self) -> np.ndarray:
+        """(N, 5) float64: x, y, theta, v, omega of every robot."""
+        return self._core.poses()
+
+    def action_masks(self) -> np.ndarray:
+        """(N, actions) int8: the current legal actions, robot 0 first."""
+        return self._masks
+
+    @property
+    def map(self) -> _core.Map:
+        return self._core.map
+
+
+def parallel_env(
+    scenario: str = "warehouse",
+    n_robots: int | None = None,
+    render_mode: str | None = None,
+    max_cycles: int | None = None,
+    map: MapLike | None = None,
+    starts: Sequence[Sequence[float]] | None = None,
+    **config: Any,
+) -> CoverageEnv:
+    """The coverage environment as a PettingZoo ``ParallelEnv`` (see :class:`CoverageEnv`)."""
+    return CoverageEnv(scenario, n_robots, render_mode, max_cycles, map, starts, **config)
+
+
+def raw_env(**kwargs: Any) -> parallel_to_aec_wrapper:
+    """The AEC version without PettingZoo's order-enforcing wrapper."""
+    return parallel_to_aec_wrapper(parallel_env(**kwargs))
+
+
+def env(**kwargs: Any):
+    """The AEC version: robots act one after another, the step runs when all have."""
+    return parallel_to_aec(parallel_env(**kwargs))

@@ -1,0 +1,82 @@
+"""Building the engine behind every environment class, with the argument
+checks they share."""
+
+from __future__ import annotations
+
+import numbers
+from typing import Any, Sequence
+
+import numpy as np
+
+from . import _core
+from .errors import ConfigError, StartError
+from .maps import MapLike, as_map
+
+OBS_MODES = ("vector", "dict")
+
+_SEED_LIMIT = 2**64
+
+
+def check_seed(seed: Any) -> int | None:
+    """A seed is None or an integer in [0, 2**64)."""
+    if seed is None:
+        return None
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral):
+        raise ConfigError(f"seed must be an integer or None, got {seed!r}")
+    if not 0 <= int(seed) < _SEED_LIMIT:
+        raise ConfigError(f"seed must be in [0, 2**64), got {seed}")
+    return int(seed)
+
+
+def fresh_seed() -> int:
+    """A seed from the operating system, for envs nobody seeded."""
+    return int(np.random.SeedSequence().generate_state(1, np.uint64)[0])
+
+
+def check_starts(starts: Sequence[Sequence[float]] | None) -> list[tuple[float, float, float]] | None:
+    if starts is None:
+        return None
+    try:
+        poses = [tuple(float(v) for v in pose) for pose in starts]
+    except (TypeError, ValueError):
+        raise StartError(f"starts must be a list of (x, y, theta) in metres and radians, got {starts!r}") from None
+    for i, pose in enumerate(poses):
+        if len(pose) != 3:
+            raise StartError(f"start {i} must be (x, y, theta), got {starts[i]!r}")
+    if not poses:
+        raise StartError("starts must hold at least one (x, y, theta) pose")
+    return poses  # type: ignore[return-value]
+
+
+def make_core(
+    scenario: str | None,
+    n_robots: int | None,
+    map: MapLike | None,
+    starts: Sequence[Sequence[float]] | None,
+    max_cycles: int | None,
+    config: dict[str, Any],
+) -> _core.CoreEnv:
+    """The engine for the given arguments; ``config`` holds only engine keys."""
+    if scenario is not None and not isinstance(scenario, str):
+        raise ConfigError(f"scenario must be a name (one of {', '.join(_core.scenario_names())}), got {scenario!r}")
+    if n_robots is not None and (isinstance(n_robots, bool) or not isinstance(n_robots, numbers.Integral)):
+        raise StartError(f"n_robots must be an integer, got {n_robots!r}")
+    if max_cycles is not None and (isinstance(max_cycles, bool) or not isinstance(max_cycles, numbers.Integral)):
+        raise ConfigError(f"max_cycles must be an integer or None, got {max_cycles!r}")
+    return _core.CoreEnv(
+        scenario=scenario,
+        map=as_map(map),
+        n_robots=None if n_robots is None else int(n_robots),
+        starts=check_starts(starts),
+        seed=fresh_seed(),
+        max_cycles=None if max_cycles is None else int(max_cycles),
+        **config,
+    )
+
+
+def split_obs_mode(config: dict[str, Any]) -> str:
+    """Removes and checks the Python-side ``obs_mode`` key."""
+    mode = config.pop("obs_mode", "vector")
+    if mode not in OBS_MODES:
+        raise ConfigError(f"obs_mode must be one of {OBS_MODES}, got {mode!r}")
+    return mode

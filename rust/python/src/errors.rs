@@ -1,0 +1,42 @@
+//! The one place where core errors become Python exceptions.
+//!
+//! The classes live in `robocover.errors` (Python), so that each can
+//! derive from both `RobocoverError` and `ValueError`; this module only
+//! decides which class a core error becomes.
+
+use pyo3::exceptions::{PyFileNotFoundError, PyOSError};
+use pyo3::prelude::*;
+use pyo3::types::PyType;
+use robocover_core::Error;
+
+fn class<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyType>> {
+    Ok(py.import("robocover.errors")?.getattr(name)?.cast_into::<PyType>()?)
+}
+
+/// Converts a core error into its Python exception.
+pub fn to_py(py: Python<'_>, err: Error) -> PyErr {
+    let msg = err.to_string();
+    let name = match err {
+        Error::Map(_) => "MapError",
+        Error::Config(_) => "ConfigError",
+        Error::Start(_) => "StartError",
+        Error::Action(_) => "ActionError",
+        Error::Io { not_found: true, .. } => return PyFileNotFoundError::new_err(msg),
+        Error::Io { .. } => return PyOSError::new_err(msg),
+    };
+    match class(py, name) {
+        Ok(ty) => PyErr::from_type(ty, msg),
+        Err(import_failed) => import_failed,
+    }
+}
+
+/// `?`-friendly conversion of core results.
+pub trait OrRaise<T> {
+    fn or_raise(self, py: Python<'_>) -> PyResult<T>;
+}
+
+impl<T> OrRaise<T> for robocover_core::Result<T> {
+    fn or_raise(self, py: Python<'_>) -> PyResult<T> {
+        self.map_err(|e| to_py(py, e))
+    }
+}

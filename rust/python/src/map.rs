@@ -1,0 +1,153 @@
+//! Maps, map files and scenarios.
+
+use std::path::PathBuf;
+
+use numpy::{PyArray2, PyArrayMethods, PyReadonlyArray2};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use robocover_core::mapio::{self, ImageParams};
+use robocover_core::{scenario, Map};
+
+use crate::errors::OrRaise;
+
+/// An occupancy grid: `grid` (uint8, rows x cols, row 0 = lowest y; 0
+/// free, 1 occupied, 255 unknown), `resolution` (m per cell) and `origin`
+/// (x, y, yaw of the lower-left corner).
+#[pyclass(frozen, name = "Map", module = "robocover._core")]
+pub struct PyMap {
+    pub inner: Map,
+}
+
+#[pymethods]
+impl PyMap {
+    #[new]
+    #[pyo3(signature = (grid, resolution=0.5, origin=(0.0, 0.0, 0.0)))]
+    fn new(py: Python<'_>, grid: PyReadonlyArray2<'_, u8>, resolution: f64, origin: (f64, f64, f64)) -> PyResult<Self> {
+        let view = grid.as_array();
+        let (rows, cols) = view.dim();
+        let cells: Vec<u8> = view.iter().copied().collect();
+        let inner = Map::new(rows, cols, cells, resolution, [origin.0, origin.1, origin.2]).or_raise(py)?;
+        Ok(PyMap { inner })
+    }
+
+    /// The cells as a new uint8 array (rows x cols, row 0 = lowest y).
+    #[getter]
+    fn grid<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<u8>>> {
+        let m = &self.inner;
+        let arr = numpy::PyArray1::from_slice(py, m.grid()).reshape([m.rows(), m.cols()])?;
+        Ok(arr)
+    }
+
+    #[getter]
+    fn resolution(&self) -> f64 {
+        self.inner.resolution()
+    }
+
+    #[getter]
+    fn origin(&self) -> (f64, f64, f64) {
+        let o = self.inner.origin();
+        (o[0], o[1], o[2])
+    }
+
+    /// (rows, cols).
+    #[getter]
+    fn shape(&self) -> (usize, usize) {
+        (self.inner.rows(), self.inner.cols())
+    }
+
+    /// Extent along x, metres.
+    #[getter]
+    fn width(&self) -> f64 {
+        self.inner.width()
+    }
+
+    /// Extent along y, metres.
+    #[getter]
+    fn height(&self) -> f64 {
+        self.inner.height()
+    }
+
+    /// A copy at a coarser resolution (a whole multiple of this one):
+    /// occupied where any cell is, unknown where most cells are.
+    fn coarsen(&self, py: Python<'_>, resolution: f64) -> PyResult<PyMap> {
+        Ok(PyMap {
+            inner: self.inner.coarsen(resolution).or_raise(py)?,
+        })
+    }
+
+    fn __repr__(&self) -> String {
+        let m = &self.inner;
+        format!(
+            "Map({} x {} cells, {} m/cell, {} m x {} m, origin {:?})",
+            m.rows(),
+            m.cols(),
+            m.resolution(),
+            m.width(),
+            m.height(),
+            m.origin()
+        )
+    }
+
+    fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
+        other.cast::<PyMap>().is_ok_and(|o| o.get().inner == self.inner)
+    }
+}
+
+/// Loads a PGM or PNG occupancy image with map_server's trinary rule.
+#[pyfunction]
+#[pyo3(signature = (path, resolution=0.5, origin=(0.0, 0.0, 0.0), negate=false, occupied_thresh=0.65, free_thresh=0.196))]
+pub fn load_image(
+    py: Python<'_>,
+    path: PathBuf,
+    resolution: f64,
+    origin: (f64, f64, f64),
+    negate: bool,
+    occupied_thresh: f64,
+    free_thresh: f64,
+) -> PyResult<PyMap> {
+    let params = ImageParams {
+        resolution,
+        origin: [origin.0, origin.1, origin.2],
+        negate,
+        occupied_thresh,
+        free_thresh,
+    };
+    let inner = py.detach(|| mapio::load_image(&path, &params)).or_raise(py)?;
+    Ok(PyMap { inner })
+}
+
+/// Loads a ROS map_server YAML file and its image.
+#[pyfunction]
+pub fn load_ros_yaml(py: Python<'_>, path: PathBuf) -> PyResult<PyMap> {
+    let inner = py.detach(|| mapio::load_ros_yaml(&path)).or_raise(py)?;
+    Ok(PyMap { inner })
+}
+
+/// The map of a built-in scenario (`seed` matters for procedural ones).
+#[pyfunction]
+#[pyo3(signature = (name, seed=0))]
+pub fn scenario_map(py: Python<'_>, name: &str, seed: u64) -> PyResult<PyMap> {
+    Ok(PyMap {
+        inner: scenario::build_map(name, seed).or_raise(py)?,
+    })
+}
+
+#[pyfunction]
+pub fn scenario_names() -> Vec<&'static str> {
+    scenario::names()
+}
+
+/// A scenario's description, team size, episode length and start zone.
+#[pyfunction]
+pub fn scenario_info<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyDict>> {
+    let s = scenario::get(name).or_raise(py)?;
+    let d = PyDict::new(py);
+    d.set_item("name", s.name)?;
+    d.set_item("description", s.description)?;
+    d.set_item("default_robots", s.default_robots)?;
+    d.set_item("max_cycles", s.max_cycles)?;
+    let z = s.start_zone;
+    d.set_item("start_zone", (z.x0, z.y0, z.x1, z.y1))?;
+    d.set_item("procedural", s.procedural)?;
+    Ok(d)
+}

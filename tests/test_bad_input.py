@@ -1,0 +1,184 @@
+"""Every malformed input is a ValueError (a robocover error) that names the problem."""
+
+import math
+
+import numpy as np
+import pytest
+
+import robocover
+from robocover import ActionError, ConfigError, MapError, StartError
+
+
+def room(rows=12, cols=12):
+    g = np.zeros((rows, cols), np.uint8)
+    g[0, :] = g[-1, :] = g[:, 0] = g[:, -1] = 1
+    return g
+
+
+@pytest.mark.parametrize(
+    "grid, message",
+    [
+        (np.full((6, 6), np.nan), "NaN"),
+        (np.array([["a", "b"], ["c", "d"]]), "dtype"),
+        (np.zeros((2, 3), complex), "dtype"),
+        (np.zeros(10, np.uint8), "2-D"),
+        (np.zeros((3, 3, 3), np.uint8), "2-D"),
+        (np.zeros((0, 4), np.uint8), "empty"),
+        (np.ones((5, 5), np.uint8), "no free cell"),
+        (np.full((5, 5), 255, np.uint8), "no free cell"),
+        (np.array([[0, 0], [7, 0]]), "value 7"),
+        (np.array([[0.0, 0.5], [1.0, 0.0]]), "value 0.5"),
+        (np.array([[0, -1], [0, 0]]), "value -1"),
+    ],
+)
+def test_malformed_maps(grid, message):
+    with pytest.raises(MapError, match=message):
+        robocover.parallel_env(map=grid)
+
+
+def test_map_errors_are_value_errors():
+    assert issubclass(MapError, ValueError) and issubclass(MapError, robocover.RobocoverError)
+    with pytest.raises(ValueError):
+        robocover.Map(np.zeros((2, 2), np.uint8), resolution=-1.0)
+    with pytest.raises(ValueError, match="resolution"):
+        robocover.Map(np.zeros((2, 2), np.uint8), resolution=float("nan"))
+    with pytest.raises(ValueError, match="yaw"):
+        robocover.Map(np.zeros((2, 2), np.uint8), origin=(0.0, 0.0, 0.5))
+
+
+def test_bad_map_files(tmp_path):
+    with pytest.raises(FileNotFoundError):
+        robocover.load_map(tmp_path / "missing.yaml")
+    with pytest.raises(FileNotFoundError):
+        robocover.parallel_env(map=tmp_path / "missing.npy")
+    (tmp_path / "bad.yaml").write_text("image: nothing.pgm\norigin: [0, 0, 0]\n")
+    with pytest.raises(MapError, match="resolution"):
+        robocover.load_map(tmp_path / "bad.yaml")
+    (tmp_path / "junk.png").write_bytes(b"not an image")
+    with pytest.raises(MapError, match="PGM"):
+        robocover.load_map(tmp_path / "junk.png")
+    with pytest.raises(MapError, match="file type"):
+        robocover.load_map(tmp_path / "map.bmp")
+    (tmp_path / "m.yaml").write_text("image: m.pgm\nresolution: 0.5\norigin: [0, 0, 0]\nmode: scale\n")
+    with pytest.raises(MapError, match="trinary"):
+        robocover.load_map(tmp_path / "m.yaml")
+    with pytest.raises(MapError, match="robocover.Map"):
+        robocover.parallel_env(map=42)
+
+
+@pytest.mark.parametrize(
+    "starts, message",
+    [
+        ([(0.25, 3.0, 0.0)], "inside an obstacle"),
+        ([(3.0, 3.0, 0.0), (30.0, 3.0, 0.0)], "outside the map"),
+        ([(3.0, 3.0, 0.0), (3.2, 3.0, 0.0)], "apart"),
+        ([(math.nan, 3.0, 0.0)], "not finite"),
+        ([(3.0, 3.0)], r"\(x, y, theta\)"),
+        ("nonsense", "starts must be"),
+        ([], "at least one"),
+    ],
+)
+def test_bad_starts(starts, message):
+    with pytest.raises(StartError, match=message):
+        robocover.parallel_env(map=room(), starts=starts)
+
+
+def test_bad_team_sizes():
+    with pytest.raises(StartError, match="n_robots"):
+        robocover.parallel_env(n_robots=0)
+    with pytest.raises(StartError, match="n_robots"):
+        robocover.parallel_env(n_robots=65)
+    with pytest.raises(StartError, match="integer"):
+        robocover.parallel_env(n_robots="3")
+    with pytest.raises(StartError, match="2 start poses"):
+        robocover.parallel_env(n_robots=3, starts=[(3.0, 3.0, 0.0), (5.0, 3.0, 0.0)])
+    with pytest.raises(StartError, match="could not place 40 robots"):
+        robocover.parallel_env(map=room(), n_robots=40)
+
+
+@pytest.mark.parametrize(
+    "config, message",
+    [
+        ({"sensor_range": math.nan}, "sensor_range must be a finite number"),
+        ({"sensor_range": math.inf}, "sensor_range must be a finite number"),
+        ({"robot_radius": -0.1}, "robot_radius must be > 0"),
+        ({"fov_deg": 400.0}, "fov_deg"),
+        ({"k": 0}, r"k must be in \[1, 254\]"),
+        ({"k": "2"}, "k must be an integer"),
+        ({"k": 2.5}, "k must be an integer"),
+        ({"target": 1.5}, "target"),
+        ({"v_max": True}, "v_max must be a number"),
+        ({"dt": 0.0}, "dt must be > 0"),
+        ({"comm_range": -5.0}, "comm_range"),
+        ({"sensor": "sonar"}, "sensor must be"),
+        ({"action_set": "all"}, "action_set"),
+        ({"obs_mode": "image"}, "obs_mode"),
+        ({"accel_table": [(0.5, 1.0), (0.2, 1.0)]}, "increasing"),
+        ({"max_cycles": 0}, "max_cycles"),
+        ({"max_cycles": 2.0}, "max_cycles must be an integer"),
+        ({"time_penalty": math.nan}, "time_penalty"),
+        ({"no_such_key": 1}, "unknown config key 'no_such_key'|unknown config key \"no_such_key\""),
+        ({"scenario": "moon"}, "unknown scenario"),
+        ({"render_mode": "rgb"}, "render_mode"),
+    ],
+)
+def test_bad_config(config, message):
+    with pytest.raises(ConfigError, match=message):
+        robocover.parallel_env(**config)
+
+
+def test_bad_seeds():
+    env = robocover.parallel_env()
+    with pytest.raises(ConfigError, match="seed"):
+        env.reset(seed=-1)
+    with pytest.raises(ConfigError, match="seed"):
+        env.reset(seed="1")
+    with pytest.raises(ConfigError, match="seed"):
+        env.reset(seed=2**64)
+
+
+@pytest.mark.parametrize(
+    "actions, message",
+    [
+        ({"robot_0": 0, "robot_1": 0, "robot_2": 3}, r"robot_2: action 3 is outside Discrete\(3\)"),
+        ({"robot_0": -1, "robot_1": 0, "robot_2": 0}, r"robot_0: action -1 is outside Discrete\(3\)"),
+        ({"robot_0": 0, "robot_1": 0, "robot_2": 0, "robot_9": 0}, "unknown agents \\['robot_9'\\]"),
+        ({"robot_0": 0, "robot_1": 0}, "no action for \\['robot_2'\\]"),
+        ({"robot_0": 0.0, "robot_1": 0, "robot_2": 0}, "robot_0: action must be an integer"),
+        ({"robot_0": "0", "robot_1": 0, "robot_2": 0}, "robot_0: action must be an integer"),
+        ({"robot_0": None, "robot_1": 0, "robot_2": 0}, "robot_0: action must be an integer"),
+        ({"robot_0": True, "robot_1": 0, "robot_2": 0}, "robot_0: action must be an integer"),
+        ([0, 0, 0], "must be a dict"),
+    ],
+)
+def test_bad_actions(warehouse, actions, message):
+    with pytest.raises(ActionError, match=message):
+        warehouse.step(actions)
+
+
+def test_numpy_integer_actions_are_accepted(warehouse):
+    warehouse.step({"robot_0": np.int64(1), "robot_1": np.int32(0), "robot_2": np.array(2)})
+
+
+def test_stepping_a_finished_episode(warehouse):
+    warehouse.max_cycles = 1
+    warehouse.step(dict.fromkeys(warehouse.agents, 0))
+    assert warehouse.agents == []
+    with pytest.raises(ActionError, match="reset"):
+        warehouse.step({})
+
+
+def test_masked_action_runs_as_hold_and_is_flagged():
+    # Facing the west wall 0.75 m away: a forward move of 0.3 m or more would hit it.
+    env = robocover.parallel_env(map=room(), starts=[(1.0, 3.0, math.pi)], action_set="raw")
+    _, infos = env.reset(seed=0)
+    mask = infos["robot_0"]["action_mask"]
+    assert mask[0] == 0 and mask[7] == 1
+    before = env.poses().copy()
+    _, _, _, _, infos = env.step({"robot_0": 0})
+    assert infos["robot_0"]["masked_action"] is True
+    assert np.array_equal(env.poses(), before), "hold keeps the robot where it was"
+    assert env.metrics()["masked_actions"] == 1
+    _, _, _, _, infos = env.step({"robot_0": 9})
+    assert infos["robot_0"]["masked_action"] is False
+    assert env.poses()[0, 2] != before[0, 2], "turning in place changes the heading"

@@ -1,0 +1,44 @@
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import robocover  # noqa: F401  (registers robocover/Coverage-v0)
+
+
+def test_registered_env_passes_the_checker():
+    env = gymnasium.make("robocover/Coverage-v0", scenario="warehouse", n_robots=3)
+    check_env(env.unwrapped, skip_render_check=True)
+
+
+@pytest.mark.parametrize("obs_mode", ["vector", "dict"])
+def test_spaces_and_a_short_episode(obs_mode):
+    env = gymnasium.make("robocover/Coverage-v0", scenario="open", n_robots=4, obs_mode=obs_mode, max_cycles=20)
+    assert env.action_space == gymnasium.spaces.MultiDiscrete([3] * 4)
+    obs, info = env.reset(seed=5)
+    assert env.observation_space.contains(obs)
+    assert info["action_mask"].shape == (4, 3)
+    steps = 0
+    while True:
+        obs, reward, terminated, truncated, info = env.step(np.zeros(4, dtype=np.int64))
+        steps += 1
+        assert env.observation_space.contains(obs)
+        assert isinstance(reward, float)
+        if terminated or truncated:
+            break
+    assert steps <= 20
+
+
+def test_check_env_with_dict_observations():
+    check_env(gymnasium.make("robocover/Coverage-v0", obs_mode="dict").unwrapped, skip_render_check=True)
+
+
+def test_bad_joint_actions_are_rejected():
+    env = gymnasium.make("robocover/Coverage-v0").unwrapped
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="3 integers"):
+        env.step([0, 0])
+    with pytest.raises(ValueError, match="3 integers"):
+        env.step(np.array([0.0, 1.0, 0.0]))
+    with pytest.raises(ValueError, match="outside Discrete"):
+        env.step([0, 0, 3])

@@ -1,0 +1,107 @@
+import struct
+import zlib
+
+import numpy as np
+import pytest
+
+import robocover
+
+
+def write_pgm(path, pixels):
+    h, w = pixels.shape
+    path.write_bytes(b"P5\n# written by the test\n%d %d\n255\n" % (w, h) + pixels.astype(np.uint8).tobytes())
+
+
+def write_png(path, pixels):
+    """A minimal 8-bit greyscale PNG encoder."""
+    h, w = pixels.shape
+    raw = b"".join(b"\x00" + row.astype(np.uint8).tobytes() for row in pixels)
+
+    def chunk(tag, data):
+        return struct.pack(">I", len(data)) + tag + data + struct.pack(">I", zlib.crc32(tag + data) & 0xFFFFFFFF)
+
+    ihdr = struct.pack(">IIBBBBB", w, h, 8, 0, 0, 0, 0)
+    path.write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", zlib.compress(raw)) + chunk(b"IEND", b""))
+
+
+def room_pixels(h=24, w=30):
+    """White floor, black border, a grey unknown patch; image row 0 is the top."""
+    px = np.full((h, w), 254, np.uint8)
+    px[0, :] = px[-1, :] = px[:, 0] = px[:, -1] = 0
+    px[2:5, 20:25] = 205
+    return px
+
+
+def test_ros_yaml_and_pgm(tmp_path):
+    px = room_pixels()
+    write_pgm(tmp_path / "room.pgm", px)
+    (tmp_path / "room.yaml").write_text(
+        "image: room.pgm\nresolution: 0.5\norigin: [-2.0, 1.5, 0.0]\nnegate: 0\n"
+        "occupied_thresh: 0.65\nfree_thresh: 0.196\n"
+    )
+    m = robocover.load_map(tmp_path / "room.yaml")
+    assert m.shape == (24, 30) and m.resolution == 0.5 and m.origin == (-2.0, 1.5, 0.0)
+    g = m.grid
+    assert g.dtype == np.uint8
+    # Image row 0 (top) is the highest y: the map's last row.
+    assert np.array_equal(g, np.flipud(np.where(px == 0, 1, np.where(px == 205, 255, 0))))
+    env = robocover.parallel_env(map=tmp_path / "room.yaml", n_robots=2)
+    obs, _ = env.reset(seed=0)
+    assert obs["robot_0"].shape == (256 + 10 + 15,)
+    x, y = env.poses()[:, 0], env.poses()[:, 1]
+    assert np.all((x > -2.0) & (x < -2.0 + 15.0) & (y > 1.5) & (y < 1.5 + 12.0))
+    assert not env.coverable()[g != 0].any(), "only free cells are coverable"
+
+
+def test_negate_flips_the_shades(tmp_path):
+    px = room_pixels()
+    write_pgm(tmp_path / "neg.pgm", 255 - px)
+    (tmp_path / "neg.yaml").write_text("image: neg.pgm\nresolution: 0.5\norigin: [0, 0, 0]\nnegate: 1\n")
+    plain = tmp_path / "plain.pgm"
+    write_pgm(plain, px)
+    assert robocover.load_map(tmp_path / "neg.yaml") == robocover.load_map(plain)
+
+
+def test_png_and_npy(tmp_path):
+    px = room_pixels()
+    write_png(tmp_path / "room.png", px)
+    write_pgm(tmp_path / "room.pgm", px)
+    assert robocover.load_map(tmp_path / "room.png") == robocover.load_map(tmp_path / "room.pgm")
+    grid = robocover.load_map(tmp_path / "room.png").grid
+    np.save(tmp_path / "room.npy", grid)
+    assert np.array_equal(robocover.load_map(tmp_path / "room.npy").grid, grid)
+
+
+def test_array_maps_and_coarsening():
+    grid = np.zeros((20, 20), np.uint8)
+    grid[0, :] = grid[-1, :] = grid[:, 0] = grid[:, -1] = 1
+    env = robocover.parallel_env(map=grid, n_robots=1)
+    env.reset(seed=0)
+    assert env.map.shape == (20, 20)
+    fine = robocover.Map(np.kron(grid, np.ones((2, 2), np.uint8)), 0.25)
+    assert np.array_equal(fine.coarsen(0.5).grid, grid)
+
+
+def test_fixed_starts_are_kept(tmp_path):
+    env = robocover.parallel_env(starts=[(2.0, 2.0, 0.0), (4.0, 2.0, 1.0)])
+    env.reset(seed=0)
+    p1 = env.poses().copy()
+    env.reset(seed=9)
+    assert np.array_equal(p1, env.poses())
+    assert p1[0, 0] == 2.0 and p1[1, 2] == 1.0
+
+
+def test_scenarios_have_info():
+    for name in robocover.scenarios():
+        info = robocover.scenario_info(name)
+        assert info["default_robots"] >= 1 and info["max_cycles"] > 0
+        x0, y0, x1, y1 = info["start_zone"]
+        assert x1 > x0 and y1 > y0
+    assert robocover.scenario_info("random")["procedural"] is True
+
+
+@pytest.mark.parametrize("n", [1, 16])
+def test_team_sizes(n):
+    env = robocover.parallel_env(scenario="warehouse", n_robots=n)
+    env.reset(seed=0)
+    assert len(env.agents) == n
