@@ -16,8 +16,10 @@
 //! model) the end point in radio contact with at least one teammate.
 //! Teammates move too, so contacts can still happen; joint execution
 //! resolves them.
-//! Feasibility is checked cheapest first; only feasible candidates are
-//! scored. Score = gain / cost, where gain counts the not-yet-covered
+//! Candidates the limits let the robot reach are scored, then checked for
+//! feasibility best first until the action set is full (for `Top3`, until
+//! three are found), so the costly sub-step checks run only where they can
+//! change the answer. Score = gain / cost, where gain counts the not-yet-covered
 //! cells visible from the end pose (line of sight, heading rounded to
 //! 1/32 turn; for the footprint sensor, the disc at the end point) and
 //! cost = 1 + cost_length * path / (v_max dt) + cost_turn * |turn| /
@@ -27,7 +29,7 @@
 use crate::comm;
 use crate::config::{ActionSet, Config, SensorKind};
 use crate::coverage::Coverage;
-use crate::kinematics::{reachable, simulate, State};
+use crate::kinematics::{reachable, simulate, Frame, MotionTable, State};
 use crate::model::MapModel;
 use crate::sensor::{count_in_view, footprint_cells, heading_bin};
 
@@ -64,15 +66,17 @@ pub fn command(i: usize, cfg: &Config) -> (f64, f64) {
     )
 }
 
-/// One robot's candidates after feasibility and scoring.
+/// One robot's candidates after scoring and feasibility.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Ranking {
-    /// Feasible candidates, best first (ties by candidate index).
+    /// Feasible candidates, best first (ties by candidate index). With
+    /// `Top3` only the three best feasible ones are looked for.
     pub order: [u8; N_CANDIDATES],
     pub n_feasible: u8,
-    /// Bit i set when candidate i is feasible.
+    /// Bit i set when candidate i was checked and found feasible.
     pub feasible: u16,
-    /// Score of each candidate (0 where infeasible).
+    /// Score of each candidate the limits let the robot reach; 0 for the
+    /// others and for those checked and found infeasible.
     pub scores: [f32; N_CANDIDATES],
 }
 
@@ -102,62 +106,114 @@ impl Ranking {
 pub struct Context<'a> {
     pub model: &'a MapModel,
     pub cfg: &'a Config,
+    pub motions: &'a MotionTable,
     pub coverage: &'a Coverage,
     pub robots: &'a [State],
 }
 
-/// Checks, scores and orders robot `i`'s candidates. `traj` is scratch.
+/// The table of every candidate's motion under `cfg`.
+pub fn motion_table(cfg: &Config) -> MotionTable {
+    let commands: Vec<_> = (0..N_CANDIDATES).map(|i| command(i, cfg)).collect();
+    MotionTable::new(&commands, &cfg.robot, cfg.dt, cfg.substeps)
+}
+
+/// Writes candidate `cand`'s sub-step states from `start` into `traj`.
+pub fn trajectory(motions: &MotionTable, cfg: &Config, start: &State, cand: usize, traj: &mut Vec<State>) {
+    match motions.row_of(start) {
+        Some(row) => motions.trajectory(&Frame::new(start), row, cand, traj),
+        None => {
+            let (v, w) = command(cand, cfg);
+            simulate(start, v, w, &cfg.robot, cfg.dt, cfg.substeps, traj);
+        }
+    }
+}
+
+/// Scores robot `i`'s candidates, then checks them best first until the
+/// action set is full. `traj` is scratch.
 pub fn rank(ctx: &Context, i: usize, traj: &mut Vec<State>) -> Ranking {
     let (cfg, model) = (ctx.cfg, ctx.model);
     let start = ctx.robots[i];
+    let frame = Frame::new(&start);
+    let row = ctx.motions.row_of(&start);
     let mut ranking = Ranking {
         order: [0; N_CANDIDATES],
         n_feasible: 0,
         feasible: 0,
         scores: [0.0; N_CANDIDATES],
     };
-    let mut n = 0;
+    let mut views: Vec<((usize, usize), usize, f64)> = Vec::with_capacity(N_CANDIDATES);
+    let mut scored = [0u8; N_CANDIDATES];
+    let mut m = 0;
     for cand in 0..N_CANDIDATES {
         let (v, w) = command(cand, cfg);
         if !reachable(&start, v, w, &cfg.robot, cfg.dt) {
             continue;
         }
-        simulate(&start, v, w, &cfg.robot, cfg.dt, cfg.substeps, traj);
-        if traj.iter().any(|s| model.collides(s.x, s.y) || near_teammate(ctx, i, s)) {
-            continue;
-        }
-        let end = traj[traj.len() - 1];
-        if let Some(radio) = &cfg.comm {
-            let linked = ctx.robots.len() == 1
-                || ctx.robots.iter().enumerate().any(|(j, mate)| {
-                    j != i && comm::linked(radio, &model.map, (end.x, end.y), (mate.x, mate.y))
-                });
-            if !linked {
-                continue;
+        let (end, length) = match row {
+            Some(r) => (ctx.motions.end(&frame, r, cand), ctx.motions.length(r, cand)),
+            None => {
+                simulate(&start, v, w, &cfg.robot, cfg.dt, cfg.substeps, traj);
+                (traj[traj.len() - 1], path_length(&start, traj))
             }
-        }
-        let length: f64 = std::iter::once(&start)
-            .chain(traj.iter())
-            .zip(traj.iter())
-            .map(|(a, b)| ((b.x - a.x).powi(2) + (b.y - a.y).powi(2)).sqrt())
-            .sum();
+        };
         let turn = (end.theta - start.theta).abs();
         let cost = 1.0
             + cfg.cost_length * length / (cfg.robot.v_max * cfg.dt)
             + cfg.cost_turn * turn / (cfg.robot.omega_max * cfg.dt);
-        ranking.scores[cand] = (gain(ctx, &end) / cost) as f32;
+        ranking.scores[cand] = (gain(ctx, &end, &mut views) / cost) as f32;
+        scored[m] = cand as u8;
+        m += 1;
+    }
+    let scores = ranking.scores;
+    scored[..m].sort_by(|&a, &b| scores[b as usize].total_cmp(&scores[a as usize]).then(a.cmp(&b)));
+
+    // No step travels farther than v_max * dt: from a start with that much
+    // room, no candidate can reach an obstacle or a teammate.
+    let travel = cfg.robot.v_max * cfg.dt + 1e-9;
+    let open = model.point_clearance(start.x, start.y) - model.radius >= travel;
+    let apart = ctx.robots.iter().enumerate().all(|(j, mate)| {
+        j == i || (mate.x - start.x).hypot(mate.y - start.y) >= 2.0 * model.radius + travel
+    });
+    let wanted = cfg.action_set.size();
+    let mut n = 0;
+    for &cand in &scored[..m] {
+        if n == wanted {
+            break;
+        }
+        let cand = cand as usize;
+        trajectory(ctx.motions, cfg, &start, cand, traj);
+        let blocked = (!open && traj.iter().any(|s| model.collides(s.x, s.y)))
+            || (!apart && traj.iter().any(|s| near_teammate(ctx, i, s)))
+            || !in_radio_contact(ctx, i, &traj[traj.len() - 1]);
+        if blocked {
+            ranking.scores[cand] = 0.0;
+            continue;
+        }
         ranking.feasible |= 1 << cand;
         ranking.order[n] = cand as u8;
         n += 1;
     }
-    let scores = ranking.scores;
-    ranking.order[..n].sort_by(|&a, &b| {
-        scores[b as usize]
-            .total_cmp(&scores[a as usize])
-            .then(a.cmp(&b))
-    });
     ranking.n_feasible = n as u8;
     ranking
+}
+
+fn path_length(start: &State, traj: &[State]) -> f64 {
+    std::iter::once(start)
+        .chain(traj.iter())
+        .zip(traj.iter())
+        .map(|(a, b)| (b.x - a.x).hypot(b.y - a.y))
+        .sum()
+}
+
+/// True without a radio model, alone, or when `end` links to a teammate.
+fn in_radio_contact(ctx: &Context, i: usize, end: &State) -> bool {
+    let Some(radio) = &ctx.cfg.comm else {
+        return true;
+    };
+    ctx.robots.len() == 1
+        || ctx.robots.iter().enumerate().any(|(j, mate)| {
+            j != i && comm::linked(radio, &ctx.model.map, (end.x, end.y), (mate.x, mate.y))
+        })
 }
 
 /// True when `s` puts robot `i` closer than two radii to a teammate.
@@ -169,8 +225,10 @@ fn near_teammate(ctx: &Context, i: usize, s: &State) -> bool {
         .any(|(j, m)| j != i && (m.x - s.x).powi(2) + (m.y - s.y).powi(2) < min_d2)
 }
 
-/// Not-yet-covered cells visible from pose `end`.
-fn gain(ctx: &Context, end: &State) -> f64 {
+/// Not-yet-covered cells visible from pose `end`. Candidates often end in
+/// the same cell and heading bin, so views already counted are looked up
+/// in `views`.
+fn gain(ctx: &Context, end: &State, views: &mut Vec<((usize, usize), usize, f64)>) -> f64 {
     let model = ctx.model;
     let map = &model.map;
     let uncovered = ctx.coverage.uncovered();
@@ -179,9 +237,15 @@ fn gain(ctx: &Context, end: &State) -> f64 {
             let Some((r, c)) = map.cell_of(end.x, end.y) else {
                 return 0.0;
             };
-            vis.window(map.cols(), r, c).map_or(0.0, |w| {
-                count_in_view(&model.geometry, w, heading_bin(end.theta), r, c, uncovered) as f64
-            })
+            let bin = heading_bin(end.theta);
+            if let Some(&(_, _, g)) = views.iter().find(|v| v.0 == (r, c) && v.1 == bin) {
+                return g;
+            }
+            let g = vis.window(map.cols(), r, c).map_or(0.0, |w| {
+                count_in_view(&model.geometry, w, bin, r, c, uncovered) as f64
+            });
+            views.push(((r, c), bin, g));
+            g
         }
         _ => {
             let mut n = 0;

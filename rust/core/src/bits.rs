@@ -45,6 +45,10 @@ impl GridBits {
         &self.words
     }
 
+    pub fn words_mut(&mut self) -> &mut [u64] {
+        &mut self.words
+    }
+
     pub fn row(&self, r: usize) -> &[u64] {
         &self.words[r * self.wpr..(r + 1) * self.wpr]
     }

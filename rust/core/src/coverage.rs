@@ -101,23 +101,39 @@ impl Coverage {
     /// Adds one detection to every cell of `seen`.
     pub fn add(&mut self, model: &MapModel, seen: &GridBits) {
         let cols = model.map.cols();
-        seen.for_each(|r, c| {
-            let i = r * cols + c;
-            let old = self.counts[i];
-            self.counts[i] = old.saturating_add(1);
-            if self.coverable.get(r, c) {
-                if old == 0 {
-                    self.n_seen += 1;
-                }
-                if old + 1 == self.k {
-                    self.n_covered += 1;
-                    self.uncovered.clear(r, c);
-                }
+        let wpr = seen.words_per_row();
+        let coverable = self.coverable.words();
+        for (w, (&bits, &cov)) in seen.words().iter().zip(coverable).enumerate() {
+            if bits == 0 {
+                continue;
+            }
+            let base = (w / wpr) * cols + (w % wpr) * 64;
+            // Cells outside the coverable set only count.
+            let mut rest = bits & !cov;
+            while rest != 0 {
+                let i = base + rest.trailing_zeros() as usize;
+                self.counts[i] = self.counts[i].saturating_add(1);
+                rest &= rest - 1;
+            }
+            let mut hits = bits & cov;
+            while hits != 0 {
+                let b = hits.trailing_zeros();
+                let i = base + b as usize;
+                let old = self.counts[i];
+                self.counts[i] = old.saturating_add(1);
                 if old < HEAT_CLIP {
                     self.block_sum[model.block_of[i] as usize] += 1;
                 }
+                if old == 0 {
+                    self.n_seen += 1;
+                }
+                if old == self.k - 1 {
+                    self.n_covered += 1;
+                    self.uncovered.words_mut()[w] &= !(1u64 << b);
+                }
+                hits &= hits - 1;
             }
-        });
+        }
     }
 
     pub fn k(&self) -> u8 {

@@ -193,3 +193,113 @@ mod tests {
         assert!(reachable(&State { v: 0.7, ..s }, 0.0, 0.0, &P(), 1.0));
     }
 }
+
+/// Every candidate's trajectory from every velocity a robot can start a
+/// step with, in the robot's own frame, integrated once per configuration.
+///
+/// A trajectory depends on the start pose only through a rotation and a
+/// translation, and a robot starts each step either at rest or at the
+/// command of the step before (feasible commands are reached exactly), so
+/// a table indexed by (start command, candidate) replaces nearly all
+/// integration on the hot path. Robots whose velocity is in no row are
+/// integrated directly.
+#[derive(Clone, Debug)]
+pub struct MotionTable {
+    commands: Vec<(f64, f64)>,
+    substeps: usize,
+    /// [from][cand][substep]: (dx, dy, dtheta, v, omega) in the start frame.
+    poses: Vec<[f64; 5]>,
+    /// [from][cand]: path length, metres.
+    lengths: Vec<f64>,
+}
+
+impl MotionTable {
+    pub fn new(commands: &[(f64, f64)], p: &RobotParams, dt: f64, substeps: usize) -> MotionTable {
+        let n = commands.len();
+        let mut poses = Vec::with_capacity(n * n * substeps);
+        let mut lengths = Vec::with_capacity(n * n);
+        let mut traj = Vec::with_capacity(substeps);
+        for &(v0, w0) in commands {
+            let start = State {
+                v: v0,
+                omega: w0,
+                ..State::at_rest(0.0, 0.0, 0.0)
+            };
+            for &(v, w) in commands {
+                simulate(&start, v, w, p, dt, substeps, &mut traj);
+                let mut length = 0.0;
+                let mut prev = (0.0, 0.0);
+                for s in &traj {
+                    length += (s.x - prev.0).hypot(s.y - prev.1);
+                    prev = (s.x, s.y);
+                    poses.push([s.x, s.y, s.theta, s.v, s.omega]);
+                }
+                lengths.push(length);
+            }
+        }
+        MotionTable {
+            commands: commands.to_vec(),
+            substeps,
+            poses,
+            lengths,
+        }
+    }
+
+    /// The row of a robot's current velocity, if it has one.
+    pub fn row_of(&self, s: &State) -> Option<usize> {
+        self.commands.iter().position(|&(v, w)| v == s.v && w == s.omega)
+    }
+
+    /// Path length of candidate `cand` from row `from`.
+    pub fn length(&self, from: usize, cand: usize) -> f64 {
+        self.lengths[from * self.commands.len() + cand]
+    }
+
+    /// Writes candidate `cand`'s sub-step states from `start` (whose
+    /// velocity is row `from`) into `out`.
+    pub fn trajectory(&self, start: &Frame, from: usize, cand: usize, out: &mut Vec<State>) {
+        out.clear();
+        let base = (from * self.commands.len() + cand) * self.substeps;
+        out.extend(self.poses[base..base + self.substeps].iter().map(|p| start.place(p)));
+    }
+
+    /// The state after the last sub-step of candidate `cand` from `start`.
+    pub fn end(&self, start: &Frame, from: usize, cand: usize) -> State {
+        start.place(&self.poses[(from * self.commands.len() + cand + 1) * self.substeps - 1])
+    }
+}
+
+/// A start pose with its heading's sine and cosine, to place table
+/// trajectories in the world.
+#[derive(Clone, Copy, Debug)]
+pub struct Frame {
+    x: f64,
+    y: f64,
+    theta: f64,
+    sin: f64,
+    cos: f64,
+}
+
+impl Frame {
+    pub fn new(s: &State) -> Frame {
+        let (sin, cos) = s.theta.sin_cos();
+        Frame {
+            x: s.x,
+            y: s.y,
+            theta: s.theta,
+            sin,
+            cos,
+        }
+    }
+
+    #[inline]
+    fn place(&self, p: &[f64; 5]) -> State {
+        State {
+            x: self.x + self.cos * p[0] - self.sin * p[1],
+            y: self.y + self.sin * p[0] + self.cos * p[1],
+            theta: self.theta + p[2],
+            v: p[3],
+            omega: p[4],
+        }
+    }
+}

@@ -132,8 +132,9 @@ impl Map {
     /// The cell holding world point (x, y), if it lies on the map.
     #[inline]
     pub fn cell_of(&self, x: f64, y: f64) -> Option<(usize, usize)> {
-        let c = ((x - self.origin[0]) / self.resolution).floor();
-        let r = ((y - self.origin[1]) / self.resolution).floor();
+        let c = (x - self.origin[0]) / self.resolution;
+        let r = (y - self.origin[1]) / self.resolution;
+        // Truncation is floor for the non-negative values that pass (NaN fails).
         if c >= 0.0 && r >= 0.0 && (c as usize) < self.cols && (r as usize) < self.rows {
             Some((r as usize, c as usize))
         } else {

@@ -22,7 +22,7 @@ pub struct MapModel {
     pub blocked: GridBits,
     pub free: GridBits,
     /// Distance from each cell centre to the nearest blocked cell or map
-    /// edge, capped at `clearance_cap` (metres).
+    /// edge, capped a little beyond one step's travel (metres).
     clearance: Vec<f32>,
     pub radius: f64,
     pub sensor: SensorKind,
@@ -67,7 +67,8 @@ impl MapModel {
                 Some(Visibility::build(&map, &geometry))
             }
         };
-        let clearance = clearance_map(&map, radius + 2.0 * res);
+        let travel = cfg.robot.v_max * cfg.dt;
+        let clearance = clearance_map(&map, radius + (2.0 * res).max(travel + res));
         let block_of = (0..rows * cols)
             .map(|i| {
                 let (r, c) = (i / cols, i % cols);
@@ -92,11 +93,10 @@ impl MapModel {
     /// True when this model was built for the same map and the same
     /// sensor and robot geometry as `cfg` asks for.
     pub fn fits(&self, cfg: &Config) -> bool {
-        let geo = Geometry::new(cfg.sensor_range / self.map.resolution(), cfg.fov_deg);
+        let probe = Geometry::sizes(cfg.sensor_range / self.map.resolution(), cfg.fov_deg);
         self.radius == cfg.robot.radius
             && self.sensor == cfg.sensor
-            && self.geometry.radius == geo.radius
-            && self.geometry.half_fov == geo.half_fov
+            && (self.geometry.radius, self.geometry.half_fov) == probe
     }
 
     pub fn clearance(&self, r: usize, c: usize) -> f64 {
@@ -110,6 +110,17 @@ impl MapModel {
         self.clearance(r, c) >= self.radius + 0.25 * self.map.resolution() - 1e-9
     }
 
+    /// A lower bound on the distance from (x, y) to the nearest obstacle
+    /// or map edge (negative off the map).
+    pub fn point_clearance(&self, x: f64, y: f64) -> f64 {
+        let m = &self.map;
+        let Some((r, c)) = m.cell_of(x, y) else {
+            return -1.0;
+        };
+        let (cx, cy) = m.centre(r, c);
+        self.clearance(r, c) - (x - cx).hypot(y - cy)
+    }
+
     /// True when the robot disc at (x, y) overlaps the map edge or a
     /// blocked cell (touching is allowed).
     pub fn collides(&self, x: f64, y: f64) -> bool {
@@ -117,10 +128,11 @@ impl MapModel {
         let Some((r, c)) = m.cell_of(x, y) else {
             return true;
         };
-        // The centre's clearance bounds the point's clearance from below.
+        // The centre's clearance bounds the point's clearance from below,
+        // which settles most points without the exact test.
         let (cx, cy) = m.centre(r, c);
-        let off = ((x - cx).powi(2) + (y - cy).powi(2)).sqrt();
-        if (self.clearance[r * m.cols() + c] as f64) - off >= self.radius + 1e-6 {
+        let slack = self.clearance[r * m.cols() + c] as f64 - self.radius - 1e-6;
+        if slack > 0.0 && (x - cx).powi(2) + (y - cy).powi(2) <= slack * slack {
             return false;
         }
         disc_hits(m, x, y, self.radius)

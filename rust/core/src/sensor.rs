@@ -53,6 +53,9 @@ pub struct Offset {
     pub dc: i16,
     /// atan2(dr, dc) in (-pi, pi].
     pub angle: f64,
+    /// Where the offset sits in a window: word index and bit.
+    word: u32,
+    bit: u32,
 }
 
 /// Translation-invariant tables of a sensor range and field of view.
@@ -73,7 +76,14 @@ pub struct Geometry {
     /// Per heading bin: offsets within the field of view of the bin's
     /// centre heading, as a window (side rows x words).
     bin_masks: Vec<u64>,
+    /// `prefix[k]`: how many offsets lie below the k-th of `PREFIX_BINS`
+    /// equal angle steps from -pi; `prefix_masks[k]` those offsets as a
+    /// window. A wedge is then two masks and two short partial runs.
+    prefix: Vec<usize>,
+    prefix_masks: Vec<u64>,
 }
+
+const PREFIX_BINS: usize = 64;
 
 /// Cells that the segment from the centre of cell (0, 0) to the centre of
 /// cell (dr, dc) enters, without its two end cells, in walking order.
@@ -106,8 +116,14 @@ pub fn segment_cells(dr: i32, dc: i32) -> Vec<(i32, i32)> {
 }
 
 impl Geometry {
+    /// The (radius in cells, half field of view) a range and field of view
+    /// give, without building the tables.
+    pub fn sizes(range_cells: f64, fov_deg: f64) -> (usize, f64) {
+        ((range_cells + 1e-9).floor() as usize, fov_deg.to_radians() / 2.0)
+    }
+
     pub fn new(range_cells: f64, fov_deg: f64) -> Geometry {
-        let radius = (range_cells + 1e-9).floor() as usize;
+        let (radius, half_fov) = Geometry::sizes(range_cells, fov_deg);
         let side = 2 * radius + 1;
         let words = words_for(side);
         let limit = range_cells * range_cells + 1e-9;
@@ -116,10 +132,13 @@ impl Geometry {
         for dr in -rad..=rad {
             for dc in -rad..=rad {
                 if (dr, dc) != (0, 0) && ((dr * dr + dc * dc) as f64) <= limit {
+                    let (row, col) = ((dr + rad) as usize, (dc + rad) as usize);
                     offsets.push(Offset {
                         dr: dr as i16,
                         dc: dc as i16,
                         angle: (dr as f64).atan2(dc as f64),
+                        word: (row * words + col / 64) as u32,
+                        bit: (col % 64) as u32,
                     });
                 }
             }
@@ -139,7 +158,16 @@ impl Geometry {
             }
         }
         line_start.push(line_cells.len() as u32);
-        let half_fov = fov_deg.to_radians() / 2.0;
+        let prefix: Vec<usize> = (0..=PREFIX_BINS)
+            .map(|k| {
+                let bound = -PI + k as f64 * 2.0 * PI / PREFIX_BINS as f64;
+                if k == PREFIX_BINS {
+                    offsets.len()
+                } else {
+                    offsets.partition_point(|o| o.angle < bound)
+                }
+            })
+            .collect();
         let mut geo = Geometry {
             radius,
             side,
@@ -149,7 +177,18 @@ impl Geometry {
             line_start,
             line_cells,
             bin_masks: vec![0; HEADING_BINS * side * words],
+            prefix_masks: vec![0; (PREFIX_BINS + 1) * side * words],
+            prefix,
         };
+        let n = side * words;
+        for k in 1..=PREFIX_BINS {
+            let (done, rest) = geo.prefix_masks.split_at_mut(k * n);
+            let mask = &mut rest[..n];
+            mask.copy_from_slice(&done[(k - 1) * n..]);
+            for o in &geo.offsets[geo.prefix[k - 1]..geo.prefix[k]] {
+                mask[o.word as usize] |= 1u64 << o.bit;
+            }
+        }
         for b in 0..HEADING_BINS {
             let heading = (b as f64 + 0.5) * 2.0 * PI / HEADING_BINS as f64;
             let mut mask = vec![0u64; side * words];
@@ -181,12 +220,6 @@ impl Geometry {
         window[i] |= m;
     }
 
-    #[inline]
-    fn clear_bit(&self, window: &mut [u64], dr: i16, dc: i16) {
-        let (i, m) = self.bit(dr, dc);
-        window[i] &= !m;
-    }
-
     fn line(&self, j: usize) -> &[(i16, i16)] {
         &self.line_cells[self.line_start[j] as usize..self.line_start[j + 1] as usize]
     }
@@ -201,22 +234,41 @@ impl Geometry {
         }
         let start = wrap_pi(hi + self.half_fov);
         let end = start + blind;
-        let first = self.offsets.partition_point(|o| o.angle <= start);
-        for o in &self.offsets[first..] {
-            if o.angle >= end {
-                break;
-            }
-            self.clear_bit(window, o.dr, o.dc);
-        }
         if end > PI {
-            let wrapped = end - 2.0 * PI;
-            for o in &self.offsets {
-                if o.angle >= wrapped {
-                    break;
-                }
-                self.clear_bit(window, o.dr, o.dc);
-            }
+            self.clear_run(window, start, PI + 1.0);
+            self.clear_run(window, -PI - 1.0, end - 2.0 * PI);
+        } else {
+            self.clear_run(window, start, end);
         }
+    }
+
+    /// Clears the offsets with angle in the open interval (lo, hi).
+    fn clear_run(&self, window: &mut [u64], lo: f64, hi: f64) {
+        let i0 = self.offsets.partition_point(|o| o.angle <= lo);
+        let i1 = self.offsets.partition_point(|o| o.angle < hi);
+        if i1 <= i0 {
+            return;
+        }
+        // Whole prefix steps inside [i0, i1): k0 is the first step boundary
+        // at or after i0, k1 the last at or before i1.
+        let k0 = self.prefix.partition_point(|&p| p < i0);
+        let k1 = self.prefix.partition_point(|&p| p <= i1) - 1;
+        let clear_one = |window: &mut [u64], run: &[Offset]| {
+            for o in run {
+                window[o.word as usize] &= !(1u64 << o.bit);
+            }
+        };
+        if k0 >= k1 {
+            clear_one(window, &self.offsets[i0..i1]);
+            return;
+        }
+        let n = self.window_len();
+        let (upper, lower) = (&self.prefix_masks[k1 * n..][..n], &self.prefix_masks[k0 * n..][..n]);
+        for ((w, u), l) in window.iter_mut().zip(upper).zip(lower) {
+            *w &= !(u & !l);
+        }
+        clear_one(window, &self.offsets[i0..self.prefix[k0]]);
+        clear_one(window, &self.offsets[self.prefix[k1]..i1]);
     }
 
     fn bin_mask(&self, bin: usize) -> &[u64] {
@@ -323,15 +375,25 @@ pub fn count_in_view(
     let rad = geo.radius as isize;
     let col0 = c as isize - rad;
     let mask = geo.bin_mask(bin);
+    // Only the window rows that lie on the map.
+    let first = (rad - r as isize).max(0) as usize;
+    let last = (weights.rows() as isize - r as isize + rad).min(geo.side as isize) as usize;
+    let ww = geo.words;
     let mut n = 0;
-    for i in 0..geo.side {
-        let gr = r as isize - rad + i as isize;
-        if gr < 0 || gr >= weights.rows() as isize {
-            continue;
+    if ww == 1 && weights.words_per_row() == 1 {
+        // One word per row on both sides: the common case of maps up to
+        // 64 cells wide with windows up to 63 cells.
+        let rows = &weights.words()[(r as isize - rad + first as isize) as usize..];
+        for ((w, m), g) in window[first..last].iter().zip(&mask[first..last]).zip(rows) {
+            let aligned = if col0 >= 0 { g >> col0 } else { g << -col0 };
+            n += (w & m & aligned).count_ones();
         }
-        let row = weights.row(gr as usize);
-        for w in 0..geo.words {
-            let k = i * geo.words + w;
+        return n;
+    }
+    for i in first..last {
+        let row = weights.row((r as isize - rad + i as isize) as usize);
+        for w in 0..ww {
+            let k = i * ww + w;
             let v = window[k] & mask[k];
             if v != 0 {
                 n += (v & read64(row, col0 + 64 * w as isize)).count_ones();
@@ -345,19 +407,29 @@ pub fn count_in_view(
 /// (x, y) overlaps (distance from the centre to the cell below `radius`).
 pub fn footprint_cells(map: &Map, x: f64, y: f64, radius: f64, mut f: impl FnMut(usize, usize)) {
     let (ox, oy, res) = (map.origin()[0], map.origin()[1], map.resolution());
-    let c0 = (((x - radius - ox) / res).floor().max(0.0)) as usize;
-    let r0 = (((y - radius - oy) / res).floor().max(0.0)) as usize;
-    let c1 = (((x + radius - ox) / res).floor() as isize).min(map.cols() as isize - 1);
-    let r1 = (((y + radius - oy) / res).floor() as isize).min(map.rows() as isize - 1);
-    if c1 < 0 || r1 < 0 {
+    // Cell span of the disc's bounding box, clipped to the map; truncation
+    // is floor once the lower ends are clipped at zero.
+    let span = |lo: f64, hi: f64, n: usize| -> Option<(usize, usize)> {
+        let (a, b) = (lo / res, hi / res);
+        if b < 0.0 || a >= n as f64 || a.is_nan() || b.is_nan() {
+            return None;
+        }
+        Some((a.max(0.0) as usize, (b as usize).min(n - 1)))
+    };
+    let Some((c0, c1)) = span(x - radius - ox, x + radius - ox, map.cols()) else {
         return;
-    }
-    for r in r0..=r1 as usize {
-        for c in c0..=c1 as usize {
-            let (cx0, cy0) = (ox + c as f64 * res, oy + r as f64 * res);
+    };
+    let Some((r0, r1)) = span(y - radius - oy, y + radius - oy, map.rows()) else {
+        return;
+    };
+    let r2 = radius * radius;
+    for r in r0..=r1 {
+        let cy0 = oy + r as f64 * res;
+        let dy = (cy0 - y).max(0.0).max(y - (cy0 + res));
+        for c in c0..=c1 {
+            let cx0 = ox + c as f64 * res;
             let dx = (cx0 - x).max(0.0).max(x - (cx0 + res));
-            let dy = (cy0 - y).max(0.0).max(y - (cy0 + res));
-            if dx * dx + dy * dy < radius * radius {
+            if dx * dx + dy * dy < r2 {
                 f(r, c);
             }
         }

@@ -15,7 +15,7 @@ use crate::bits::GridBits;
 use crate::config::{Config, SensorKind};
 use crate::coverage::{self, Coverage};
 use crate::error::{Error, Result};
-use crate::kinematics::{settle, simulate, State};
+use crate::kinematics::{settle, MotionTable, State};
 use crate::metrics::Metrics;
 use crate::model::MapModel;
 use crate::sensor::{footprint_cells, or_window};
@@ -43,6 +43,7 @@ pub struct StepInfo {
 pub struct World {
     model: Arc<MapModel>,
     cfg: Arc<Config>,
+    motions: Arc<MotionTable>,
     robots: Vec<State>,
     coverage: Coverage,
     rankings: Vec<Ranking>,
@@ -128,6 +129,7 @@ impl World {
             coverage: cover,
             robots,
             model,
+            motions: Arc::new(actions::motion_table(&cfg)),
             cfg,
             steps: 0,
             contacts: 0,
@@ -236,8 +238,7 @@ impl World {
         let mut traj = Vec::with_capacity(s);
         let mut moving = vec![0usize; n];
         for (i, robot) in self.robots.iter().enumerate() {
-            let (v, w) = actions::command(chosen[i], &self.cfg);
-            simulate(robot, v, w, &self.cfg.robot, self.cfg.dt, s, &mut traj);
+            actions::trajectory(&self.motions, &self.cfg, robot, chosen[i], &mut traj);
             moving[i] = traj
                 .iter()
                 .position(|p| self.model.collides(p.x, p.y))
@@ -409,6 +410,7 @@ impl World {
         let ctx = Context {
             model: &self.model,
             cfg: &self.cfg,
+            motions: &self.motions,
             coverage: &self.coverage,
             robots: &self.robots,
         };

@@ -1,0 +1,37 @@
+//! Steps a warehouse world with random legal actions and prints steps/s.
+//! `cargo run --release --example steps -- [steps]`; also a profiling target.
+
+use std::time::Instant;
+
+use robocover_core::config::Config;
+use robocover_core::env::{Env, EnvSpec};
+use robocover_core::rng::Rng;
+
+fn main() {
+    let steps: usize = std::env::args().nth(1).and_then(|s| s.parse().ok()).unwrap_or(200_000);
+    let spec = EnvSpec {
+        scenario: Some("warehouse".into()),
+        ..EnvSpec::default()
+    };
+    let mut env = Env::new(spec, Config::default(), 1).expect("warehouse builds");
+    let mut rng = Rng::new(2);
+    let mut actions = Vec::new();
+    let mut episodes = 1u64;
+    let t = Instant::now();
+    for _ in 0..steps {
+        if env.world().done() {
+            episodes += 1;
+            env.reset(Some(episodes)).expect("reset");
+        }
+        actions.clear();
+        for r in env.world().rankings() {
+            actions.push(rng.below((r.n_feasible as usize).clamp(1, 3)));
+        }
+        env.world_mut().step(&actions).expect("legal actions");
+    }
+    let secs = t.elapsed().as_secs_f64();
+    println!(
+        "{steps} steps, {episodes} episodes in {secs:.3} s: {:.0} steps/s",
+        steps as f64 / secs
+    );
+}
