@@ -8,7 +8,10 @@ use robocover_core::env::{Env, EnvSpec};
 use robocover_core::rng::Rng;
 
 fn main() {
-    let steps: usize = std::env::args().nth(1).and_then(|s| s.parse().ok()).unwrap_or(200_000);
+    let steps: usize = std::env::args()
+        .nth(1)
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(200_000);
     let spec = EnvSpec {
         scenario: Some("warehouse".into()),
         ..EnvSpec::default()

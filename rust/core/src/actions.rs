@@ -86,7 +86,9 @@ impl Ranking {
     /// is always legal in `Raw`.
     pub fn candidate(&self, set: ActionSet, action: usize) -> Option<usize> {
         match set {
-            ActionSet::Top3 if action < self.n_feasible as usize => Some(self.order[action] as usize),
+            ActionSet::Top3 if action < self.n_feasible as usize => {
+                Some(self.order[action] as usize)
+            }
             ActionSet::Top3 if action == 0 => Some(HOLD),
             ActionSet::Top3 => None,
             ActionSet::Raw if action == HOLD || self.feasible >> action & 1 == 1 => Some(action),
@@ -118,7 +120,13 @@ pub fn motion_table(cfg: &Config) -> MotionTable {
 }
 
 /// Writes candidate `cand`'s sub-step states from `start` into `traj`.
-pub fn trajectory(motions: &MotionTable, cfg: &Config, start: &State, cand: usize, traj: &mut Vec<State>) {
+pub fn trajectory(
+    motions: &MotionTable,
+    cfg: &Config,
+    start: &State,
+    cand: usize,
+    traj: &mut Vec<State>,
+) {
     match motions.row_of(start) {
         Some(row) => motions.trajectory(&Frame::new(start), row, cand, traj),
         None => {
@@ -150,7 +158,10 @@ pub fn rank(ctx: &Context, i: usize, traj: &mut Vec<State>) -> Ranking {
             continue;
         }
         let (end, length) = match row {
-            Some(r) => (ctx.motions.end(&frame, r, cand), ctx.motions.length(r, cand)),
+            Some(r) => (
+                ctx.motions.end(&frame, r, cand),
+                ctx.motions.length(r, cand),
+            ),
             None => {
                 simulate(&start, v, w, &cfg.robot, cfg.dt, cfg.substeps, traj);
                 (traj[traj.len() - 1], path_length(&start, traj))
@@ -165,14 +176,19 @@ pub fn rank(ctx: &Context, i: usize, traj: &mut Vec<State>) -> Ranking {
         m += 1;
     }
     let scores = ranking.scores;
-    scored[..m].sort_by(|&a, &b| scores[b as usize].total_cmp(&scores[a as usize]).then(a.cmp(&b)));
+    scored[..m].sort_by(|&a, &b| {
+        scores[b as usize]
+            .total_cmp(&scores[a as usize])
+            .then(a.cmp(&b))
+    });
 
     // No step travels farther than v_max * dt: from a start with that much
     // room, no candidate can reach an obstacle or a teammate.
     let travel = cfg.robot.v_max * cfg.dt + 1e-9;
     let open = model.point_clearance(start.x, start.y) - model.radius >= travel;
+    let reach2 = (2.0 * model.radius + travel).powi(2);
     let apart = ctx.robots.iter().enumerate().all(|(j, mate)| {
-        j == i || (mate.x - start.x).hypot(mate.y - start.y) >= 2.0 * model.radius + travel
+        j == i || (mate.x - start.x).powi(2) + (mate.y - start.y).powi(2) >= reach2
     });
     let wanted = cfg.action_set.size();
     let mut n = 0;
@@ -182,7 +198,7 @@ pub fn rank(ctx: &Context, i: usize, traj: &mut Vec<State>) -> Ranking {
         }
         let cand = cand as usize;
         trajectory(ctx.motions, cfg, &start, cand, traj);
-        let blocked = (!open && traj.iter().any(|s| model.collides(s.x, s.y)))
+        let blocked = (!open && !model.path_clear(traj))
             || (!apart && traj.iter().any(|s| near_teammate(ctx, i, s)))
             || !in_radio_contact(ctx, i, &traj[traj.len() - 1]);
         if blocked {
@@ -201,7 +217,7 @@ fn path_length(start: &State, traj: &[State]) -> f64 {
     std::iter::once(start)
         .chain(traj.iter())
         .zip(traj.iter())
-        .map(|(a, b)| (b.x - a.x).hypot(b.y - a.y))
+        .map(|(a, b)| ((b.x - a.x).powi(2) + (b.y - a.y).powi(2)).sqrt())
         .sum()
 }
 
@@ -249,7 +265,9 @@ fn gain(ctx: &Context, end: &State, views: &mut Vec<((usize, usize), usize, f64)
         }
         _ => {
             let mut n = 0;
-            footprint_cells(map, end.x, end.y, model.radius, |r, c| n += uncovered.get(r, c) as u32);
+            footprint_cells(map, end.x, end.y, model.radius, |r, c| {
+                n += uncovered.get(r, c) as u32
+            });
             n as f64
         }
     }

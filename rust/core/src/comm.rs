@@ -52,11 +52,20 @@ mod tests {
         let map = Map::new(1, 40, g, 0.5, [0.0; 3]).unwrap();
         let p = CommParams::with_range(8.0);
         assert_eq!(walls_between(&map, (0.25, 0.25), (5.0, 0.25)), 1);
-        assert!(linked(&p, &map, (0.25, 0.25), (2.0, 0.25)), "short, no wall");
-        assert!(!linked(&p, &map, (0.25, 0.25), (19.0, 0.25)), "beyond range");
+        assert!(
+            linked(&p, &map, (0.25, 0.25), (2.0, 0.25)),
+            "short, no wall"
+        );
+        assert!(
+            !linked(&p, &map, (0.25, 0.25), (19.0, 0.25)),
+            "beyond range"
+        );
         // 7.5 m through one wall: 3 dB lost is more than the margin left.
         assert!(!linked(&p, &map, (0.25, 0.25), (7.75, 0.25)));
-        assert!(linked(&p, &map, (3.0, 0.25), (10.5, 0.25)), "same distance, clear line");
+        assert!(
+            linked(&p, &map, (3.0, 0.25), (10.5, 0.25)),
+            "same distance, clear line"
+        );
         assert!(rssi(&p, 2.0, 0) > rssi(&p, 4.0, 0));
     }
 }

@@ -188,7 +188,9 @@ impl Config {
         positive("decel", r.decel)?;
         positive("alpha", r.alpha)?;
         if r.accel_table.is_empty() {
-            return Err(Error::Config("accel_table must have at least one (speed, accel) point".into()));
+            return Err(Error::Config(
+                "accel_table must have at least one (speed, accel) point".into(),
+            ));
         }
         for (i, &(v, a)) in r.accel_table.iter().enumerate() {
             non_negative("accel_table speed", v)?;
@@ -233,10 +235,18 @@ mod tests {
         Config::default().validate().unwrap();
         let mut c = Config::default();
         c.sensor_range = f64::NAN;
-        assert!(c.validate().unwrap_err().to_string().contains("sensor_range"));
+        assert!(c
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("sensor_range"));
         let mut c = Config::default();
         c.robot.radius = -1.0;
-        assert!(c.validate().unwrap_err().to_string().contains("robot_radius"));
+        assert!(c
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("robot_radius"));
         let mut c = Config::default();
         c.fov_deg = 400.0;
         assert!(c.validate().is_err());

@@ -81,7 +81,7 @@ pub struct Coverage {
 }
 
 impl Coverage {
-    pub fn new(model: &MapModel, coverable: GridBits, k: u8) -> Coverage {
+    pub fn new(model: &MapModel, coverable: Arc<GridBits>, k: u8) -> Coverage {
         let mut block_cells = vec![0u16; HEATMAP * HEATMAP];
         let cols = model.map.cols();
         coverable.for_each(|r, c| block_cells[model.block_of[r * cols + c] as usize] += 1);
@@ -89,8 +89,8 @@ impl Coverage {
             k,
             counts: vec![0; model.map.cells()],
             n_coverable: coverable.count() as u32,
-            uncovered: coverable.clone(),
-            coverable: Arc::new(coverable),
+            uncovered: (*coverable).clone(),
+            coverable,
             n_covered: 0,
             n_seen: 0,
             block_sum: vec![0; HEATMAP * HEATMAP],
@@ -198,7 +198,11 @@ mod tests {
                 }
             }
         }
-        let model = MapModel::new(Map::new(rows, cols, g, 0.5, [0.0; 3]).unwrap(), &Config::default()).unwrap();
+        let model = MapModel::new(
+            Map::new(rows, cols, g, 0.5, [0.0; 3]).unwrap(),
+            &Config::default(),
+        )
+        .unwrap();
         let reach = reachable(&model, &[(3, 2)]);
         assert!(reach.get(3, 2) && reach.get(4, 3) && !reach.get(3, 9));
         let cov = coverable(&model, &reach);
@@ -209,11 +213,15 @@ mod tests {
 
     #[test]
     fn counts_cross_k_once() {
-        let model = MapModel::new(Map::new(2, 2, vec![FREE; 4], 0.5, [0.0; 3]).unwrap(), &Config::default()).unwrap();
+        let model = MapModel::new(
+            Map::new(2, 2, vec![FREE; 4], 0.5, [0.0; 3]).unwrap(),
+            &Config::default(),
+        )
+        .unwrap();
         let mut cov_bits = GridBits::new(2, 2);
         cov_bits.set(0, 0);
         cov_bits.set(1, 1);
-        let mut cov = Coverage::new(&model, cov_bits, 2);
+        let mut cov = Coverage::new(&model, Arc::new(cov_bits), 2);
         let mut seen = GridBits::new(2, 2);
         seen.set(0, 0);
         seen.set(0, 1);

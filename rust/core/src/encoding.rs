@@ -57,7 +57,8 @@ pub fn components(world: &World) -> Vec<Component> {
             }
             left.clear(r0, c0);
             stack.push((r0, c0));
-            let (mut n, mut sx, mut sy, mut sxx, mut syy, mut sxy) = (0u32, 0.0, 0.0, 0.0, 0.0, 0.0);
+            let (mut n, mut sx, mut sy, mut sxx, mut syy, mut sxy) =
+                (0u32, 0.0, 0.0, 0.0, 0.0, 0.0);
             let mut bbox = (r0, c0, r0, c0);
             while let Some((r, c)) = stack.pop() {
                 let (x, y) = ((c as f64 + 0.5) * res, (r as f64 + 0.5) * res);
@@ -68,7 +69,12 @@ pub fn components(world: &World) -> Vec<Component> {
                 syy += y * y;
                 sxy += x * y;
                 bbox = (bbox.0.min(r), bbox.1.min(c), bbox.2.max(r), bbox.3.max(c));
-                for (nr, nc) in [(r.wrapping_sub(1), c), (r + 1, c), (r, c.wrapping_sub(1)), (r, c + 1)] {
+                for (nr, nc) in [
+                    (r.wrapping_sub(1), c),
+                    (r + 1, c),
+                    (r, c.wrapping_sub(1)),
+                    (r, c + 1),
+                ] {
                     if nr < rows && nc < cols && left.get(nr, nc) {
                         left.clear(nr, nc);
                         stack.push((nr, nc));
@@ -152,7 +158,10 @@ pub fn state(world: &World, out: &mut [f32]) {
 fn write(world: &World, sh: &Shared, ego: usize, out: &mut [f32]) {
     let n = world.n_robots();
     out[..HEAT_LEN].copy_from_slice(&sh.heat);
-    let order = (ego < n).then_some(ego).into_iter().chain((0..n).filter(|&i| i != ego));
+    let order = (ego < n)
+        .then_some(ego)
+        .into_iter()
+        .chain((0..n).filter(|&i| i != ego));
     for (slot, i) in order.enumerate() {
         let at = HEAT_LEN + POSE_LEN * slot;
         write_pose(world, i, &mut out[at..at + POSE_LEN]);

@@ -9,7 +9,7 @@ use crate::map::Map;
 use crate::model::MapModel;
 use crate::rng::Rng;
 use crate::scenario::{self, Rect, Scenario};
-use crate::world::{World, MAX_ROBOTS};
+use crate::world::{EpisodeCache, World, MAX_ROBOTS};
 
 /// Draws of a start position before giving up on a crowded zone.
 const START_TRIES: usize = 20_000;
@@ -36,6 +36,7 @@ pub struct Env {
     starts: Option<Vec<[f64; 3]>>,
     zone: Rect,
     rng: Rng,
+    cache: EpisodeCache,
     world: World,
 }
 
@@ -86,8 +87,10 @@ impl Env {
             starts: spec.starts.as_deref(),
             zone: &zone,
         };
-        let world = source.episode(&mut rng, &mut model)?;
+        let mut cache = EpisodeCache::default();
+        let world = source.episode(&mut rng, &mut model, &mut cache)?;
         Ok(Env {
+            cache,
             scenario,
             cfg,
             model,
@@ -118,7 +121,7 @@ impl Env {
             starts: self.starts.as_deref(),
             zone: &self.zone,
         };
-        self.world = source.episode(&mut self.rng, &mut self.model)?;
+        self.world = source.episode(&mut self.rng, &mut self.model, &mut self.cache)?;
         Ok(())
     }
 
@@ -154,7 +157,12 @@ struct Source<'a> {
 
 impl Source<'_> {
     /// Draws the next episode's map (procedural scenarios) and start poses.
-    fn episode(&self, rng: &mut Rng, model: &mut Arc<MapModel>) -> Result<World> {
+    fn episode(
+        &self,
+        rng: &mut Rng,
+        model: &mut Arc<MapModel>,
+        cache: &mut EpisodeCache,
+    ) -> Result<World> {
         if let Some(s) = self.scenario {
             // Every scenario takes its map seed first, so streams line up
             // whether or not the layout is procedural.
@@ -173,7 +181,7 @@ impl Source<'_> {
                 self.scenario.map_or("the map", |s| s.name),
             )?,
         };
-        World::new(model.clone(), self.cfg.clone(), &starts)
+        World::with_cache(model.clone(), self.cfg.clone(), &starts, cache)
     }
 }
 

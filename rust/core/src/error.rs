@@ -45,7 +45,9 @@ pub(crate) fn finite(name: &str, value: f64) -> Result<f64> {
     if value.is_finite() {
         Ok(value)
     } else {
-        Err(Error::Config(format!("{name} must be a finite number, got {value}")))
+        Err(Error::Config(format!(
+            "{name} must be a finite number, got {value}"
+        )))
     }
 }
 

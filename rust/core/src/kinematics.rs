@@ -167,8 +167,14 @@ mod tests {
         let mut out = vec![];
         simulate(&s, v, w, &P(), 1.0, 10, &mut out);
         let e = out.last().unwrap();
-        let (x, y) = ((v / w) * ((0.3 + w).sin() - 0.3f64.sin()), -(v / w) * ((0.3 + w).cos() - 0.3f64.cos()));
-        assert!((e.x - x).abs() < 1e-12 && (e.y - y).abs() < 1e-12, "{e:?} vs ({x}, {y})");
+        let (x, y) = (
+            (v / w) * ((0.3 + w).sin() - 0.3f64.sin()),
+            -(v / w) * ((0.3 + w).cos() - 0.3f64.cos()),
+        );
+        assert!(
+            (e.x - x).abs() < 1e-12 && (e.y - y).abs() < 1e-12,
+            "{e:?} vs ({x}, {y})"
+        );
         assert!((e.theta - 0.7).abs() < 1e-12);
     }
 
@@ -247,7 +253,9 @@ impl MotionTable {
 
     /// The row of a robot's current velocity, if it has one.
     pub fn row_of(&self, s: &State) -> Option<usize> {
-        self.commands.iter().position(|&(v, w)| v == s.v && w == s.omega)
+        self.commands
+            .iter()
+            .position(|&(v, w)| v == s.v && w == s.omega)
     }
 
     /// Path length of candidate `cand` from row `from`.
@@ -260,7 +268,11 @@ impl MotionTable {
     pub fn trajectory(&self, start: &Frame, from: usize, cand: usize, out: &mut Vec<State>) {
         out.clear();
         let base = (from * self.commands.len() + cand) * self.substeps;
-        out.extend(self.poses[base..base + self.substeps].iter().map(|p| start.place(p)));
+        out.extend(
+            self.poses[base..base + self.substeps]
+                .iter()
+                .map(|p| start.place(p)),
+        );
     }
 
     /// The state after the last sub-step of candidate `cand` from `start`.

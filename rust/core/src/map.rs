@@ -64,7 +64,10 @@ impl Map {
                 origin[2]
             )));
         }
-        if let Some(i) = grid.iter().position(|&v| !matches!(v, FREE | OCCUPIED | UNKNOWN)) {
+        if let Some(i) = grid
+            .iter()
+            .position(|&v| !matches!(v, FREE | OCCUPIED | UNKNOWN))
+        {
             return Err(Error::Map(format!(
                 "map cell (row {}, col {}) has value {}; expected 0 (free), 1 (occupied) or 255 (unknown)",
                 i / cols,

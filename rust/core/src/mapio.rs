@@ -200,8 +200,14 @@ fn decode_png(bytes: &[u8]) -> std::result::Result<Gray, String> {
         let (l, a) = match channels {
             1 => (px[0], 255),
             2 => (px[0], px[1]),
-            3 => (((px[0] as u16 + px[1] as u16 + px[2] as u16) / 3) as u8, 255),
-            _ => (((px[0] as u16 + px[1] as u16 + px[2] as u16) / 3) as u8, px[3]),
+            3 => (
+                ((px[0] as u16 + px[1] as u16 + px[2] as u16) / 3) as u8,
+                255,
+            ),
+            _ => (
+                ((px[0] as u16 + px[1] as u16 + px[2] as u16) / 3) as u8,
+                px[3],
+            ),
         };
         luma.push(l);
         alpha.push(a);
@@ -225,14 +231,22 @@ pub fn load_ros_yaml(path: &Path) -> Result<Map> {
     let doc = docs
         .first()
         .filter(|d| d.as_hash().is_some())
-        .ok_or_else(|| map_err(path, "expected a YAML mapping with image, resolution, origin"))?;
+        .ok_or_else(|| {
+            map_err(
+                path,
+                "expected a YAML mapping with image, resolution, origin",
+            )
+        })?;
     let number = |key: &str| -> Result<Option<f64>> {
         match &doc[key] {
             Yaml::BadValue => Ok(None),
             Yaml::Real(_) | Yaml::Integer(_) => Ok(doc[key]
                 .as_f64()
                 .or_else(|| doc[key].as_i64().map(|v| v as f64))),
-            other => Err(map_err(path, format!("{key} must be a number, got {other:?}"))),
+            other => Err(map_err(
+                path,
+                format!("{key} must be a number, got {other:?}"),
+            )),
         }
     };
     let required = |key: &str| -> Result<f64> {
@@ -260,13 +274,23 @@ pub fn load_ros_yaml(path: &Path) -> Result<Map> {
             }
             o
         }
-        _ => return Err(map_err(path, "missing or malformed \"origin\": expected [x, y, yaw]")),
+        _ => {
+            return Err(map_err(
+                path,
+                "missing or malformed \"origin\": expected [x, y, yaw]",
+            ))
+        }
     };
     let negate = match &doc["negate"] {
         Yaml::BadValue => false,
         Yaml::Integer(v) => *v != 0,
         Yaml::Boolean(b) => *b,
-        other => return Err(map_err(path, format!("negate must be 0 or 1, got {other:?}"))),
+        other => {
+            return Err(map_err(
+                path,
+                format!("negate must be 0 or 1, got {other:?}"),
+            ))
+        }
     };
     let defaults = ImageParams::default();
     let params = ImageParams {
@@ -316,10 +340,19 @@ mod tests {
     #[test]
     fn bad_files_say_why() {
         let missing = load_ros_yaml(Path::new("/nonexistent/map.yaml")).unwrap_err();
-        assert!(matches!(missing, Error::Io { not_found: true, .. }));
+        assert!(matches!(
+            missing,
+            Error::Io {
+                not_found: true,
+                ..
+            }
+        ));
         let yaml = tmp("bad.yaml");
         std::fs::write(&yaml, "image: m.pgm\norigin: [0, 0, 0]\n").unwrap();
-        assert!(load_ros_yaml(&yaml).unwrap_err().to_string().contains("resolution"));
+        assert!(load_ros_yaml(&yaml)
+            .unwrap_err()
+            .to_string()
+            .contains("resolution"));
         let junk = tmp("junk.png");
         std::fs::write(&junk, b"hello").unwrap();
         assert!(load_image(&junk, &ImageParams::default()).is_err());

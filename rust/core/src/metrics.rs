@@ -34,7 +34,8 @@ impl Metrics {
             for j in i + 1..swept.len() {
                 let smaller = swept[i].count().min(swept[j].count());
                 if smaller > 0 {
-                    overlap_max = overlap_max.max(swept[i].count_and(&swept[j]) as f64 / smaller as f64);
+                    overlap_max =
+                        overlap_max.max(swept[i].count_and(&swept[j]) as f64 / smaller as f64);
                 }
             }
         }

@@ -13,6 +13,10 @@ use crate::sensor::{Geometry, Visibility};
 /// Side of the coverage heatmap of the encoding.
 pub const HEATMAP: usize = 16;
 
+/// Sub-cells per cell side of the clearance grid; odd, so that a cell's
+/// middle sub-cell shares its centre.
+const SUB: usize = 3;
+
 /// Largest visibility table a world may build, bytes.
 pub const MAX_TABLE_BYTES: usize = 1 << 30;
 
@@ -21,8 +25,9 @@ pub struct MapModel {
     pub map: Map,
     pub blocked: GridBits,
     pub free: GridBits,
-    /// Distance from each cell centre to the nearest blocked cell or map
-    /// edge, capped a little beyond one step's travel (metres).
+    /// Distance to the nearest blocked cell or map edge from the centre of
+    /// each of SUB x SUB sub-cells per cell (the middle one's centre is the
+    /// cell's), capped a little beyond one step's travel (metres).
     clearance: Vec<f32>,
     pub radius: f64,
     pub sensor: SensorKind,
@@ -99,8 +104,29 @@ impl MapModel {
             && (self.geometry.radius, self.geometry.half_fov) == probe
     }
 
+    /// Clearance of the centre of cell (r, c).
     pub fn clearance(&self, r: usize, c: usize) -> f64 {
-        self.clearance[r * self.map.cols() + c] as f64
+        let mid = SUB / 2;
+        self.clearance[(r * SUB + mid) * self.map.cols() * SUB + c * SUB + mid] as f64
+    }
+
+    /// The sub-cell holding (x, y): its clearance and centre.
+    #[inline]
+    fn sub_cell(&self, x: f64, y: f64) -> Option<(f64, f64, f64)> {
+        let m = &self.map;
+        let step = m.resolution() / SUB as f64;
+        let (fc, fr) = ((x - m.origin()[0]) / step, (y - m.origin()[1]) / step);
+        let (cols, rows) = (m.cols() * SUB, m.rows() * SUB);
+        // Truncation is floor for the non-negative values that pass (NaN fails).
+        if !(fc >= 0.0 && fr >= 0.0 && (fc as usize) < cols && (fr as usize) < rows) {
+            return None;
+        }
+        let (c, r) = (fc as usize, fr as usize);
+        let centre = (
+            m.origin()[0] + (c as f64 + 0.5) * step,
+            m.origin()[1] + (r as f64 + 0.5) * step,
+        );
+        Some((self.clearance[r * cols + c] as f64, centre.0, centre.1))
     }
 
     /// A cell a robot can stand in with room to turn and move on: its
@@ -113,36 +139,59 @@ impl MapModel {
     /// A lower bound on the distance from (x, y) to the nearest obstacle
     /// or map edge (negative off the map).
     pub fn point_clearance(&self, x: f64, y: f64) -> f64 {
-        let m = &self.map;
-        let Some((r, c)) = m.cell_of(x, y) else {
-            return -1.0;
-        };
-        let (cx, cy) = m.centre(r, c);
-        self.clearance(r, c) - (x - cx).hypot(y - cy)
+        match self.sub_cell(x, y) {
+            Some((clear, cx, cy)) => clear - ((x - cx).powi(2) + (y - cy).powi(2)).sqrt(),
+            None => -1.0,
+        }
     }
 
     /// True when the robot disc at (x, y) overlaps the map edge or a
     /// blocked cell (touching is allowed).
     pub fn collides(&self, x: f64, y: f64) -> bool {
-        let m = &self.map;
-        let Some((r, c)) = m.cell_of(x, y) else {
+        let Some((clear, cx, cy)) = self.sub_cell(x, y) else {
             return true;
         };
-        // The centre's clearance bounds the point's clearance from below,
+        // The sub-cell centre's clearance bounds the point's from below,
         // which settles most points without the exact test.
-        let (cx, cy) = m.centre(r, c);
-        let slack = self.clearance[r * m.cols() + c] as f64 - self.radius - 1e-6;
+        let slack = clear - self.radius - 1e-6;
         if slack > 0.0 && (x - cx).powi(2) + (y - cy).powi(2) <= slack * slack {
             return false;
         }
-        disc_hits(m, x, y, self.radius)
+        disc_hits(&self.map, x, y, self.radius)
+    }
+
+    /// True when the robot disc stays clear at every state of `path`. A
+    /// state with room to spare vouches for the states after it that lie
+    /// within that room, so few states need a lookup.
+    pub fn path_clear(&self, path: &[crate::kinematics::State]) -> bool {
+        let mut i = 0;
+        while i < path.len() {
+            let p = &path[i];
+            let room = self.point_clearance(p.x, p.y) - self.radius - 1e-6;
+            i += 1;
+            if room <= 0.0 {
+                if self.collides(p.x, p.y) {
+                    return false;
+                }
+                continue;
+            }
+            let room2 = room * room;
+            while i < path.len() && (path[i].x - p.x).powi(2) + (path[i].y - p.y).powi(2) <= room2 {
+                i += 1;
+            }
+        }
+        true
     }
 }
 
 /// Exact disc test against the map edge and blocked cells.
 fn disc_hits(m: &Map, x: f64, y: f64, radius: f64) -> bool {
     let (ox, oy) = (m.origin()[0], m.origin()[1]);
-    if x - radius < ox || y - radius < oy || x + radius > ox + m.width() || y + radius > oy + m.height() {
+    if x - radius < ox
+        || y - radius < oy
+        || x + radius > ox + m.width()
+        || y + radius > oy + m.height()
+    {
         return true;
     }
     let mut hit = false;
@@ -150,23 +199,21 @@ fn disc_hits(m: &Map, x: f64, y: f64, radius: f64) -> bool {
     hit
 }
 
-/// Clearance of each cell centre, capped at `cap`.
+/// Clearance of each sub-cell centre, capped at `cap`.
 fn clearance_map(m: &Map, cap: f64) -> Vec<f32> {
     let (rows, cols, res) = (m.rows(), m.cols(), m.resolution());
+    let (ox, oy) = (m.origin()[0], m.origin()[1]);
     let reach = (cap / res).ceil() as isize + 1;
-    let mut out = vec![0f32; rows * cols];
-    for r in 0..rows {
-        for c in 0..cols {
+    let step = res / SUB as f64;
+    let mut out = vec![0f32; rows * cols * SUB * SUB];
+    for fr in 0..rows * SUB {
+        for fc in 0..cols * SUB {
+            let (r, c) = (fr / SUB, fc / SUB);
             if m.blocks(r, c) {
                 continue;
             }
-            let (x, y) = m.centre(r, c);
-            let edge = [
-                x - m.origin()[0],
-                y - m.origin()[1],
-                m.origin()[0] + m.width() - x,
-                m.origin()[1] + m.height() - y,
-            ];
+            let (x, y) = (ox + (fc as f64 + 0.5) * step, oy + (fr as f64 + 0.5) * step);
+            let edge = [x - ox, y - oy, ox + m.width() - x, oy + m.height() - y];
             let mut best = edge.iter().copied().fold(cap, f64::min);
             for dr in -reach..=reach {
                 for dc in -reach..=reach {
@@ -177,13 +224,13 @@ fn clearance_map(m: &Map, cap: f64) -> Vec<f32> {
                     if !m.blocks(rr as usize, cc as usize) {
                         continue;
                     }
-                    // Distance from the centre to the blocked square.
-                    let gx = (dc.unsigned_abs() as f64 - 0.5).max(0.0) * res;
-                    let gy = (dr.unsigned_abs() as f64 - 0.5).max(0.0) * res;
-                    best = best.min((gx * gx + gy * gy).sqrt());
+                    let (x0, y0) = (ox + cc as f64 * res, oy + rr as f64 * res);
+                    let gx = (x0 - x).max(0.0).max(x - (x0 + res));
+                    let gy = (y0 - y).max(0.0).max(y - (y0 + res));
+                    best = best.min(gx.hypot(gy));
                 }
             }
-            out[r * cols + c] = best as f32;
+            out[fr * cols * SUB + fc] = best as f32;
         }
     }
     out
@@ -198,7 +245,11 @@ mod tests {
         // 5 rows x 6 cols at 0.5 m, a pillar at (2, 3).
         let mut g = vec![FREE; 30];
         g[2 * 6 + 3] = OCCUPIED;
-        MapModel::new(Map::new(5, 6, g, 0.5, [0.0; 3]).unwrap(), &Config::default()).unwrap()
+        MapModel::new(
+            Map::new(5, 6, g, 0.5, [0.0; 3]).unwrap(),
+            &Config::default(),
+        )
+        .unwrap()
     }
 
     #[test]
@@ -209,16 +260,42 @@ mod tests {
         assert!((m.clearance(2, 1) - 0.75).abs() < 1e-6);
         assert!(!m.navigable(2, 2) && m.navigable(2, 1));
         assert!(!m.collides(0.75, 1.25));
-        assert!(m.collides(1.3, 1.25), "disc reaches the pillar's left face at x = 1.5");
+        assert!(
+            m.collides(1.3, 1.25),
+            "disc reaches the pillar's left face at x = 1.5"
+        );
         assert!(!m.collides(1.25, 1.25), "touching is allowed");
         assert!(m.collides(0.2, 1.0), "past the map edge");
         assert!(m.collides(-1.0, 1.0));
+        // Near the pillar the exact test decides, far from it the bound.
+        for k in 0..200 {
+            let x = 0.26 + k as f64 * 0.0125;
+            let exact = disc_hits(&m.map, x, 1.25, m.radius);
+            assert_eq!(m.collides(x, 1.25), exact, "x = {x}");
+        }
+    }
+
+    #[test]
+    fn path_clear_agrees_with_every_point() {
+        use crate::kinematics::State;
+        let m = corridor();
+        for y in [0.3, 0.75, 1.0, 1.25, 1.6, 2.2] {
+            let path: Vec<State> = (0..30)
+                .map(|k| State::at_rest(0.3 + 0.09 * k as f64, y, 0.0))
+                .collect();
+            let each = path.iter().all(|s| !m.collides(s.x, s.y));
+            assert_eq!(m.path_clear(&path), each, "y = {y}");
+        }
     }
 
     #[test]
     fn heatmap_blocks_follow_cell_centres() {
         // 40 cells a side: blocks of 2.5 cells, by where each centre falls.
-        let m = MapModel::new(Map::new(40, 40, vec![FREE; 1600], 0.5, [0.0; 3]).unwrap(), &Config::default()).unwrap();
+        let m = MapModel::new(
+            Map::new(40, 40, vec![FREE; 1600], 0.5, [0.0; 3]).unwrap(),
+            &Config::default(),
+        )
+        .unwrap();
         let block = |r: usize, c: usize| m.block_of[r * 40 + c] as usize;
         assert_eq!((block(0, 0), block(1, 1), block(2, 2)), (0, 0, 17));
         assert_eq!(block(2, 0), 16);

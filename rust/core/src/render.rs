@@ -30,7 +30,8 @@ pub fn ansi(world: &World) -> String {
     const ARROWS: [char; 8] = ['→', '↗', '↑', '↖', '←', '↙', '↓', '↘'];
     for s in world.robots() {
         if let Some((r, c)) = map.cell_of(s.x, s.y) {
-            let octant = ((wrap_pi(s.theta) / (std::f64::consts::PI / 4.0)).round() as i64).rem_euclid(8);
+            let octant =
+                ((wrap_pi(s.theta) / (std::f64::consts::PI / 4.0)).round() as i64).rem_euclid(8);
             cells[r * cols + c] = ARROWS[octant as usize];
         }
     }

@@ -97,7 +97,10 @@ struct Canvas {
 
 impl Canvas {
     fn new(width: f64, height: f64) -> Canvas {
-        let (cols, rows) = ((width / RES).round() as usize, (height / RES).round() as usize);
+        let (cols, rows) = (
+            (width / RES).round() as usize,
+            (height / RES).round() as usize,
+        );
         Canvas {
             rows,
             cols,
@@ -183,7 +186,12 @@ fn maze() -> Map {
         let mut next = Vec::new();
         for (di, dj) in [(1i32, 0i32), (-1, 0), (0, 1), (0, -1)] {
             let (ni, nj) = (i as i32 + di, j as i32 + dj);
-            if ni >= 0 && nj >= 0 && (ni as usize) < N && (nj as usize) < N && !visited[ni as usize][nj as usize] {
+            if ni >= 0
+                && nj >= 0
+                && (ni as usize) < N
+                && (nj as usize) < N
+                && !visited[ni as usize][nj as usize]
+            {
                 next.push((ni as usize, nj as usize));
             }
         }
@@ -234,7 +242,10 @@ fn random(seed: u64) -> Map {
     m.walls();
     let boxes = 10 + rng.below(7);
     for _ in 0..boxes {
-        let (w, h) = (1.0 + rng.below(7) as f64 * 0.5, 1.0 + rng.below(7) as f64 * 0.5);
+        let (w, h) = (
+            1.0 + rng.below(7) as f64 * 0.5,
+            1.0 + rng.below(7) as f64 * 0.5,
+        );
         let x = 1.5 + rng.below(((17.0 - w) / 0.5) as usize) as f64 * 0.5;
         let y = 4.5 + rng.below(((14.0 - h) / 0.5) as usize) as f64 * 0.5;
         m.fill(rect(x, y, x + w, y + h), OCCUPIED);
@@ -261,8 +272,17 @@ mod tests {
 
     #[test]
     fn random_layouts_follow_the_seed() {
-        assert_eq!(build_map("random", 1).unwrap(), build_map("random", 1).unwrap());
-        assert_ne!(build_map("random", 1).unwrap(), build_map("random", 2).unwrap());
-        assert_eq!(build_map("warehouse", 1).unwrap(), build_map("warehouse", 2).unwrap());
+        assert_eq!(
+            build_map("random", 1).unwrap(),
+            build_map("random", 1).unwrap()
+        );
+        assert_ne!(
+            build_map("random", 1).unwrap(),
+            build_map("random", 2).unwrap()
+        );
+        assert_eq!(
+            build_map("warehouse", 1).unwrap(),
+            build_map("warehouse", 2).unwrap()
+        );
     }
 }

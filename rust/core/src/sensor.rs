@@ -119,7 +119,10 @@ impl Geometry {
     /// The (radius in cells, half field of view) a range and field of view
     /// give, without building the tables.
     pub fn sizes(range_cells: f64, fov_deg: f64) -> (usize, f64) {
-        ((range_cells + 1e-9).floor() as usize, fov_deg.to_radians() / 2.0)
+        (
+            (range_cells + 1e-9).floor() as usize,
+            fov_deg.to_radians() / 2.0,
+        )
     }
 
     pub fn new(range_cells: f64, fov_deg: f64) -> Geometry {
@@ -263,7 +266,10 @@ impl Geometry {
             return;
         }
         let n = self.window_len();
-        let (upper, lower) = (&self.prefix_masks[k1 * n..][..n], &self.prefix_masks[k0 * n..][..n]);
+        let (upper, lower) = (
+            &self.prefix_masks[k1 * n..][..n],
+            &self.prefix_masks[k0 * n..][..n],
+        );
         for ((w, u), l) in window.iter_mut().zip(upper).zip(lower) {
             *w &= !(u & !l);
         }
@@ -505,7 +511,14 @@ mod tests {
         Map::new(h, w, g, 1.0, [0.0; 3]).unwrap()
     }
 
-    fn seen(map: &Map, geo: &Geometry, r: usize, c: usize, lo: f64, hi: f64) -> Vec<(usize, usize)> {
+    fn seen(
+        map: &Map,
+        geo: &Geometry,
+        r: usize,
+        c: usize,
+        lo: f64,
+        hi: f64,
+    ) -> Vec<(usize, usize)> {
         let vis = Visibility::build(map, geo);
         let mut w = vis.window(map.cols(), r, c).unwrap().to_vec();
         geo.clear_blind(&mut w, lo, hi);
@@ -538,7 +551,10 @@ mod tests {
         let short = Geometry::new(1.0, 360.0);
         let v = seen(&map, &short, 0, 1, 0.0, 0.0);
         assert!(v.contains(&(0, 2)));
-        assert!(!v.contains(&(1, 2)), "diagonal neighbour lies beyond range 1");
+        assert!(
+            !v.contains(&(1, 2)),
+            "diagonal neighbour lies beyond range 1"
+        );
     }
 
     #[test]

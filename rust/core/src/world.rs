@@ -100,9 +100,53 @@ pub fn check_starts(model: &MapModel, starts: &[[f64; 3]]) -> Result<()> {
     Ok(())
 }
 
+/// What consecutive episodes can share: the motion table of a robot
+/// configuration and the coverable set of the last reachable region.
+#[derive(Clone, Debug, Default)]
+pub struct EpisodeCache {
+    motions: Option<(Config, Arc<MotionTable>)>,
+    region: Option<(Arc<MapModel>, GridBits, Arc<GridBits>)>,
+}
+
+impl EpisodeCache {
+    fn motions(&mut self, cfg: &Config) -> Arc<MotionTable> {
+        let same =
+            |c: &Config| c.robot == cfg.robot && c.dt == cfg.dt && c.substeps == cfg.substeps;
+        match &self.motions {
+            Some((c, table)) if same(c) => table.clone(),
+            _ => {
+                let table = Arc::new(actions::motion_table(cfg));
+                self.motions = Some((cfg.clone(), table.clone()));
+                table
+            }
+        }
+    }
+
+    fn coverable(&mut self, model: &Arc<MapModel>, reach: GridBits) -> Arc<GridBits> {
+        match &self.region {
+            Some((m, r, cov)) if Arc::ptr_eq(m, model) && *r == reach => cov.clone(),
+            _ => {
+                let cov = Arc::new(coverage::coverable(model, &reach));
+                self.region = Some((model.clone(), reach, cov.clone()));
+                cov
+            }
+        }
+    }
+}
+
 impl World {
     /// A world at its first scan from `starts` (x, y, theta).
     pub fn new(model: Arc<MapModel>, cfg: Arc<Config>, starts: &[[f64; 3]]) -> Result<World> {
+        World::with_cache(model, cfg, starts, &mut EpisodeCache::default())
+    }
+
+    /// [`World::new`], reusing what `cache` holds from earlier episodes.
+    pub fn with_cache(
+        model: Arc<MapModel>,
+        cfg: Arc<Config>,
+        starts: &[[f64; 3]],
+        cache: &mut EpisodeCache,
+    ) -> Result<World> {
         cfg.validate()?;
         if !model.fits(&cfg) {
             return Err(Error::Config(
@@ -120,7 +164,7 @@ impl World {
             .map(|s| map.cell_of(s.x, s.y).expect("checked above"))
             .collect();
         let reach = coverage::reachable(&model, &start_cells);
-        let cover = Coverage::new(&model, coverage::coverable(&model, &reach), cfg.k);
+        let cover = Coverage::new(&model, cache.coverable(&model, reach), cfg.k);
         let n = robots.len();
         let mut world = World {
             swept: vec![GridBits::new(map.rows(), map.cols()); n],
@@ -129,7 +173,7 @@ impl World {
             coverage: cover,
             robots,
             model,
-            motions: Arc::new(actions::motion_table(&cfg)),
+            motions: cache.motions(&cfg),
             cfg,
             steps: 0,
             contacts: 0,
@@ -239,10 +283,15 @@ impl World {
         let mut moving = vec![0usize; n];
         for (i, robot) in self.robots.iter().enumerate() {
             actions::trajectory(&self.motions, &self.cfg, robot, chosen[i], &mut traj);
-            moving[i] = traj
-                .iter()
-                .position(|p| self.model.collides(p.x, p.y))
-                .unwrap_or(s);
+            // Ranking already checked feasible candidates against the map.
+            let checked = self.rankings[i].feasible >> chosen[i] & 1 == 1;
+            moving[i] = if checked {
+                s
+            } else {
+                traj.iter()
+                    .position(|p| self.model.collides(p.x, p.y))
+                    .unwrap_or(s)
+            };
             trajs.extend_from_slice(&traj);
         }
         let contacts = self.resolve_contacts(&trajs, &mut moving);
@@ -275,7 +324,7 @@ impl World {
             self.path_length[i] += std::iter::once(&start)
                 .chain(poses.iter())
                 .zip(poses.iter())
-                .map(|(a, b)| (b.x - a.x).hypot(b.y - a.y))
+                .map(|(a, b)| ((b.x - a.x).powi(2) + (b.y - a.y).powi(2)).sqrt())
                 .sum::<f64>();
             self.robots[i] = end;
         }
@@ -401,8 +450,13 @@ impl World {
     fn sweep(&mut self, i: usize, poses: &[State]) {
         let map = &self.model.map;
         let swept = &mut self.swept[i];
+        let mut last = None;
         for p in poses {
-            footprint_cells(map, p.x, p.y, self.model.radius, |r, c| swept.set(r, c));
+            // Turning in place sweeps nothing new.
+            if last != Some((p.x, p.y)) {
+                footprint_cells(map, p.x, p.y, self.model.radius, |r, c| swept.set(r, c));
+                last = Some((p.x, p.y));
+            }
         }
     }
 

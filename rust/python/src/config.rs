@@ -40,7 +40,10 @@ pub fn config_keys() -> Vec<&'static str> {
 }
 
 fn bad(key: &str, expected: &str, got: &Bound<'_, PyAny>) -> Error {
-    let shown = got.repr().map(|r| r.to_string()).unwrap_or_else(|_| "?".into());
+    let shown = got
+        .repr()
+        .map(|r| r.to_string())
+        .unwrap_or_else(|_| "?".into());
     Error::Config(format!("{key} must be {expected}, got {shown}"))
 }
 
@@ -50,7 +53,9 @@ fn float(key: &str, v: &Bound<'_, PyAny>) -> Result<f64, Error> {
     }
     let x: f64 = v.extract().map_err(|_| bad(key, "a number", v))?;
     if !x.is_finite() {
-        return Err(Error::Config(format!("{key} must be a finite number, got {x}")));
+        return Err(Error::Config(format!(
+            "{key} must be a finite number, got {x}"
+        )));
     }
     Ok(x)
 }
@@ -68,14 +73,19 @@ fn string(key: &str, v: &Bound<'_, PyAny>) -> Result<String, Error> {
 
 fn in_range<T: PartialOrd + std::fmt::Display>(key: &str, v: T, lo: T, hi: T) -> Result<T, Error> {
     if v < lo || v > hi {
-        return Err(Error::Config(format!("{key} must be in [{lo}, {hi}], got {v}")));
+        return Err(Error::Config(format!(
+            "{key} must be in [{lo}, {hi}], got {v}"
+        )));
     }
     Ok(v)
 }
 
 /// Builds a validated `Config` from keyword arguments; `max_cycles` is
 /// returned apart because scenarios supply their own default.
-pub fn parse(py: Python<'_>, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<(Config, Option<u32>)> {
+pub fn parse(
+    py: Python<'_>,
+    kwargs: Option<&Bound<'_, PyDict>>,
+) -> PyResult<(Config, Option<u32>)> {
     parse_inner(kwargs).map_err(|e| to_py(py, e))
 }
 
@@ -88,7 +98,9 @@ fn parse_inner(kwargs: Option<&Bound<'_, PyDict>>) -> Result<(Config, Option<u32
         return Ok((cfg, None));
     };
     for (k, v) in kwargs.iter() {
-        let key: String = k.extract().map_err(|_| Error::Config("config keys must be strings".into()))?;
+        let key: String = k
+            .extract()
+            .map_err(|_| Error::Config("config keys must be strings".into()))?;
         if v.is_none() && matches!(key.as_str(), "comm_range" | "max_cycles") {
             continue;
         }
@@ -98,9 +110,11 @@ fn parse_inner(kwargs: Option<&Bound<'_, PyDict>>) -> Result<(Config, Option<u32
                 cfg.sensor = match string(&key, v)?.as_str() {
                     "lidar" => SensorKind::Lidar,
                     "footprint" => SensorKind::Footprint,
-                    other => return Err(Error::Config(format!(
-                        "sensor must be \"lidar\" or \"footprint\", got {other:?}"
-                    ))),
+                    other => {
+                        return Err(Error::Config(format!(
+                            "sensor must be \"lidar\" or \"footprint\", got {other:?}"
+                        )))
+                    }
                 }
             }
             "sensor_range" => cfg.sensor_range = float(&key, v)?,
@@ -129,9 +143,11 @@ fn parse_inner(kwargs: Option<&Bound<'_, PyDict>>) -> Result<(Config, Option<u32
                 cfg.action_set = match string(&key, v)?.as_str() {
                     "top3" => ActionSet::Top3,
                     "raw" => ActionSet::Raw,
-                    other => return Err(Error::Config(format!(
-                        "action_set must be \"top3\" or \"raw\", got {other:?}"
-                    ))),
+                    other => {
+                        return Err(Error::Config(format!(
+                            "action_set must be \"top3\" or \"raw\", got {other:?}"
+                        )))
+                    }
                 }
             }
             "reward_coverage" => cfg.reward.coverage = float(&key, v)?,
@@ -139,7 +155,9 @@ fn parse_inner(kwargs: Option<&Bound<'_, PyDict>>) -> Result<(Config, Option<u32
             "contact_penalty" => cfg.reward.contact = float(&key, v)?,
             "cost_length" => cfg.cost_length = float(&key, v)?,
             "cost_turn" => cfg.cost_turn = float(&key, v)?,
-            "max_cycles" => max_cycles = Some(in_range(&key, int(&key, v)?, 1, u32::MAX as i64)? as u32),
+            "max_cycles" => {
+                max_cycles = Some(in_range(&key, int(&key, v)?, 1, u32::MAX as i64)? as u32)
+            }
             other => {
                 return Err(Error::Config(format!(
                     "unknown config key {other:?}; expected one of {}",

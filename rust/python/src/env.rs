@@ -12,7 +12,11 @@ use crate::errors::{to_py, OrRaise};
 use crate::map::PyMap;
 
 /// A fresh C-contiguous array, filled by `fill` (which sees every element).
-fn array2<'py, T: numpy::Element>(py: Python<'py>, rows: usize, cols: usize) -> Bound<'py, PyArray2<T>> {
+fn array2<'py, T: numpy::Element>(
+    py: Python<'py>,
+    rows: usize,
+    cols: usize,
+) -> Bound<'py, PyArray2<T>> {
     // Safety: callers write every element before the array is returned.
     unsafe { PyArray2::<T>::new(py, [rows, cols], false) }
 }
@@ -41,7 +45,10 @@ pub struct CoreEnv {
 }
 
 impl CoreEnv {
-    fn observe<'py>(&self, py: Python<'py>) -> (Bound<'py, PyArray2<f32>>, Bound<'py, PyArray2<i8>>) {
+    fn observe<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> (Bound<'py, PyArray2<f32>>, Bound<'py, PyArray2<i8>>) {
         let w = self.env.world();
         let n = w.n_robots();
         let obs = array2::<f32>(py, n, obs_len(n));
@@ -71,7 +78,10 @@ impl CoreEnv {
         let (cfg, max_cycles) = config::parse(py, config)?;
         let n_robots = match n_robots {
             Some(n) if n < 1 => {
-                return Err(to_py(py, Error::Start(format!("n_robots must be >= 1, got {n}"))))
+                return Err(to_py(
+                    py,
+                    Error::Start(format!("n_robots must be >= 1, got {n}")),
+                ))
             }
             other => other.map(|n| n as usize),
         };
@@ -133,7 +143,12 @@ impl CoreEnv {
         Ok((
             obs,
             masks,
-            (info.reward, info.reward_coverage, info.reward_time, info.reward_contact),
+            (
+                info.reward,
+                info.reward_coverage,
+                info.reward_time,
+                info.reward_contact,
+            ),
             info.contacts,
             info.masked,
             info.terminated,
@@ -142,7 +157,10 @@ impl CoreEnv {
     }
 
     /// Observations and masks of the current state, without stepping.
-    fn observe_all<'py>(&self, py: Python<'py>) -> (Bound<'py, PyArray2<f32>>, Bound<'py, PyArray2<i8>>) {
+    fn observe_all<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> (Bound<'py, PyArray2<f32>>, Bound<'py, PyArray2<i8>>) {
         self.observe(py)
     }
 
@@ -251,7 +269,12 @@ impl CoreEnv {
     #[setter]
     fn set_max_cycles(&mut self, py: Python<'_>, value: i64) -> PyResult<()> {
         let v = u32::try_from(value)
-            .map_err(|_| Error::Config(format!("max_cycles must be in [1, {}], got {value}", u32::MAX)))
+            .map_err(|_| {
+                Error::Config(format!(
+                    "max_cycles must be in [1, {}], got {value}",
+                    u32::MAX
+                ))
+            })
             .or_raise(py)?;
         self.env.world_mut().set_max_cycles(v).or_raise(py)
     }

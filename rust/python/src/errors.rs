@@ -10,7 +10,10 @@ use pyo3::types::PyType;
 use robocover_core::Error;
 
 fn class<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyType>> {
-    Ok(py.import("robocover.errors")?.getattr(name)?.cast_into::<PyType>()?)
+    Ok(py
+        .import("robocover.errors")?
+        .getattr(name)?
+        .cast_into::<PyType>()?)
 }
 
 /// Converts a core error into its Python exception.
@@ -21,7 +24,9 @@ pub fn to_py(py: Python<'_>, err: Error) -> PyErr {
         Error::Config(_) => "ConfigError",
         Error::Start(_) => "StartError",
         Error::Action(_) => "ActionError",
-        Error::Io { not_found: true, .. } => return PyFileNotFoundError::new_err(msg),
+        Error::Io {
+            not_found: true, ..
+        } => return PyFileNotFoundError::new_err(msg),
         Error::Io { .. } => return PyOSError::new_err(msg),
     };
     match class(py, name) {

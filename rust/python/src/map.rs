@@ -22,11 +22,23 @@ pub struct PyMap {
 impl PyMap {
     #[new]
     #[pyo3(signature = (grid, resolution=0.5, origin=(0.0, 0.0, 0.0)))]
-    fn new(py: Python<'_>, grid: PyReadonlyArray2<'_, u8>, resolution: f64, origin: (f64, f64, f64)) -> PyResult<Self> {
+    fn new(
+        py: Python<'_>,
+        grid: PyReadonlyArray2<'_, u8>,
+        resolution: f64,
+        origin: (f64, f64, f64),
+    ) -> PyResult<Self> {
         let view = grid.as_array();
         let (rows, cols) = view.dim();
         let cells: Vec<u8> = view.iter().copied().collect();
-        let inner = Map::new(rows, cols, cells, resolution, [origin.0, origin.1, origin.2]).or_raise(py)?;
+        let inner = Map::new(
+            rows,
+            cols,
+            cells,
+            resolution,
+            [origin.0, origin.1, origin.2],
+        )
+        .or_raise(py)?;
         Ok(PyMap { inner })
     }
 
@@ -89,7 +101,9 @@ impl PyMap {
     }
 
     fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
-        other.cast::<PyMap>().is_ok_and(|o| o.get().inner == self.inner)
+        other
+            .cast::<PyMap>()
+            .is_ok_and(|o| o.get().inner == self.inner)
     }
 }
 
@@ -112,7 +126,9 @@ pub fn load_image(
         occupied_thresh,
         free_thresh,
     };
-    let inner = py.detach(|| mapio::load_image(&path, &params)).or_raise(py)?;
+    let inner = py
+        .detach(|| mapio::load_image(&path, &params))
+        .or_raise(py)?;
     Ok(PyMap { inner })
 }
 
