@@ -169,8 +169,8 @@ def test_stepping_a_finished_episode(warehouse):
 
 
 def test_masked_action_runs_as_hold_and_is_flagged():
-    # Facing the west wall 0.75 m away: a forward move of 0.3 m or more would hit it.
-    env = robocover.parallel_env(map=room(), starts=[(1.0, 3.0, math.pi)], action_set="raw")
+    # Facing the west wall from 0.9 m: every forward move (0.25 m or more from rest) hits it.
+    env = robocover.parallel_env(map=room(), starts=[(0.9, 3.0, math.pi)], action_set="raw")
     _, infos = env.reset(seed=0)
     mask = infos["robot_0"]["action_mask"]
     assert mask[0] == 0 and mask[7] == 1
