@@ -36,6 +36,11 @@ def test_malformed_maps(grid, message):
         robocover.parallel_env(map=grid)
 
 
+def test_huge_maps_are_refused_with_advice():
+    with pytest.raises(MapError, match="coarser resolution"):
+        robocover.parallel_env(map=np.zeros((1100, 1000), np.uint8), sensor="footprint")
+
+
 def test_map_errors_are_value_errors():
     assert issubclass(MapError, ValueError) and issubclass(MapError, robocover.RobocoverError)
     with pytest.raises(ValueError):
@@ -148,6 +153,7 @@ def test_bad_seeds():
         ({"robot_0": "0", "robot_1": 0, "robot_2": 0}, "robot_0: action must be an integer"),
         ({"robot_0": None, "robot_1": 0, "robot_2": 0}, "robot_0: action must be an integer"),
         ({"robot_0": True, "robot_1": 0, "robot_2": 0}, "robot_0: action must be an integer"),
+        ({"robot_0": 2**70, "robot_1": 0, "robot_2": 0}, "must be integers in"),
         ([0, 0, 0], "must be a dict"),
     ],
 )

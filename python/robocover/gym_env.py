@@ -69,9 +69,11 @@ class CoverageGymEnv(gymnasium.Env):
                 f"action must be {self.n_robots} integers (one per robot), "
                 f"got {action!r} with shape {joint.shape} and dtype {joint.dtype}"
             )
-        _, masks, (reward, r_cov, r_time, r_contact), contacts, masked, terminated, truncated = self._core.step(
-            joint.tolist()
-        )
+        try:
+            step = self._core.step(joint.tolist())
+        except OverflowError:
+            raise ActionError(f"action {joint.tolist()} holds values outside the action space") from None
+        _, masks, (reward, r_cov, r_time, r_contact), contacts, masked, terminated, truncated = step
         self._masks = masks
         info = {
             "action_mask": masks,

@@ -165,9 +165,12 @@ class CoverageEnv(ParallelEnv):
     def step(self, actions: dict[str, Any]):
         if not self.agents:
             raise ActionError("the episode is over (every agent is done); call reset()")
-        obs, masks, (reward, r_cov, r_time, r_contact), contacts, masked, terminated, truncated = self._core.step(
-            self._joint_action(actions)
-        )
+        joint = self._joint_action(actions)
+        try:
+            step = self._core.step(joint)
+        except OverflowError:
+            raise ActionError(f"actions {joint} must be integers in [0, {self._n_actions})") from None
+        obs, masks, (reward, r_cov, r_time, r_contact), contacts, masked, terminated, truncated = step
         self._masks = masks
         agents = self.agents
         cpr = self._core.cpr

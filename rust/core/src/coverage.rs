@@ -75,14 +75,14 @@ pub struct Coverage {
     n_covered: u32,
     n_seen: u32,
     /// Per heatmap block: sum over coverable cells of min(count, 5).
-    block_sum: Vec<u16>,
+    block_sum: Vec<u32>,
     /// Per heatmap block: number of coverable cells.
-    block_cells: Arc<Vec<u16>>,
+    block_cells: Arc<Vec<u32>>,
 }
 
 impl Coverage {
     pub fn new(model: &MapModel, coverable: Arc<GridBits>, k: u8) -> Coverage {
-        let mut block_cells = vec![0u16; HEATMAP * HEATMAP];
+        let mut block_cells = vec![0u32; HEATMAP * HEATMAP];
         let cols = model.map.cols();
         coverable.for_each(|r, c| block_cells[model.block_of[r * cols + c] as usize] += 1);
         Coverage {

@@ -17,6 +17,9 @@ pub const HEATMAP: usize = 16;
 /// middle sub-cell shares its centre.
 const SUB: usize = 3;
 
+/// Largest map a world is built on, cells (1024 x 1024).
+pub const MAX_MODEL_CELLS: usize = 1 << 20;
+
 /// Largest visibility table a world may build, bytes.
 pub const MAX_TABLE_BYTES: usize = 1 << 30;
 
@@ -42,6 +45,12 @@ impl MapModel {
     pub fn new(map: Map, cfg: &Config) -> Result<Arc<MapModel>> {
         cfg.validate()?;
         let (rows, cols) = (map.rows(), map.cols());
+        if rows * cols > MAX_MODEL_CELLS {
+            return Err(Error::Map(format!(
+                "a {rows} x {cols} map is larger than the {MAX_MODEL_CELLS}-cell limit of a world; \
+                 load it at a coarser resolution (load_map(path, resolution=...))"
+            )));
+        }
         let mut blocked = GridBits::new(rows, cols);
         let mut free = GridBits::new(rows, cols);
         for r in 0..rows {

@@ -17,7 +17,11 @@ use robocover_core::sensor::{or_window, wrap_pi};
 use robocover_core::world::World;
 
 fn warehouse() -> Arc<MapModel> {
-    MapModel::new(scenario::build_map("warehouse", 0).unwrap(), &Config::default()).unwrap()
+    MapModel::new(
+        scenario::build_map("warehouse", 0).unwrap(),
+        &Config::default(),
+    )
+    .unwrap()
 }
 
 /// Map from text rows, top row (highest y) first; '#' occupied.
@@ -37,7 +41,14 @@ fn text_map(rows: &[&str]) -> Map {
 /// The contract's definition, evaluated directly: from the centre of the
 /// viewpoint cell, every cell centre within range and field of view whose
 /// segment meets no blocked cell (closed squares, exact rational test).
-fn reference_view(map: &Map, r: usize, c: usize, heading: f64, range: f64, fov_deg: f64) -> GridBits {
+fn reference_view(
+    map: &Map,
+    r: usize,
+    c: usize,
+    heading: f64,
+    range: f64,
+    fov_deg: f64,
+) -> GridBits {
     let mut out = GridBits::new(map.rows(), map.cols());
     let half = fov_deg.to_radians() / 2.0;
     let rr = range / map.resolution();
@@ -58,7 +69,10 @@ fn reference_view(map: &Map, r: usize, c: usize, heading: f64, range: f64, fov_d
             let blocked = (tr.min(r)..=tr.max(r)).any(|br| {
                 (tc.min(c)..=tc.max(c)).any(|bc| {
                     let (j, i) = (br as i64 - r as i64, bc as i64 - c as i64);
-                    (j, i) != (0, 0) && (j, i) != (dr, dc) && map.blocks(br, bc) && meets(dr, dc, j, i)
+                    (j, i) != (0, 0)
+                        && (j, i) != (dr, dc)
+                        && map.blocks(br, bc)
+                        && meets(dr, dc, j, i)
                 })
             });
             if !blocked {
@@ -115,7 +129,10 @@ fn line_of_sight_matches_the_reference_on_a_cluttered_map() {
                 let mut fast = GridBits::new(map.rows(), map.cols());
                 or_window(&model.geometry, &window, r, c, &mut fast);
                 let want = reference_view(&map, r, c, heading, range, fov);
-                assert_eq!(fast, want, "cell ({r}, {c}), heading {heading}, range {range}, fov {fov}");
+                assert_eq!(
+                    fast, want,
+                    "cell ({r}, {c}), heading {heading}, range {range}, fov {fov}"
+                );
             }
         }
     }
@@ -142,7 +159,14 @@ fn heading_sweeps_see_the_union_of_their_views() {
         or_window(&model.geometry, &window, r, c, &mut swept);
         let mut union = GridBits::new(map.rows(), map.cols());
         for k in 0..=16 {
-            union.or_assign(&reference_view(map, r, c, lo + (hi - lo) * k as f64 / 16.0, 10.0, 270.0));
+            union.or_assign(&reference_view(
+                map,
+                r,
+                c,
+                lo + (hi - lo) * k as f64 / 16.0,
+                10.0,
+                270.0,
+            ));
         }
         // The sweep is a superset of sampled headings and adds only cells
         // within the swept field of view.
@@ -179,15 +203,27 @@ fn a_step_adds_at_most_one_per_robot_and_cpr_tracks_counts() {
     let k = w.config().k;
     for _ in 0..40 {
         let before = w.coverage().counts().to_vec();
-        let acts: Vec<usize> = w.rankings().iter().map(|r| rng.below((r.n_feasible as usize).clamp(1, 3))).collect();
+        let acts: Vec<usize> = w
+            .rankings()
+            .iter()
+            .map(|r| rng.below((r.n_feasible as usize).clamp(1, 3)))
+            .collect();
         let info = w.step(&acts).unwrap();
         let after = w.coverage().counts();
-        assert!(before.iter().zip(after).all(|(b, a)| a >= b && *a as usize <= *b as usize + 3));
+        assert!(before
+            .iter()
+            .zip(after)
+            .all(|(b, a)| a >= b && *a as usize <= *b as usize + 3));
         let cov = w.coverage().coverable();
-        let covered = (0..after.len()).filter(|&i| cov.get(i / 40, i % 40) && after[i] >= k).count();
+        let covered = (0..after.len())
+            .filter(|&i| cov.get(i / 40, i % 40) && after[i] >= k)
+            .count();
         assert_eq!(covered as u32, w.coverage().n_covered());
         assert!((w.cpr() - covered as f64 / cov.count() as f64).abs() < 1e-12);
-        assert!((info.reward - (info.reward_coverage + info.reward_time + info.reward_contact)).abs() < 1e-12);
+        assert!(
+            (info.reward - (info.reward_coverage + info.reward_time + info.reward_contact)).abs()
+                < 1e-12
+        );
         if info.terminated || info.truncated {
             break;
         }
@@ -238,23 +274,56 @@ fn components_follow_the_uncovered_cells() {
     assert_eq!(comps.len(), 1);
     let c = comps[0];
     assert_eq!(c.cells, 64);
-    assert!((c.cx - 2.5).abs() < 1e-9 && (c.cy - 2.5).abs() < 1e-9, "centroid of the room");
+    assert!(
+        (c.cx - 2.5).abs() < 1e-9 && (c.cy - 2.5).abs() < 1e-9,
+        "centroid of the room"
+    );
     assert_eq!(c.bbox, (1, 1, 8, 8));
     // A long thin strip lies along x: angle 0; a column along y: pi/2.
     let strip = text_map(&["##########", "#........#", "##########"]);
     let m = MapModel::new(strip, &Config::default()).unwrap();
-    let w = World::new(m, Arc::new(Config { k: 3, ..Config::default() }), &[[0.75, 0.75, 0.0]]).unwrap();
+    let w = World::new(
+        m,
+        Arc::new(Config {
+            k: 3,
+            ..Config::default()
+        }),
+        &[[0.75, 0.75, 0.0]],
+    )
+    .unwrap();
     let comps = components(&w);
-    assert_eq!(comps.len(), 0, "8 cells = 2 m^2 is not above the 2 m^2 threshold");
+    assert_eq!(
+        comps.len(),
+        0,
+        "8 cells = 2 m^2 is not above the 2 m^2 threshold"
+    );
     let strip = text_map(&["############", "#..........#", "############"]);
     let m = MapModel::new(strip, &Config::default()).unwrap();
-    let w = World::new(m, Arc::new(Config { k: 3, ..Config::default() }), &[[0.75, 0.75, 0.0]]).unwrap();
+    let w = World::new(
+        m,
+        Arc::new(Config {
+            k: 3,
+            ..Config::default()
+        }),
+        &[[0.75, 0.75, 0.0]],
+    )
+    .unwrap();
     let comps = components(&w);
     assert_eq!(comps.len(), 1);
     assert!(comps[0].angle.abs() < 1e-9);
-    let column = text_map(&["###", "#.#", "#.#", "#.#", "#.#", "#.#", "#.#", "#.#", "#.#", "#.#", "#.#", "###"]);
+    let column = text_map(&[
+        "###", "#.#", "#.#", "#.#", "#.#", "#.#", "#.#", "#.#", "#.#", "#.#", "#.#", "###",
+    ]);
     let m = MapModel::new(column, &Config::default()).unwrap();
-    let w = World::new(m, Arc::new(Config { k: 3, ..Config::default() }), &[[0.75, 0.75, 0.0]]).unwrap();
+    let w = World::new(
+        m,
+        Arc::new(Config {
+            k: 3,
+            ..Config::default()
+        }),
+        &[[0.75, 0.75, 0.0]],
+    )
+    .unwrap();
     assert!((components(&w)[0].angle - PI / 2.0).abs() < 1e-9);
 }
 
@@ -273,7 +342,10 @@ fn masks_hold_and_raw_actions() {
     w.masks(&mut mask);
     assert_eq!(&mask[..5], &[0, 0, 0, 0, 0]);
     assert_eq!(mask[HOLD], 1);
-    assert!(mask[5..10].iter().all(|&m| m == 1), "turning in place is always possible here");
+    assert!(
+        mask[5..10].iter().all(|&m| m == 1),
+        "turning in place is always possible here"
+    );
     let info = w.step(&[2]).unwrap();
     assert_eq!(info.masked, 1);
     assert_eq!(w.robots()[0].x, 0.9);
@@ -284,7 +356,13 @@ fn masks_hold_and_raw_actions() {
 #[test]
 fn contacts_stop_both_robots_and_are_counted() {
     // From rest, 0.7 m/s ramps to 0.385 m in a step; 0.5 m/s to 0.33 m.
-    let map = text_map(&["##########", "#........#", "#........#", "#........#", "##########"]);
+    let map = text_map(&[
+        "##########",
+        "#........#",
+        "#........#",
+        "#........#",
+        "##########",
+    ]);
     let cfg = Arc::new(Config {
         action_set: ActionSet::Raw,
         ..Config::default()
@@ -293,7 +371,12 @@ fn contacts_stop_both_robots_and_are_counted() {
     let mut mask = vec![0i8; 30];
     // 0.8 m apart: a robot will not drive to within two radii of where its
     // teammate stands, but the slower move still fits.
-    let w = World::new(model.clone(), cfg.clone(), &[[1.5, 1.25, 0.0], [2.3, 1.25, PI]]).unwrap();
+    let w = World::new(
+        model.clone(),
+        cfg.clone(),
+        &[[1.5, 1.25, 0.0], [2.3, 1.25, PI]],
+    )
+    .unwrap();
     w.masks(&mut mask);
     assert_eq!((mask[4], mask[0]), (0, 1));
     // 1.0 m apart: each move is feasible alone, together they meet at the
@@ -337,7 +420,12 @@ fn same_seed_same_episode_and_truncation() {
         let mut rng = Rng::new(9);
         let mut trace = vec![];
         loop {
-            let acts: Vec<usize> = env.world().rankings().iter().map(|r| rng.below((r.n_feasible as usize).clamp(1, 3))).collect();
+            let acts: Vec<usize> = env
+                .world()
+                .rankings()
+                .iter()
+                .map(|r| rng.below((r.n_feasible as usize).clamp(1, 3)))
+                .collect();
             let info = env.world_mut().step(&acts).unwrap();
             trace.push((env.world().robots().to_vec(), info.clone()));
             if info.terminated || info.truncated {
