@@ -8,14 +8,12 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from .errors import ActionError, ConfigError
+from .errors import ActionError
 from .maps import MapLike
-from .world import check_seed, make_core, split_obs_mode
-
-RENDER_MODES = ["ansi"]
+from .world import RENDER_MODES, WorldView, check_seed
 
 
-class CoverageGymEnv(gymnasium.Env):
+class CoverageGymEnv(WorldView, gymnasium.Env):
     """Centralised multi-robot coverage (``gymnasium.make("robocover/Coverage-v0")``).
 
     The same world as :class:`robocover.parallel.CoverageEnv`, seen by one
@@ -39,11 +37,7 @@ class CoverageGymEnv(gymnasium.Env):
         starts: Sequence[Sequence[float]] | None = None,
         **config: Any,
     ) -> None:
-        if render_mode is not None and render_mode not in RENDER_MODES:
-            raise ConfigError(f"render_mode must be None or one of {RENDER_MODES}, got {render_mode!r}")
-        self.render_mode = render_mode
-        self.obs_mode = split_obs_mode(config)
-        self._core = make_core(scenario, n_robots, map, starts, max_cycles, config)
+        self._build(scenario, n_robots, render_mode, max_cycles, map, starts, config)
         n, length, n_actions = self._core.n_robots, self._core.obs_len, self._core.n_actions
         self.n_robots = n
         vector = spaces.Box(0.0, 1.0, (length,), np.float32)
@@ -54,7 +48,6 @@ class CoverageGymEnv(gymnasium.Env):
                 {"observation": vector, "action_mask": spaces.Box(0, 1, (n, n_actions), np.int8)}
             )
         self.action_space = spaces.MultiDiscrete([n_actions] * n)
-        self._masks = np.ones((n, n_actions), np.int8)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -91,24 +84,3 @@ class CoverageGymEnv(gymnasium.Env):
         if self.obs_mode == "vector":
             return state
         return {"observation": state, "action_mask": masks}
-
-    def render(self):
-        if self.render_mode is None:
-            gymnasium.logger.warn("render() called without a render_mode; pass render_mode='ansi'")
-            return None
-        return self._core.render_ansi()
-
-    def metrics(self) -> dict[str, Any]:
-        return self._core.metrics()
-
-    def counts(self) -> np.ndarray:
-        return self._core.counts()
-
-    def coverable(self) -> np.ndarray:
-        return self._core.coverable()
-
-    def poses(self) -> np.ndarray:
-        return self._core.poses()
-
-    def action_masks(self) -> np.ndarray:
-        return self._masks

@@ -5,7 +5,6 @@ from __future__ import annotations
 import numbers
 from typing import Any, Sequence
 
-import gymnasium
 import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
@@ -14,12 +13,10 @@ from pettingzoo.utils.conversions import parallel_to_aec, parallel_to_aec_wrappe
 from . import _core
 from .errors import ActionError, ConfigError
 from .maps import MapLike
-from .world import check_seed, make_core, split_obs_mode
-
-RENDER_MODES = ["ansi"]
+from .world import RENDER_MODES, WorldView, check_seed
 
 
-class CoverageEnv(ParallelEnv):
+class CoverageEnv(WorldView, ParallelEnv):
     """Multi-robot area coverage: N differential-drive robots with LiDARs
     must see every coverable cell of a map at least k times.
 
@@ -112,11 +109,7 @@ class CoverageEnv(ParallelEnv):
         starts: Sequence[Sequence[float]] | None = None,
         **config: Any,
     ) -> None:
-        if render_mode is not None and render_mode not in RENDER_MODES:
-            raise ConfigError(f"render_mode must be None or one of {RENDER_MODES}, got {render_mode!r}")
-        self.render_mode = render_mode
-        self.obs_mode = split_obs_mode(config)
-        self._core = make_core(scenario, n_robots, map, starts, max_cycles, config)
+        self._build(scenario, n_robots, render_mode, max_cycles, map, starts, config)
         n = self._core.n_robots
         self.possible_agents = [f"robot_{i}" for i in range(n)]
         self.agents: list[str] = []
@@ -133,7 +126,6 @@ class CoverageEnv(ParallelEnv):
         self.observation_spaces = {a: obs_space() for a in self.possible_agents}
         self.action_spaces = {a: spaces.Discrete(n_actions) for a in self.possible_agents}
         self.state_space = spaces.Box(0.0, 1.0, (length,), np.float32)
-        self._masks = np.ones((n, n_actions), np.int8)
 
     def observation_space(self, agent: str) -> spaces.Space:
         return self.observation_spaces[agent]
@@ -224,40 +216,8 @@ class CoverageEnv(ParallelEnv):
     def state(self) -> np.ndarray:
         return self._core.state()
 
-    def render(self):
-        if self.render_mode is None:
-            gymnasium.logger.warn("render() called without a render_mode; pass render_mode='ansi'")
-            return None
-        return self._core.render_ansi()
-
     def close(self) -> None:
         pass
-
-    # What the world knows, for policies, metrics and pictures.
-
-    def metrics(self) -> dict[str, Any]:
-        """The metrics of the episode so far (see the docs' metric table)."""
-        return self._core.metrics()
-
-    def counts(self) -> np.ndarray:
-        """Detection counts, uint8, map shape (row 0 = lowest y)."""
-        return self._core.counts()
-
-    def coverable(self) -> np.ndarray:
-        """Coverable cells, bool, map shape."""
-        return self._core.coverable()
-
-    def poses(self) -> np.ndarray:
-        """(N, 5) float64: x, y, theta, v, omega of every robot."""
-        return self._core.poses()
-
-    def action_masks(self) -> np.ndarray:
-        """(N, actions) int8: the current legal actions, robot 0 first."""
-        return self._masks
-
-    @property
-    def map(self) -> _core.Map:
-        return self._core.map
 
 
 def parallel_env(

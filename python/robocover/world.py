@@ -1,11 +1,12 @@
-"""Building the engine behind every environment class, with the argument
-checks they share."""
+"""The engine behind every environment class: building it with the argument
+checks they share, and the views of the world they all offer."""
 
 from __future__ import annotations
 
 import numbers
 from typing import Any, Sequence
 
+import gymnasium
 import numpy as np
 
 from . import _core
@@ -13,6 +14,7 @@ from .errors import ConfigError, StartError
 from .maps import MapLike, as_map
 
 OBS_MODES = ("vector", "dict")
+RENDER_MODES = ["ansi"]
 
 _SEED_LIMIT = 2**64
 
@@ -80,3 +82,60 @@ def split_obs_mode(config: dict[str, Any]) -> str:
     if mode not in OBS_MODES:
         raise ConfigError(f"obs_mode must be one of {OBS_MODES}, got {mode!r}")
     return mode
+
+
+class WorldView:
+    """Builds the engine of an env and shows what it knows; the env classes
+    add their own spaces, reset and step."""
+
+    render_mode: str | None
+    obs_mode: str
+    _core: _core.CoreEnv
+    _masks: np.ndarray
+
+    def _build(
+        self,
+        scenario: str | None,
+        n_robots: int | None,
+        render_mode: str | None,
+        max_cycles: int | None,
+        map: MapLike | None,
+        starts: Sequence[Sequence[float]] | None,
+        config: dict[str, Any],
+    ) -> None:
+        if render_mode is not None and render_mode not in RENDER_MODES:
+            raise ConfigError(f"render_mode must be None or one of {RENDER_MODES}, got {render_mode!r}")
+        self.render_mode = render_mode
+        self.obs_mode = split_obs_mode(config)
+        self._core = make_core(scenario, n_robots, map, starts, max_cycles, config)
+        self._masks = np.ones((self._core.n_robots, self._core.n_actions), np.int8)
+
+    def render(self) -> str | None:
+        if self.render_mode is None:
+            gymnasium.logger.warn("render() called without a render_mode; pass render_mode='ansi'")
+            return None
+        return self._core.render_ansi()
+
+    def metrics(self) -> dict[str, Any]:
+        """The metrics of the episode so far (see the README's metric list)."""
+        return self._core.metrics()
+
+    def counts(self) -> np.ndarray:
+        """Detection counts, uint8, map shape (row 0 = lowest y)."""
+        return self._core.counts()
+
+    def coverable(self) -> np.ndarray:
+        """Coverable cells, bool, map shape."""
+        return self._core.coverable()
+
+    def poses(self) -> np.ndarray:
+        """(N, 5) float64: x, y, theta, v, omega of every robot."""
+        return self._core.poses()
+
+    def action_masks(self) -> np.ndarray:
+        """(N, actions) int8: the current legal actions, robot 0 first."""
+        return self._masks
+
+    @property
+    def map(self) -> _core.Map:
+        return self._core.map
