@@ -21,7 +21,8 @@ class Args:
     robots: int = 3
     seeds: int = 10
     steps: int = 300
-    policies: str = "greedy,random"
+    policies: str = "mcts,greedy,random"
+    iterations: int = 300
 
 
 def parse() -> Args:
@@ -31,8 +32,12 @@ def parse() -> Args:
     return Args(**vars(p.parse_args()))
 
 
-def make(name: str, seed: int):
-    return {"greedy": robocover.GreedyPolicy, "random": lambda: robocover.RandomPolicy(seed)}[name]()
+def make(name: str, seed: int, iterations: int):
+    return {
+        "mcts": lambda: robocover.MCTSPolicy(iterations=iterations, seed=seed),
+        "greedy": robocover.GreedyPolicy,
+        "random": lambda: robocover.RandomPolicy(seed),
+    }[name]()
 
 
 def evaluate(args: Args, name: str) -> list[dict]:
@@ -40,7 +45,7 @@ def evaluate(args: Args, name: str) -> list[dict]:
     for seed in range(args.seeds):
         env = robocover.parallel_env(scenario=args.scenario, n_robots=args.robots, max_cycles=args.steps)
         env.reset(seed=seed)
-        policy = make(name, seed)
+        policy = make(name, seed, args.iterations)
         while env.agents:
             env.step(policy.act(env))
         results.append(env.metrics())

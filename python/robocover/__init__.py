@@ -15,7 +15,7 @@ from . import _core
 from .errors import ActionError, ConfigError, MapError, RobocoverError, StartError
 from .maps import Map, load_map
 from .parallel import CoverageEnv, env, parallel_env, raw_env
-from .policies import GreedyPolicy, RandomPolicy
+from .policies import GreedyPolicy, MCTSPolicy, RandomPolicy
 
 __version__ = _core.__version__
 
@@ -38,6 +38,7 @@ __all__ = [
     "ConfigError",
     "CoverageEnv",
     "GreedyPolicy",
+    "MCTSPolicy",
     "Map",
     "MapError",
     "RandomPolicy",

@@ -14,12 +14,14 @@ import numpy as np
 from . import _core
 from .errors import RobocoverError
 from .parallel import CoverageEnv, parallel_env
-from .policies import GreedyPolicy, RandomPolicy
+from .policies import GreedyPolicy, MCTSPolicy, RandomPolicy
 
-POLICIES = ("greedy", "random")
+POLICIES = ("mcts", "greedy", "random")
 
 
-def make_policy(name: str, seed: int) -> Any:
+def make_policy(name: str, seed: int, iterations: int, time_limit: float) -> Any:
+    if name == "mcts":
+        return MCTSPolicy(iterations=iterations, time_limit=time_limit, seed=seed)
     return GreedyPolicy() if name == "greedy" else RandomPolicy(seed)
 
 
@@ -80,7 +82,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     )
     source = args.map if args.map else args.scenario
     print(f"robocover: {args.policy} policy, {env.num_agents or len(env.possible_agents)} robots, {source}, seed {args.seed}")
-    metrics = episode(env, make_policy(args.policy, args.seed), args.seed, args.steps, args.quiet)
+    policy = make_policy(args.policy, args.seed, args.iterations, args.time_limit)
+    metrics = episode(env, policy, args.seed, args.steps, args.quiet)
     metrics.update(policy=args.policy, scenario=None if args.map else args.scenario, map=args.map, seed=args.seed)
     print(table(metrics, args.k))
     out = Path(args.out)
@@ -115,7 +118,9 @@ def parser() -> argparse.ArgumentParser:
         sp.add_argument("--scenario", default="warehouse", help="built-in scenario (see `robocover scenarios`)")
         sp.add_argument("--map", default=None, help="a ROS map YAML, PNG/PGM image or .npy grid instead of a scenario")
         sp.add_argument("--robots", type=int, default=None, help="team size (scenario default: 3)")
-        sp.add_argument("--policy", choices=POLICIES, default="greedy", help="policy that drives the robots")
+        sp.add_argument("--policy", choices=POLICIES, default="mcts", help="policy that drives the robots")
+        sp.add_argument("--iterations", type=int, default=300, help="MCTS simulations per decision")
+        sp.add_argument("--time-limit", type=float, default=0.75, help="MCTS seconds per decision at most")
         sp.add_argument("--seed", type=int, default=0, help="episode seed (start poses, procedural maps)")
         sp.add_argument("--steps", type=int, default=None, help="step budget (scenario default)")
         sp.add_argument("--k", type=int, default=2, help="detections a cell needs to count as covered")

@@ -23,6 +23,7 @@ pub mod error;
 pub mod kinematics;
 pub mod map;
 pub mod mapio;
+pub mod mcts;
 pub mod metrics;
 pub mod model;
 pub mod render;
