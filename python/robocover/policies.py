@@ -55,7 +55,7 @@ class MCTSPolicy:
         c: float = 1.414,
         threads: int | None = None,
         seed: int | None = None,
-        depth: int = 3,
+        depth: int = 2,
     ) -> None:
         for name, value in (("iterations", iterations), ("depth", depth)):
             if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < (1 if name == "iterations" else 0):

@@ -96,12 +96,24 @@ impl Ranking {
         }
     }
 
+    /// True when some candidate is feasible but none sees an uncovered cell.
+    pub fn sees_nothing(&self) -> bool {
+        self.n_feasible > 0 && self.scores[self.order[0] as usize] == 0.0
+    }
+
     /// 1 where the action is legal, for an action space of `set.size()`.
     pub fn mask(&self, set: ActionSet, out: &mut [i8]) {
         for (a, m) in out.iter_mut().enumerate().take(set.size()) {
             *m = self.candidate(set, a).is_some() as i8;
         }
     }
+}
+
+/// A robot's target: steps to it from every cell, and its cells.
+#[derive(Clone, Copy)]
+pub struct Guide<'a> {
+    pub field: &'a [u16],
+    pub cells: &'a [u32],
 }
 
 /// Everything `rank` reads, borrowed from the world.
@@ -137,8 +149,10 @@ pub fn trajectory(
 }
 
 /// Scores robot `i`'s candidates, then checks them best first until the
-/// action set is full. `traj` is scratch.
-pub fn rank(ctx: &Context, i: usize, traj: &mut Vec<State>) -> Ranking {
+/// action set is full. With a `guide` (steps from each cell to the robot's
+/// target, see [`crate::guide`]) the score is progress toward a point down
+/// that field instead of coverage per cost. `traj` is scratch.
+pub fn rank(ctx: &Context, i: usize, traj: &mut Vec<State>, guide: Option<Guide>) -> Ranking {
     let (cfg, model) = (ctx.cfg, ctx.model);
     let start = ctx.robots[i];
     let frame = Frame::new(&start);
@@ -150,6 +164,7 @@ pub fn rank(ctx: &Context, i: usize, traj: &mut Vec<State>) -> Ranking {
         scores: [0.0; N_CANDIDATES],
     };
     let mut views: Vec<((usize, usize), usize, f64)> = Vec::with_capacity(N_CANDIDATES);
+    let goal = guide.and_then(|g| waypoint(ctx, &g, &start));
     let mut scored = [0u8; N_CANDIDATES];
     let mut m = 0;
     for cand in 0..N_CANDIDATES {
@@ -171,7 +186,12 @@ pub fn rank(ctx: &Context, i: usize, traj: &mut Vec<State>) -> Ranking {
         let cost = 1.0
             + cfg.cost_length * length / (cfg.robot.v_max * cfg.dt)
             + cfg.cost_turn * turn / (cfg.robot.omega_max * cfg.dt);
-        ranking.scores[cand] = (gain(ctx, &end, &mut views) / cost) as f32;
+        // Guidance is a heading, not a harvest: its progress is not divided
+        // by the cost, or standing still would win.
+        ranking.scores[cand] = match goal {
+            None => gain(ctx, &end, &mut views) / cost,
+            Some(goal) => progress(ctx, goal, &start, &end),
+        } as f32;
         scored[m] = cand as u8;
         m += 1;
     }
@@ -211,6 +231,73 @@ pub fn rank(ctx: &Context, i: usize, traj: &mut Vec<State>) -> Ranking {
     }
     ranking.n_feasible = n as u8;
     ranking
+}
+
+/// Cells followed down a guide field to pick the point a guided robot
+/// heads for.
+const LOOKAHEAD: usize = 4;
+
+/// The point `LOOKAHEAD` cells down the guide's field from the robot's
+/// cell, or None off the field. A robot already where its target is in line
+/// of sight, yet seeing none of it from any candidate (it lies in every
+/// candidate's blind wedge), heads for the nearest target cell itself.
+pub fn waypoint(ctx: &Context, guide: &Guide, start: &State) -> Option<(f64, f64)> {
+    let map = &ctx.model.map;
+    let (rows, cols) = (map.rows() as i64, map.cols() as i64);
+    let field = guide.field;
+    let (mut r, mut c) = map.cell_of(start.x, start.y)?;
+    match crate::guide::steps_near(field, r * map.cols() + c, map.cols()) {
+        crate::guide::FAR => return None,
+        0 => {
+            let d2 = |i: u32| {
+                let (x, y) = map.centre(i as usize / map.cols(), i as usize % map.cols());
+                (x - start.x).powi(2) + (y - start.y).powi(2)
+            };
+            return guide
+                .cells
+                .iter()
+                .copied()
+                .min_by(|&a, &b| d2(a).total_cmp(&d2(b)).then(a.cmp(&b)))
+                .map(|i| map.centre(i as usize / map.cols(), i as usize % map.cols()));
+        }
+        _ => {}
+    }
+    for _ in 0..LOOKAHEAD {
+        let here = field[r * map.cols() + c];
+        let mut best = (here, r, c);
+        for (dr, dc) in [
+            (-1i64, 0i64),
+            (1, 0),
+            (0, -1),
+            (0, 1),
+            (-1, -1),
+            (-1, 1),
+            (1, -1),
+            (1, 1),
+        ] {
+            let (nr, nc) = (r as i64 + dr, c as i64 + dc);
+            if nr >= 0 && nc >= 0 && nr < rows && nc < cols {
+                let d = field[(nr * cols + nc) as usize];
+                if d < best.0 {
+                    best = (d, nr as usize, nc as usize);
+                }
+            }
+        }
+        if best.0 == here {
+            break;
+        }
+        (r, c) = (best.1, best.2);
+    }
+    Some(map.centre(r, c))
+}
+
+/// How much a move from `start` to `end` closes on the waypoint (metres)
+/// plus a quarter of how well it ends facing it, shifted to be positive.
+fn progress(ctx: &Context, goal: (f64, f64), start: &State, end: &State) -> f64 {
+    let dist = |s: &State| ((goal.0 - s.x).powi(2) + (goal.1 - s.y).powi(2)).sqrt();
+    let facing = (goal.1 - end.y).atan2(goal.0 - end.x) - end.theta;
+    let shift = ctx.cfg.robot.v_max * ctx.cfg.dt + 0.25;
+    dist(start) - dist(end) + 0.25 * facing.cos() + shift
 }
 
 fn path_length(start: &State, traj: &[State]) -> f64 {

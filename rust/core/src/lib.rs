@@ -20,6 +20,7 @@ pub mod coverage;
 pub mod encoding;
 pub mod env;
 pub mod error;
+pub mod guide;
 pub mod kinematics;
 pub mod map;
 pub mod mapio;

@@ -46,7 +46,7 @@ impl Default for MctsConfig {
             c: std::f64::consts::SQRT_2,
             trees: 2,
             seed: 0,
-            depth: 3,
+            depth: 2,
             discount: 0.9,
             terminal_cpr: 0.95,
             terminal_visits: 50,

@@ -409,6 +409,18 @@ pub fn count_in_view(
     n
 }
 
+/// True when some cell of `bits` lies inside `window` (centred on (r, c)).
+pub fn any_in_window(geo: &Geometry, window: &[u64], r: usize, c: usize, bits: &GridBits) -> bool {
+    let rad = geo.radius as isize;
+    let col0 = c as isize - rad;
+    let first = (rad - r as isize).max(0) as usize;
+    let last = (bits.rows() as isize - r as isize + rad).min(geo.side as isize) as usize;
+    (first..last).any(|i| {
+        let row = bits.row((r as isize - rad + i as isize) as usize);
+        (0..geo.words).any(|w| window[i * geo.words + w] & read64(row, col0 + 64 * w as isize) != 0)
+    })
+}
+
 /// Calls `f(r, c)` for every cell whose area the disc of `radius` at
 /// (x, y) overlaps (distance from the centre to the cell below `radius`).
 pub fn footprint_cells(map: &Map, x: f64, y: f64, radius: f64, mut f: impl FnMut(usize, usize)) {

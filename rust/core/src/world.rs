@@ -15,10 +15,11 @@ use crate::bits::GridBits;
 use crate::config::{Config, SensorKind};
 use crate::coverage::{self, Coverage};
 use crate::error::{Error, Result};
+use crate::guide::Fields;
 use crate::kinematics::{settle, MotionTable, State};
 use crate::metrics::Metrics;
 use crate::model::MapModel;
-use crate::sensor::{footprint_cells, or_window};
+use crate::sensor::{any_in_window, footprint_cells, or_window};
 
 /// Largest team a world holds (masks of one u64).
 pub const MAX_ROBOTS: usize = 64;
@@ -46,9 +47,16 @@ pub struct World {
     motions: Arc<MotionTable>,
     robots: Vec<State>,
     coverage: Coverage,
+    /// Cells the robots can reach (coverable cells are seen from these).
+    reach: Arc<GridBits>,
+    /// Distance fields toward uncovered cells, while they fit the counts.
+    fields: Option<Arc<Fields>>,
     rankings: Vec<Ranking>,
     /// Cells each robot's disc has swept (for overlap_max).
     swept: Vec<GridBits>,
+    /// Cells a robot swept for the first time that a teammate had swept
+    /// before (what planners penalise to keep paths apart).
+    shared_sweeps: u32,
     path_length: Vec<f64>,
     steps: u32,
     contacts: u32,
@@ -105,7 +113,7 @@ pub fn check_starts(model: &MapModel, starts: &[[f64; 3]]) -> Result<()> {
 #[derive(Clone, Debug, Default)]
 pub struct EpisodeCache {
     motions: Option<(Config, Arc<MotionTable>)>,
-    region: Option<(Arc<MapModel>, GridBits, Arc<GridBits>)>,
+    region: Option<(Arc<MapModel>, Arc<GridBits>, Arc<GridBits>)>,
 }
 
 impl EpisodeCache {
@@ -122,13 +130,15 @@ impl EpisodeCache {
         }
     }
 
-    fn coverable(&mut self, model: &Arc<MapModel>, reach: GridBits) -> Arc<GridBits> {
+    /// The reachable and coverable cells of a start region.
+    fn region(&mut self, model: &Arc<MapModel>, reach: GridBits) -> (Arc<GridBits>, Arc<GridBits>) {
         match &self.region {
-            Some((m, r, cov)) if Arc::ptr_eq(m, model) && *r == reach => cov.clone(),
+            Some((m, r, cov)) if Arc::ptr_eq(m, model) && **r == reach => (r.clone(), cov.clone()),
             _ => {
                 let cov = Arc::new(coverage::coverable(model, &reach));
-                self.region = Some((model.clone(), reach, cov.clone()));
-                cov
+                let reach = Arc::new(reach);
+                self.region = Some((model.clone(), reach.clone(), cov.clone()));
+                (reach, cov)
             }
         }
     }
@@ -163,14 +173,17 @@ impl World {
             .iter()
             .map(|s| map.cell_of(s.x, s.y).expect("checked above"))
             .collect();
-        let reach = coverage::reachable(&model, &start_cells);
-        let cover = Coverage::new(&model, cache.coverable(&model, reach), cfg.k);
+        let (reach, coverable) = cache.region(&model, coverage::reachable(&model, &start_cells));
+        let cover = Coverage::new(&model, coverable, cfg.k);
         let n = robots.len();
         let mut world = World {
             swept: vec![GridBits::new(map.rows(), map.cols()); n],
+            shared_sweeps: 0,
             path_length: vec![0.0; n],
             rankings: Vec::with_capacity(n),
             coverage: cover,
+            reach,
+            fields: None,
             robots,
             model,
             motions: cache.motions(&cfg),
@@ -243,6 +256,7 @@ impl World {
     /// Action masks of every robot, row-major (n_robots x action space).
     pub fn masks(&self, out: &mut [i8]) {
         let a = self.cfg.action_set.size();
+        out.fill(0);
         for (ranking, row) in self.rankings.iter().zip(out.chunks_exact_mut(a)) {
             ranking.mask(self.cfg.action_set, row);
         }
@@ -250,6 +264,20 @@ impl World {
 
     /// Executes one joint action (one action index per robot).
     pub fn step(&mut self, actions: &[usize]) -> Result<StepInfo> {
+        self.step_inner(actions, true)
+    }
+
+    /// [`World::step`] for a world that is only looked at afterwards (the
+    /// last step of a rollout): the next step's candidates are not ranked,
+    /// so `rankings` and `masks` are empty until the next `step` ranks them.
+    pub fn step_last(&mut self, actions: &[usize]) -> Result<StepInfo> {
+        self.step_inner(actions, false)
+    }
+
+    fn step_inner(&mut self, actions: &[usize], rank_next: bool) -> Result<StepInfo> {
+        if self.rankings.len() != self.robots.len() {
+            self.rank_all();
+        }
         if self.done {
             return Err(Error::Action(
                 "the episode is over (terminated or truncated); call reset()".into(),
@@ -337,8 +365,10 @@ impl World {
         let reward_coverage = w.coverage * (self.coverage.cpr() - before);
         let reward_time = -w.time;
         let reward_contact = -w.contact * contacts as f64;
-        if !self.done {
+        if rank_next {
             self.rank_all();
+        } else {
+            self.rankings.clear();
         }
         Ok(StepInfo {
             reward: reward_coverage + reward_time + reward_contact,
@@ -449,15 +479,34 @@ impl World {
 
     fn sweep(&mut self, i: usize, poses: &[State]) {
         let map = &self.model.map;
-        let swept = &mut self.swept[i];
+        let mut cells: Vec<(usize, usize)> = Vec::with_capacity(16);
         let mut last = None;
         for p in poses {
             // Turning in place sweeps nothing new.
             if last != Some((p.x, p.y)) {
-                footprint_cells(map, p.x, p.y, self.model.radius, |r, c| swept.set(r, c));
+                footprint_cells(map, p.x, p.y, self.model.radius, |r, c| cells.push((r, c)));
                 last = Some((p.x, p.y));
             }
         }
+        for (r, c) in cells {
+            if self.swept[i].get(r, c) {
+                continue;
+            }
+            self.swept[i].set(r, c);
+            if self
+                .swept
+                .iter()
+                .enumerate()
+                .any(|(j, s)| j != i && s.get(r, c))
+            {
+                self.shared_sweeps += 1;
+            }
+        }
+    }
+
+    /// Cells robots swept that a teammate had swept before them.
+    pub fn shared_sweeps(&self) -> u32 {
+        self.shared_sweeps
     }
 
     fn rank_all(&mut self) {
@@ -469,9 +518,68 @@ impl World {
             robots: &self.robots,
         };
         let mut traj = Vec::with_capacity(self.cfg.substeps);
-        self.rankings = (0..self.robots.len())
-            .map(|i| actions::rank(&ctx, i, &mut traj))
+        let mut rankings: Vec<Ranking> = (0..self.robots.len())
+            .map(|i| actions::rank(&ctx, i, &mut traj, None))
             .collect();
+        // Robots that see nothing uncovered from any candidate are ranked
+        // by the way to their share of what is left.
+        let idle: Vec<usize> = (0..rankings.len())
+            .filter(|&i| rankings[i].sees_nothing())
+            .collect();
+        if !idle.is_empty() && self.coverage.n_covered() < self.coverage.n_coverable() {
+            let uncovered = self.coverage.uncovered();
+            let map = &self.model.map;
+            let cells: Vec<usize> = self
+                .robots
+                .iter()
+                .map(|s| map.cell_of(s.x, s.y).map_or(0, |(r, c)| r * map.cols() + c))
+                .collect();
+            let (model, reach, steps) = (&self.model, &self.reach, self.steps);
+            let targets = self.robots.len() + 1;
+            let sees_some = |cell: usize| {
+                let (r, c) = (cell / map.cols(), cell % map.cols());
+                match model
+                    .visibility
+                    .as_ref()
+                    .and_then(|v| v.window(map.cols(), r, c))
+                {
+                    Some(w) => any_in_window(&model.geometry, w, r, c, uncovered),
+                    None => true,
+                }
+            };
+            let plan = |f: &Fields| {
+                let alive: Vec<bool> = (0..f.len()).map(|k| f.alive(k, uncovered)).collect();
+                let targets = f.assign(&cells, &alive);
+                let lost = idle.iter().any(|&i| targets[i].is_none());
+                let arrived_blind = steps >= f.built_step + crate::guide::REBUILD_STEPS
+                    && idle.iter().any(|&i| {
+                        targets[i].is_some_and(|k| {
+                            f.steps_from(k, cells[i], map.cols()) == 0 && !sees_some(cells[i])
+                        })
+                    });
+                (targets, lost || arrived_blind)
+            };
+            let mut fields = match &self.fields {
+                Some(f) => f.clone(),
+                None => Fields::build(model, reach, uncovered, targets, steps),
+            };
+            let (mut assigned, stale) = plan(&fields);
+            if stale && !fields.exact(uncovered) {
+                fields = Fields::build(model, reach, uncovered, targets, steps);
+                assigned = plan(&fields).0;
+            }
+            for &i in &idle {
+                if let Some(k) = assigned[i] {
+                    let guide = actions::Guide {
+                        field: fields.field(k),
+                        cells: fields.cells(k),
+                    };
+                    rankings[i] = actions::rank(&ctx, i, &mut traj, Some(guide));
+                }
+            }
+            self.fields = Some(fields);
+        }
+        self.rankings = rankings;
     }
 
     /// The metrics of section 8 of the design, for the episode so far.

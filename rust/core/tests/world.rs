@@ -461,3 +461,25 @@ fn full_coverage_terminates() {
     assert_eq!(m.steps_to_full, Some(steps));
     assert!(w.step(&[0]).is_err(), "stepping past the end");
 }
+
+#[test]
+fn guidance_lets_the_best_candidate_finish_the_warehouse() {
+    // Action 0 alone, every step: once nothing uncovered is in sight, the
+    // guide leads each robot to its own share of what is left.
+    for seed in 0..3 {
+        let spec = EnvSpec {
+            scenario: Some("warehouse".into()),
+            ..EnvSpec::default()
+        };
+        let mut env = Env::new(spec, Config::default(), seed).unwrap();
+        loop {
+            let info = env.world_mut().step(&[0, 0, 0]).unwrap();
+            if info.terminated || info.truncated {
+                break;
+            }
+        }
+        let m = env.world().metrics();
+        assert_eq!(m.cpr, 1.0, "seed {seed}: {m:?}");
+        assert!(m.steps_to_full.unwrap() < 250);
+    }
+}

@@ -237,7 +237,7 @@ impl CoreEnv {
 
     /// Plans the next joint action with MCTS; returns (actions, stats).
     /// The search releases the GIL and runs on `threads` threads.
-    #[pyo3(signature = (iterations, time_limit, c, threads, seed, trees=2, depth=3))]
+    #[pyo3(signature = (iterations, time_limit, c, threads, seed, trees=2, depth=2))]
     #[allow(clippy::too_many_arguments)]
     fn plan_mcts<'py>(
         &self,

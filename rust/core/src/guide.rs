@@ -1,0 +1,306 @@
+//! Guidance toward uncovered cells that no candidate can see.
+//!
+//! When none of a robot's candidates sees a not-yet-covered cell, their
+//! coverage scores all tie at zero and say nothing about where to go. The
+//! guide then gives each robot a target: the uncovered components (all
+//! sizes, the largest one more than there are robots) are assigned to robots nearest first, one component per
+//! robot while they last, and each robot is ranked by how much nearer its
+//! candidates bring it, along reachable cells, to a cell from which its
+//! component is in line of sight (for the footprint sensor: next to it).
+//!
+//! Distance fields are kept behind an `Arc` (the clones of a planner share
+//! them) and only components with uncovered cells left are handed out.
+//! They are built anew when an idle robot has no live component to go to,
+//! or arrives where its field ends and sees nothing: that end may have been
+//! computed for cells covered since. A robot arriving at such an end within
+//! `REBUILD_STEPS` of the last build heads straight for its component's
+//! nearest cell instead, which bounds the cost of fields for wandering teams.
+
+use std::sync::Arc;
+
+use crate::bits::GridBits;
+use crate::model::MapModel;
+use crate::sensor::or_window;
+
+/// Steps a set of fields is kept before an arrival may rebuild it.
+pub const REBUILD_STEPS: u32 = 8;
+/// Cells of a component whose viewpoints seed its field, at most.
+const SEED_CELLS: usize = 48;
+/// Field value of cells from which no target can be reached.
+pub const FAR: u16 = u16::MAX;
+
+/// Distance fields of the largest uncovered components.
+#[derive(Debug)]
+pub struct Fields {
+    uncovered: GridBits,
+    /// The world step the fields were built at.
+    pub built_step: u32,
+    /// The cells of each component, as row-major indices.
+    cells: Vec<Vec<u32>>,
+    /// One field per component: 4-connected steps over reachable cells to
+    /// the nearest cell that sees the component.
+    fields: Vec<Vec<u16>>,
+}
+
+impl Fields {
+    /// True when these fields were built for exactly this uncovered set.
+    pub fn exact(&self, uncovered: &GridBits) -> bool {
+        self.uncovered == *uncovered
+    }
+
+    /// True while component `k` still has an uncovered cell.
+    pub fn alive(&self, k: usize, uncovered: &GridBits) -> bool {
+        let cols = uncovered.cols();
+        self.cells[k]
+            .iter()
+            .any(|&i| uncovered.get(i as usize / cols, i as usize % cols))
+    }
+
+    /// The cells of component `k`, row-major indices.
+    pub fn cells(&self, k: usize) -> &[u32] {
+        &self.cells[k]
+    }
+
+    /// Fields for the `targets` largest components of `uncovered`.
+    pub fn build(
+        model: &MapModel,
+        reach: &GridBits,
+        uncovered: &GridBits,
+        targets: usize,
+        step: u32,
+    ) -> Arc<Fields> {
+        let map = &model.map;
+        let (rows, cols) = (map.rows(), map.cols());
+        let mut comps = components(uncovered);
+        comps.sort_by_key(|c| std::cmp::Reverse(c.len()));
+        comps.truncate(targets);
+        let fields = comps
+            .iter()
+            .map(|cells| {
+                let mut seeds = GridBits::new(rows, cols);
+                // Line of sight to a spread of the component's cells is enough
+                // to lead a robot there; large components need not be seen whole.
+                let stride = cells.len().div_ceil(SEED_CELLS);
+                for &(r, c) in cells.iter().step_by(stride) {
+                    match model.visibility.as_ref().and_then(|v| v.window(cols, r, c)) {
+                        // Line of sight is symmetric between free cells.
+                        Some(w) => or_window(&model.geometry, w, r, c, &mut seeds),
+                        None => {
+                            for (dr, dc) in [(0i64, 0i64), (1, 0), (-1, 0), (0, 1), (0, -1)] {
+                                let (rr, cc) = (r as i64 + dr, c as i64 + dc);
+                                if rr >= 0
+                                    && cc >= 0
+                                    && (rr as usize) < rows
+                                    && (cc as usize) < cols
+                                {
+                                    seeds.set(rr as usize, cc as usize);
+                                }
+                            }
+                        }
+                    }
+                }
+                seeds.and_assign(reach);
+                distance_field(reach, &seeds)
+            })
+            .collect();
+        let cells = comps
+            .iter()
+            .map(|c| c.iter().map(|&(r, col)| (r * cols + col) as u32).collect())
+            .collect();
+        Arc::new(Fields {
+            uncovered: uncovered.clone(),
+            built_step: step,
+            cells,
+            fields,
+        })
+    }
+
+    pub fn len(&self) -> usize {
+        self.fields.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.fields.is_empty()
+    }
+
+    pub fn field(&self, k: usize) -> &[u16] {
+        &self.fields[k]
+    }
+
+    /// Steps from `cell` along field `k`. A robot may stand in a cell next
+    /// to an obstacle that reachability leaves out, so its neighbours count
+    /// too, one step farther.
+    pub fn steps_from(&self, k: usize, cell: usize, cols: usize) -> u16 {
+        steps_near(&self.fields[k], cell, cols)
+    }
+
+    /// A live component for each robot: nearest pairs first, each component
+    /// to one robot while there are enough, then the nearest one. `cells` are
+    /// the robots' cell indices; None for a robot no live target can be
+    /// reached from.
+    pub fn assign(&self, cells: &[usize], alive: &[bool]) -> Vec<Option<usize>> {
+        let mut pairs: Vec<(u16, usize, usize)> = Vec::new();
+        for (i, &cell) in cells.iter().enumerate() {
+            for (k, f) in self.fields.iter().enumerate() {
+                let d = steps_near(f, cell, self.uncovered.cols());
+                if alive[k] && d != FAR {
+                    pairs.push((d, i, k));
+                }
+            }
+        }
+        pairs.sort_unstable();
+        let mut out = vec![None; cells.len()];
+        let mut taken = vec![false; self.fields.len()];
+        for &(_, i, k) in &pairs {
+            if out[i].is_none() && !taken[k] {
+                out[i] = Some(k);
+                taken[k] = true;
+            }
+        }
+        for &(_, i, k) in &pairs {
+            if out[i].is_none() {
+                out[i] = Some(k);
+            }
+        }
+        out
+    }
+}
+
+/// The field at `cell`, or one more than its lowest 8-neighbour where the
+/// cell itself is off the field.
+pub fn steps_near(field: &[u16], cell: usize, cols: usize) -> u16 {
+    if field[cell] != FAR {
+        return field[cell];
+    }
+    let rows = field.len() / cols;
+    let (r, c) = ((cell / cols) as i64, (cell % cols) as i64);
+    let mut best = FAR;
+    for dr in -1..=1i64 {
+        for dc in -1..=1i64 {
+            let (nr, nc) = (r + dr, c + dc);
+            if nr >= 0 && nc >= 0 && (nr as usize) < rows && (nc as usize) < cols {
+                best = best.min(field[nr as usize * cols + nc as usize]);
+            }
+        }
+    }
+    best.saturating_add(1).min(FAR)
+}
+
+/// 4-connected components of a bitmap, each in discovery order.
+fn components(bits: &GridBits) -> Vec<Vec<(usize, usize)>> {
+    let (rows, cols) = (bits.rows(), bits.cols());
+    let mut left = bits.clone();
+    let mut out = Vec::new();
+    let mut stack = Vec::new();
+    bits.for_each(|r0, c0| {
+        if !left.get(r0, c0) {
+            return;
+        }
+        left.clear(r0, c0);
+        stack.push((r0, c0));
+        let mut cells = Vec::new();
+        while let Some((r, c)) = stack.pop() {
+            cells.push((r, c));
+            for (nr, nc) in [
+                (r.wrapping_sub(1), c),
+                (r + 1, c),
+                (r, c.wrapping_sub(1)),
+                (r, c + 1),
+            ] {
+                if nr < rows && nc < cols && left.get(nr, nc) {
+                    left.clear(nr, nc);
+                    stack.push((nr, nc));
+                }
+            }
+        }
+        out.push(cells);
+    });
+    out
+}
+
+/// Breadth-first steps over `reach` from `seeds`.
+fn distance_field(reach: &GridBits, seeds: &GridBits) -> Vec<u16> {
+    let (rows, cols) = (reach.rows(), reach.cols());
+    let open = reach.to_bools();
+    let mut dist = vec![FAR; rows * cols];
+    let mut queue: Vec<u32> = Vec::with_capacity(rows * cols);
+    seeds.for_each(|r, c| {
+        dist[r * cols + c] = 0;
+        queue.push((r * cols + c) as u32);
+    });
+    // The queue is a plain vector read from the front: each cell enters once.
+    let mut head = 0;
+    while head < queue.len() {
+        let i = queue[head] as usize;
+        head += 1;
+        let d = dist[i] + 1;
+        let (r, c) = (i / cols, i % cols);
+        let mut visit = |j: usize| {
+            if open[j] && dist[j] == FAR {
+                dist[j] = d;
+                queue.push(j as u32);
+            }
+        };
+        if r > 0 {
+            visit(i - cols);
+        }
+        if r + 1 < rows {
+            visit(i + cols);
+        }
+        if c > 0 {
+            visit(i - 1);
+        }
+        if c + 1 < cols {
+            visit(i + 1);
+        }
+    }
+    dist
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+    use crate::map::{Map, FREE, OCCUPIED};
+
+    #[test]
+    fn fields_lead_around_walls_and_targets_are_shared_out() {
+        // 6 x 12 at 0.5 m, a wall at col 5 with a gap at the top row.
+        let (rows, cols) = (6, 12);
+        let mut g = vec![FREE; rows * cols];
+        for r in 0..rows - 1 {
+            g[r * cols + 5] = OCCUPIED;
+        }
+        let cfg = Config {
+            sensor_range: 1.0,
+            ..Config::default()
+        };
+        let model = MapModel::new(Map::new(rows, cols, g, 0.5, [0.0; 3]).unwrap(), &cfg).unwrap();
+        let mut reach = model.free.clone();
+        reach.and_assign(&model.free);
+        let mut uncovered = GridBits::new(rows, cols);
+        uncovered.set(0, 10);
+        uncovered.set(0, 1);
+        let fields = Fields::build(&model, &reach, &uncovered, 4, 0);
+        assert_eq!(fields.len(), 2);
+        // From (0, 3) the target at (0, 10) is reached over the top gap.
+        let far = fields.field(0)[3].min(fields.field(1)[3]);
+        let near = fields.field(0)[3].max(fields.field(1)[3]);
+        assert!(far <= 2 && near > 8, "{far} {near}");
+        // Two robots, one each side: each gets the target on its side.
+        let a = fields.assign(&[3, 9], &[true, true]);
+        assert_ne!(a[0], a[1]);
+        let k = (0..2).find(|&k| fields.cells(k) == [1]).unwrap();
+        assert!(fields.exact(&uncovered) && fields.alive(k, &uncovered));
+        uncovered.clear(0, 1);
+        assert!(!fields.exact(&uncovered) && !fields.alive(k, &uncovered));
+        assert!(fields.alive(1 - k, &uncovered));
+        // Only live components are handed out.
+        let mut alive = [true, true];
+        alive[k] = false;
+        assert_eq!(
+            fields.assign(&[3, 9], &alive),
+            vec![Some(1 - k), Some(1 - k)]
+        );
+    }
+}
