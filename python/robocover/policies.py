@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from . import _core
 from .errors import ConfigError
 from .world import check_seed
 
@@ -40,44 +41,79 @@ class RandomPolicy:
 class MCTSPolicy:
     """Monte Carlo Tree Search over joint actions, run in the engine.
 
-    Each decision searches ``iterations`` simulations (stopping early at
-    ``time_limit`` seconds) over two root-parallel trees on ``threads``
-    threads (default: every core), and plays the most visited joint action.
-    With an iteration budget and a ``seed`` the decision does not depend on
-    the thread count. ``last_stats`` holds the last decision's iterations,
-    wall time, tree nodes, depth, root visit counts and expected CPR gain.
+    Each decision runs ``iterations`` simulations (stopping early after
+    ``time_limit`` seconds; None for no limit) over two root-parallel trees
+    on ``threads`` threads (default: every core), and plays the most visited
+    action. Teams up to 4 robots search joint actions (3^N per node), larger
+    ones per-robot (decoupled) statistics; ``mode`` forces either. Trees are
+    kept between decisions when the world is where the last plan led.
+    With ``time_limit=None`` and a ``seed`` the decisions do not depend on
+    the thread count or the machine's speed; with a time limit that cuts a
+    search short they can. ``last_stats`` holds the last decision's phase,
+    iterations, wall time, nodes (and how many were reused), depth, root
+    visits, chosen actions, expected CPR gain and tree bytes.
     """
 
     def __init__(
         self,
         iterations: int = 1200,
-        time_limit: float = 0.75,
+        time_limit: float | None = 0.75,
         c: float = 1.414,
         threads: int | None = None,
         seed: int | None = None,
         depth: int = 2,
+        mode: str = "auto",
+        overlap_weight: float = 10.0,
+        reuse: bool = True,
+        replan_components: int | None = 5,
+        cleanup_cpr: float | None = 0.95,
     ) -> None:
-        for name, value in (("iterations", iterations), ("depth", depth)):
-            if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < (1 if name == "iterations" else 0):
-                raise ConfigError(f"{name} must be an integer >= {1 if name == 'iterations' else 0}, got {value!r}")
-        for name, value in (("time_limit", time_limit), ("c", c)):
-            if isinstance(value, bool) or not isinstance(value, numbers.Real) or not np.isfinite(value):
-                raise ConfigError(f"{name} must be a finite number, got {value!r}")
-        if time_limit <= 0:
-            raise ConfigError(f"time_limit must be > 0, got {time_limit!r}")
-        if c < 0:
-            raise ConfigError(f"c must be >= 0, got {c!r}")
-        if threads is not None and (isinstance(threads, bool) or not isinstance(threads, numbers.Integral) or threads < 1):
-            raise ConfigError(f"threads must be None or an integer >= 1, got {threads!r}")
-        self.iterations, self.time_limit, self.c, self.depth = int(iterations), float(time_limit), float(c), int(depth)
-        self.threads = threads if threads is not None else (os.cpu_count() or 1)
+        _integer("iterations", iterations, 1, 2**32 - 1)
+        _integer("depth", depth, 0, 1000)
+        if time_limit is not None:
+            _number("time_limit", time_limit, lower_open=0.0)
+        _number("c", c, lower=0.0)
+        _number("overlap_weight", overlap_weight, lower=0.0)
+        if threads is not None:
+            _integer("threads", threads, 1, 1024)
+        if replan_components is not None:
+            _integer("replan_components", replan_components, 0, 2**32 - 1)
+        if cleanup_cpr is not None:
+            _number("cleanup_cpr", cleanup_cpr, lower=0.0)
+        self.threads = int(threads) if threads is not None else (os.cpu_count() or 1)
+        self._planner = _core.CorePlanner(
+            iterations=int(iterations),
+            time_limit=None if time_limit is None else float(time_limit),
+            c=float(c),
+            threads=self.threads,
+            depth=int(depth),
+            mode=mode,
+            overlap_weight=float(overlap_weight),
+            reuse=bool(reuse),
+            replan_components=replan_components,
+            cleanup_cpr=cleanup_cpr,
+        )
         self._rng = np.random.default_rng(check_seed(seed))
         self.last_stats: dict[str, Any] | None = None
 
     def act(self, env: Any) -> dict[str, int]:
         base = env.unwrapped
-        seed = int(self._rng.integers(2**63))
-        actions, self.last_stats = base._core.plan_mcts(
-            self.iterations, self.time_limit, self.c, self.threads, seed, depth=self.depth
-        )
+        core = base._core
+        if core.steps == 0:
+            self._planner.clear()
+        actions, self.last_stats = self._planner.plan(core, int(self._rng.integers(2**63)))
         return {a: actions[base.possible_agents.index(a)] for a in base.agents}
+
+
+def _integer(name: str, value: Any, low: int, high: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or not low <= value <= high:
+        raise ConfigError(f"{name} must be an integer in [{low}, {high}], got {value!r}")
+
+
+def _number(name: str, value: Any, lower: float | None = None, lower_open: float | None = None) -> None:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not np.isfinite(value):
+        raise ConfigError(f"{name} must be a finite number, got {value!r}")
+    if lower is not None and value < lower:
+        raise ConfigError(f"{name} must be >= {lower}, got {value!r}")
+    if lower_open is not None and value <= lower_open:
+        raise ConfigError(f"{name} must be > {lower_open}, got {value!r}")

@@ -24,7 +24,7 @@ fn main() {
     let mut env = Env::new(spec, Config::default(), 0).expect("warehouse builds");
     let cfg = MctsConfig {
         iterations,
-        time_limit: 10.0,
+        time_limit: None,
         ..MctsConfig::default()
     };
     let pool = rayon::ThreadPoolBuilder::new()

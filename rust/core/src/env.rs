@@ -13,7 +13,11 @@ use crate::world::{EpisodeCache, World, MAX_ROBOTS};
 
 /// Draws of a start position before giving up on a crowded zone.
 const START_TRIES: usize = 20_000;
-/// Extra gap between robots drawn at reset, metres.
+/// Robots drawn at reset stand at least this far apart where the zone has
+/// room (parked robots do not share a spot, and paths that start apart
+/// overlap less); crowded zones fall back to `START_GAP`.
+const START_SPREAD: f64 = 1.5;
+/// Least extra gap between robots drawn at reset, metres.
 const START_GAP: f64 = 0.1;
 
 /// What an env is built from; `None` fields take the scenario's defaults.
@@ -195,11 +199,17 @@ pub fn draw_starts(
     place: &str,
 ) -> Result<Vec<[f64; 3]>> {
     let mut out: Vec<[f64; 3]> = Vec::with_capacity(n);
-    let min_gap = 2.0 * model.radius + START_GAP;
-    for _ in 0..START_TRIES {
+    let tight = 2.0 * model.radius + START_GAP;
+    for attempt in 0..START_TRIES {
         if out.len() == n {
             break;
         }
+        // The first half of the draws keeps robots spread out.
+        let min_gap = if attempt < START_TRIES / 2 {
+            tight.max(START_SPREAD)
+        } else {
+            tight
+        };
         let (x, y) = (rng.uniform(zone.x0, zone.x1), rng.uniform(zone.y0, zone.y1));
         let theta = rng.uniform(-std::f64::consts::PI, std::f64::consts::PI);
         let Some((r, c)) = model.map.cell_of(x, y) else {

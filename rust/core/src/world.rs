@@ -504,6 +504,28 @@ impl World {
         }
     }
 
+    /// True when `other` is in the same state: the same robots, counts and
+    /// step (what a planner checks before reusing a subtree).
+    pub fn same_state(&self, other: &World) -> bool {
+        self.steps == other.steps
+            && self.robots == other.robots
+            && self.coverage.counts() == other.coverage.counts()
+            && Arc::ptr_eq(&self.model, &other.model)
+    }
+
+    /// Approximate heap bytes of this world's own state (shared tables
+    /// excluded), for memory accounting.
+    pub fn own_bytes(&self) -> usize {
+        let grid = self.coverage.counts().len();
+        let bitmap = self.coverage.uncovered().words().len() * 8;
+        std::mem::size_of::<World>()
+            + grid
+            + bitmap * (1 + self.swept.len())
+            + self.robots.len()
+                * (std::mem::size_of::<State>() + std::mem::size_of::<Ranking>() + 8)
+            + 256 * 4
+    }
+
     /// Cells robots swept that a teammate had swept before them.
     pub fn shared_sweeps(&self) -> u32 {
         self.shared_sweeps

@@ -1,13 +1,15 @@
-//! The planner: budgets, determinism across thread counts, and quality.
+//! The planner: budgets, determinism across thread counts, tree shapes,
+//! reuse, the clean-up phase, and quality.
 
-use robocover_core::config::Config;
+use robocover_core::config::{ActionSet, Config};
 use robocover_core::env::{Env, EnvSpec};
-use robocover_core::mcts::{search, MctsConfig};
+use robocover_core::mcts::{search, MctsConfig, Planner, TreeMode};
 use robocover_core::rng::Rng;
 
-fn warehouse(seed: u64) -> Env {
+fn env(scenario: &str, n: usize, seed: u64) -> Env {
     let spec = EnvSpec {
-        scenario: Some("warehouse".into()),
+        scenario: Some(scenario.into()),
+        n_robots: Some(n),
         ..EnvSpec::default()
     };
     Env::new(spec, Config::default(), seed).unwrap()
@@ -16,57 +18,174 @@ fn warehouse(seed: u64) -> Env {
 fn budget(iterations: u32) -> MctsConfig {
     MctsConfig {
         iterations,
-        time_limit: 60.0,
+        time_limit: None,
         ..MctsConfig::default()
     }
 }
 
+fn on_threads<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap()
+        .install(f)
+}
+
 #[test]
-fn iteration_budget_is_exact_and_visits_add_up() {
-    let env = warehouse(1);
-    let d = search(env.world(), &budget(101)).unwrap();
-    assert_eq!(d.iterations, 101);
-    assert_eq!(d.root_visits.iter().sum::<u32>(), 101);
+fn iteration_budget_is_exact_and_unvisited_children_come_first() {
+    let e = env("warehouse", 3, 1);
+    let d = search(e.world(), &budget(101)).unwrap();
+    assert_eq!((d.iterations, d.phase), (101, "joint"));
     assert_eq!(d.root_visits.len(), 27, "3 robots x 3 actions");
-    // Unvisited children come first: 101 iterations over 2 trees visit every
-    // one of the 27 joint actions at each root.
-    assert!(d.root_visits.iter().all(|&v| v >= 2));
-    assert_eq!(d.actions.len(), 3);
-    assert!(d.nodes >= 101 && d.max_depth >= 1);
+    assert_eq!(d.root_visits.iter().sum::<u32>(), 101);
+    // 101 iterations over 2 trees try each of the 27 joint actions at each
+    // root before any is tried twice.
+    assert!(d.root_visits.iter().all(|&v| v >= 2), "{:?}", d.root_visits);
+    assert!(d.nodes >= 101 && d.max_depth >= 2);
 }
 
 #[test]
 fn time_limit_stops_the_search() {
-    let env = warehouse(1);
+    let e = env("warehouse", 3, 1);
     let cfg = MctsConfig {
         iterations: 10_000_000,
-        time_limit: 0.05,
+        time_limit: Some(0.05),
         ..MctsConfig::default()
     };
-    let d = search(env.world(), &cfg).unwrap();
-    assert!(d.iterations < 10_000_000);
-    assert!(d.seconds < 0.05 * 1.5, "{} s", d.seconds);
+    // Ten million iterations would take hours; the clock ends it. (How
+    // close to the limit it stops is measured in the benchmarks, not here.)
+    let d = search(e.world(), &cfg).unwrap();
+    assert!(d.iterations > 0 && d.iterations < 10_000_000);
 }
 
 #[test]
-fn same_decision_for_any_thread_count() {
-    let env = warehouse(3);
-    let run = |threads| {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        pool.install(|| search(env.world(), &budget(300)).unwrap())
+fn same_decision_for_any_thread_count_in_both_tree_shapes() {
+    for (scenario, n) in [("warehouse", 3), ("open", 8)] {
+        let e = env(scenario, n, 3);
+        let run = |threads| on_threads(threads, || search(e.world(), &budget(300)).unwrap());
+        let (one, two) = (run(1), run(2));
+        assert_eq!(one.actions, two.actions);
+        assert_eq!(one.root_visits, two.root_visits);
+        assert_eq!(one.expected_gain, two.expected_gain);
+        assert_eq!(one.phase, if n <= 4 { "joint" } else { "decoupled" });
+    }
+}
+
+#[test]
+fn decoupled_search_scales_to_sixteen_robots() {
+    let e = env("warehouse", 16, 2);
+    let d = search(e.world(), &budget(200)).unwrap();
+    assert_eq!(d.phase, "decoupled");
+    assert_eq!(d.actions.len(), 16);
+    // Per robot and action, robot-major; every robot's visits add up.
+    assert_eq!(d.root_visits.len(), 16 * 3);
+    for robot in d.root_visits.chunks(3) {
+        assert_eq!(robot.iter().sum::<u32>(), 200);
+    }
+    // The shape can be forced either way.
+    let e = env("warehouse", 2, 2);
+    let d = search(
+        e.world(),
+        &MctsConfig {
+            mode: TreeMode::Decoupled,
+            ..budget(50)
+        },
+    )
+    .unwrap();
+    assert_eq!(d.phase, "decoupled");
+    let e = env("warehouse", 5, 2);
+    let d = search(
+        e.world(),
+        &MctsConfig {
+            mode: TreeMode::Joint,
+            ..budget(50)
+        },
+    )
+    .unwrap();
+    assert_eq!((d.phase, d.root_visits.len()), ("joint", 243));
+}
+
+#[test]
+fn raw_action_sets_are_searched_decoupled_with_legal_actions() {
+    let spec = EnvSpec {
+        scenario: Some("warehouse".into()),
+        ..EnvSpec::default()
     };
-    let (one, two) = (run(1), run(2));
-    assert_eq!(one.actions, two.actions);
-    assert_eq!(one.root_visits, two.root_visits);
-    assert_eq!(one.expected_gain, two.expected_gain);
+    let cfg = Config {
+        action_set: ActionSet::Raw,
+        ..Config::default()
+    };
+    let mut e = Env::new(spec, cfg, 4).unwrap();
+    let mut masks = vec![0i8; 3 * 15];
+    for _ in 0..5 {
+        let d = search(e.world(), &budget(120)).unwrap();
+        assert_eq!(
+            d.phase, "decoupled",
+            "15^3 joint actions exceed the joint limit"
+        );
+        e.world().masks(&mut masks);
+        for (i, &a) in d.actions.iter().enumerate() {
+            assert_eq!(masks[i * 15 + a], 1, "robot {i} got a masked action {a}");
+        }
+        let info = e.world_mut().step(&d.actions).unwrap();
+        assert_eq!(info.masked, 0);
+    }
+}
+
+#[test]
+fn subtrees_are_reused_after_the_planned_step() {
+    let mut e = env("warehouse", 3, 5);
+    let mut planner = Planner::new(budget(300)).unwrap();
+    let first = planner.plan(e.world()).unwrap();
+    assert_eq!(first.reused, 0);
+    e.world_mut().step(&first.actions).unwrap();
+    let second = planner.plan(e.world()).unwrap();
+    assert!(second.reused > 0, "the executed child's subtree is kept");
+    assert_eq!(second.iterations, 300, "the budget counts new iterations");
+    // A step the planner did not choose leaves nothing to reuse.
+    let other: Vec<usize> = second.actions.iter().map(|&a| (a + 1) % 3).collect();
+    let legal = e
+        .world()
+        .rankings()
+        .iter()
+        .zip(&other)
+        .all(|(r, &a)| a < r.n_feasible as usize);
+    if legal {
+        e.world_mut().step(&other).unwrap();
+        assert_eq!(planner.plan(e.world()).unwrap().reused, 0);
+    }
+}
+
+#[test]
+fn cleanup_phase_takes_the_best_ranked_actions() {
+    let e = env("warehouse", 3, 1);
+    let cfg = MctsConfig {
+        cleanup_cpr: Some(0.0),
+        ..budget(100)
+    };
+    let d = search(e.world(), &cfg).unwrap();
+    assert_eq!((d.phase, d.iterations), ("cleanup", 0));
+    assert_eq!(d.actions, vec![0, 0, 0]);
+}
+
+#[test]
+fn terminal_nodes_stop_growing() {
+    // With every node terminal from its first visit, the tree stays at the
+    // root's children.
+    let e = env("warehouse", 3, 1);
+    let cfg = MctsConfig {
+        terminal_cpr: 0.0,
+        terminal_visits: 1,
+        cleanup_cpr: None,
+        ..budget(200)
+    };
+    let d = search(e.world(), &cfg).unwrap();
+    assert_eq!(d.max_depth, 1);
 }
 
 #[test]
 fn bad_budgets_are_refused() {
-    let env = warehouse(1);
+    let e = env("warehouse", 3, 1);
     for cfg in [
         MctsConfig {
             iterations: 0,
@@ -77,42 +196,46 @@ fn bad_budgets_are_refused() {
             ..MctsConfig::default()
         },
         MctsConfig {
-            time_limit: -1.0,
+            time_limit: Some(-1.0),
             ..MctsConfig::default()
         },
         MctsConfig {
             trees: 0,
             ..MctsConfig::default()
         },
+        MctsConfig {
+            cleanup_cpr: Some(2.0),
+            ..MctsConfig::default()
+        },
     ] {
-        assert!(search(env.world(), &cfg).is_err());
+        assert!(search(e.world(), &cfg).is_err());
     }
 }
 
 #[test]
 fn planning_beats_random_actions() {
-    let steps = 40;
-    let mut planned = 0.0;
-    let mut random = 0.0;
+    let steps = 30;
+    let (mut planned, mut random) = (0.0, 0.0);
     for seed in 0..2 {
-        let mut env = warehouse(seed);
+        let mut e = env("warehouse", 3, seed);
+        let mut planner = Planner::new(budget(150)).unwrap();
         for _ in 0..steps {
-            let d = search(env.world(), &budget(150)).unwrap();
-            env.world_mut().step(&d.actions).unwrap();
+            let d = planner.plan(e.world()).unwrap();
+            e.world_mut().step(&d.actions).unwrap();
         }
-        planned += env.world().cpr();
-        let mut env = warehouse(seed);
+        planned += e.world().cpr();
+        let mut e = env("warehouse", 3, seed);
         let mut rng = Rng::new(seed);
         for _ in 0..steps {
-            let acts: Vec<usize> = env
+            let acts: Vec<usize> = e
                 .world()
                 .rankings()
                 .iter()
                 .map(|r| rng.below((r.n_feasible as usize).clamp(1, 3)))
                 .collect();
-            env.world_mut().step(&acts).unwrap();
+            e.world_mut().step(&acts).unwrap();
         }
-        random += env.world().cpr();
+        random += e.world().cpr();
     }
     assert!(
         planned > random + 0.05,

@@ -45,6 +45,10 @@ pub struct CoreEnv {
 }
 
 impl CoreEnv {
+    pub(crate) fn world(&self) -> &robocover_core::World {
+        self.env.world()
+    }
+
     fn observe<'py>(
         &self,
         py: Python<'py>,
@@ -233,57 +237,6 @@ impl CoreEnv {
             row.copy_from_slice(&r.scores);
         }
         arr
-    }
-
-    /// Plans the next joint action with MCTS; returns (actions, stats).
-    /// The search releases the GIL and runs on `threads` threads.
-    #[pyo3(signature = (iterations, time_limit, c, threads, seed, trees=2, depth=2))]
-    #[allow(clippy::too_many_arguments)]
-    fn plan_mcts<'py>(
-        &self,
-        py: Python<'py>,
-        iterations: u32,
-        time_limit: f64,
-        c: f64,
-        threads: usize,
-        seed: u64,
-        trees: usize,
-        depth: u32,
-    ) -> PyResult<(Vec<usize>, Bound<'py, PyDict>)> {
-        let cfg = robocover_core::mcts::MctsConfig {
-            iterations,
-            time_limit,
-            c,
-            trees,
-            seed,
-            depth,
-            ..Default::default()
-        };
-        if threads == 0 {
-            return Err(to_py(py, Error::Config("threads must be >= 1".into())));
-        }
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .map_err(|e| {
-                to_py(
-                    py,
-                    Error::Config(format!("could not start {threads} threads: {e}")),
-                )
-            })?;
-        let world = self.env.world();
-        let d = py
-            .detach(|| pool.install(|| robocover_core::mcts::search(world, &cfg)))
-            .or_raise(py)?;
-        let stats = PyDict::new(py);
-        stats.set_item("iterations", d.iterations)?;
-        stats.set_item("wall_ms", d.seconds * 1000.0)?;
-        stats.set_item("nodes", d.nodes)?;
-        stats.set_item("max_depth", d.max_depth)?;
-        stats.set_item("root_visits", d.root_visits)?;
-        stats.set_item("actions", d.actions.clone())?;
-        stats.set_item("expected_gain", d.expected_gain)?;
-        Ok((d.actions, stats))
     }
 
     fn render_ansi(&self) -> String {

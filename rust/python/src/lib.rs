@@ -8,6 +8,7 @@ mod config;
 mod env;
 mod errors;
 mod map;
+mod planner;
 
 use pyo3::prelude::*;
 
@@ -15,6 +16,7 @@ use pyo3::prelude::*;
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<map::PyMap>()?;
     m.add_class::<env::CoreEnv>()?;
+    m.add_class::<planner::CorePlanner>()?;
     m.add_function(wrap_pyfunction!(map::load_image, m)?)?;
     m.add_function(wrap_pyfunction!(map::load_ros_yaml, m)?)?;
     m.add_function(wrap_pyfunction!(map::scenario_map, m)?)?;
