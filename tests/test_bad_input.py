@@ -36,6 +36,17 @@ def test_malformed_maps(grid, message):
         robocover.parallel_env(map=grid)
 
 
+def test_map_class_checks_like_the_env():
+    with pytest.raises(MapError, match="NaN"):
+        robocover.Map(np.full((3, 3), np.nan))
+    assert robocover.Map(np.zeros((3, 3))).grid.dtype == np.uint8
+
+
+def test_sensor_range_beyond_the_tables_is_refused():
+    with pytest.raises(ConfigError, match="at most 127"):
+        robocover.parallel_env(sensor_range=400.0)
+
+
 def test_huge_maps_are_refused_with_advice():
     with pytest.raises(MapError, match="coarser resolution"):
         robocover.parallel_env(map=np.zeros((1100, 1000), np.uint8), sensor="footprint")

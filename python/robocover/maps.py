@@ -59,11 +59,12 @@ def load_map(
     """Loads a map from a ROS map_server YAML file, a PNG/PGM image or a .npy array.
 
     For a YAML file the image, resolution, origin and thresholds come from the
-    file; for an image they come from the keyword arguments (map_server's
-    defaults); a .npy file holds the grid itself (row 0 = lowest y).
-    ``resolution`` given with a YAML file coarsens the map to that resolution
-    (a whole multiple of the file's), which fine 0.05 m scans need before the
-    LiDAR tables fit in memory.
+    file, and ``resolution`` (if given) coarsens the map to that resolution, a
+    whole multiple of the file's: fine 0.05 m scans need that before the LiDAR
+    tables fit in memory. For a PNG/PGM image or a .npy grid (row 0 = lowest
+    y), which carry no resolution, ``resolution`` (default 0.5 m) is their
+    cell size, and the other keywords (map_server's defaults) say how pixels
+    become cells.
     """
     p = Path(path)
     suffix = p.suffix.lower()

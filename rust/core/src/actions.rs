@@ -13,7 +13,7 @@
 //! Feasible: reachable within the acceleration limits, every sub-step
 //! inside the map, clear of blocked cells and clear of every teammate's
 //! current disc (what the LiDAR shows of them), and (with a communication
-//! model) the end point in radio contact with at least one teammate.
+//! model) in radio contact with at least one teammate's current position.
 //! Teammates move too, so contacts can still happen; joint execution
 //! resolves them.
 //! Candidates the limits let the robot reach are scored, then checked for
@@ -220,7 +220,7 @@ pub fn rank(ctx: &Context, i: usize, traj: &mut Vec<State>, guide: Option<Guide>
         trajectory(ctx.motions, cfg, &start, cand, traj);
         let blocked = (!open && !model.path_clear(traj))
             || (!apart && traj.iter().any(|s| near_teammate(ctx, i, s)))
-            || !in_radio_contact(ctx, i, &traj[traj.len() - 1]);
+            || !traj.iter().all(|s| in_radio_contact(ctx, i, s));
         if blocked {
             ranking.scores[cand] = 0.0;
             continue;
@@ -308,7 +308,8 @@ fn path_length(start: &State, traj: &[State]) -> f64 {
         .sum()
 }
 
-/// True without a radio model, alone, or when `end` links to a teammate.
+/// True without a radio model, alone, or when `end` links to a teammate
+/// (where the teammate stands now).
 fn in_radio_contact(ctx: &Context, i: usize, end: &State) -> bool {
     let Some(radio) = &ctx.cfg.comm else {
         return true;

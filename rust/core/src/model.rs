@@ -20,6 +20,9 @@ const SUB: usize = 3;
 /// Largest map a world is built on, cells (1024 x 1024).
 pub const MAX_MODEL_CELLS: usize = 1 << 20;
 
+/// Longest sensor range, in cells.
+pub const MAX_RANGE_CELLS: usize = 127;
+
 /// Largest visibility table a world may build, bytes.
 pub const MAX_TABLE_BYTES: usize = 1 << 30;
 
@@ -34,6 +37,8 @@ pub struct MapModel {
     clearance: Vec<f32>,
     pub radius: f64,
     pub sensor: SensorKind,
+    sensor_range: f64,
+    fov_deg: f64,
     pub geometry: Geometry,
     /// Line of sight per free cell (empty for the footprint sensor).
     pub visibility: Option<Visibility>,
@@ -64,6 +69,14 @@ impl MapModel {
         }
         let radius = cfg.robot.radius;
         let res = map.resolution();
+        let (cells, _) = Geometry::sizes(cfg.sensor_range / res, cfg.fov_deg);
+        if cfg.sensor == SensorKind::Lidar && cells > MAX_RANGE_CELLS {
+            return Err(Error::Config(format!(
+                "sensor_range {} m is {cells} cells at {res} m per cell; at most {MAX_RANGE_CELLS} are \
+                 supported: use a shorter range or load the map at a coarser resolution",
+                cfg.sensor_range
+            )));
+        }
         let geometry = Geometry::new(cfg.sensor_range / res, cfg.fov_deg);
         let visibility = match cfg.sensor {
             SensorKind::Footprint => None,
@@ -98,6 +111,8 @@ impl MapModel {
             clearance,
             radius,
             sensor: cfg.sensor,
+            sensor_range: cfg.sensor_range,
+            fov_deg: cfg.fov_deg,
             geometry,
             visibility,
             block_of,
@@ -107,10 +122,10 @@ impl MapModel {
     /// True when this model was built for the same map and the same
     /// sensor and robot geometry as `cfg` asks for.
     pub fn fits(&self, cfg: &Config) -> bool {
-        let probe = Geometry::sizes(cfg.sensor_range / self.map.resolution(), cfg.fov_deg);
         self.radius == cfg.robot.radius
             && self.sensor == cfg.sensor
-            && (self.geometry.radius, self.geometry.half_fov) == probe
+            && self.sensor_range == cfg.sensor_range
+            && self.fov_deg == cfg.fov_deg
     }
 
     /// Clearance of the centre of cell (r, c).

@@ -448,13 +448,19 @@ impl World {
         match (&model.visibility, self.cfg.sensor) {
             (Some(vis), SensorKind::Lidar) => {
                 // Consecutive sub-steps in one cell share a viewpoint; their
-                // fields of view merge into one heading interval.
+                // fields of view merge into one heading interval while each
+                // overlaps the one before (always, unless the field of view
+                // is narrower than a sub-step's turn).
+                let chain = 2.0 * model.geometry.half_fov;
                 let mut i = 0;
                 while i < poses.len() {
                     let cell = map.cell_of(poses[i].x, poses[i].y);
                     let (mut a, mut b) = (poses[i].theta, poses[i].theta);
                     let mut j = i + 1;
-                    while j < poses.len() && map.cell_of(poses[j].x, poses[j].y) == cell {
+                    while j < poses.len()
+                        && map.cell_of(poses[j].x, poses[j].y) == cell
+                        && (poses[j].theta - poses[j - 1].theta).abs() <= chain
+                    {
                         a = a.min(poses[j].theta);
                         b = b.max(poses[j].theta);
                         j += 1;

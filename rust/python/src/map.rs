@@ -24,10 +24,19 @@ impl PyMap {
     #[pyo3(signature = (grid, resolution=0.5, origin=(0.0, 0.0, 0.0)))]
     fn new(
         py: Python<'_>,
-        grid: PyReadonlyArray2<'_, u8>,
+        grid: &Bound<'_, PyAny>,
         resolution: f64,
         origin: (f64, f64, f64),
     ) -> PyResult<Self> {
+        // Anything but a uint8 grid goes through the Python checks, which
+        // name what is wrong with it (dtype, NaN, shape, values).
+        let grid: PyReadonlyArray2<'_, u8> = match grid.extract() {
+            Ok(a) => a,
+            Err(_) => py
+                .import("robocover.maps")?
+                .call_method1("grid_from_array", (grid,))?
+                .extract()?,
+        };
         let view = grid.as_array();
         let (rows, cols) = view.dim();
         let cells: Vec<u8> = view.iter().copied().collect();
