@@ -16,10 +16,19 @@ def test_act_returns_legal_actions_and_stats(warehouse):
     assert stats["nodes"] >= 60 and stats["wall_ms"] > 0
 
 
-def test_same_seed_same_plan_for_any_thread_count(warehouse):
-    a = robocover.MCTSPolicy(iterations=120, seed=4, threads=1).act(warehouse)
-    b = robocover.MCTSPolicy(iterations=120, seed=4, threads=2).act(warehouse)
-    assert a == b
+def test_same_seed_same_decisions_for_any_thread_count():
+    def run(threads):
+        env = robocover.parallel_env()
+        env.reset(seed=4)
+        policy = robocover.MCTSPolicy(iterations=120, seed=4, threads=threads, time_limit=None)
+        trace = []
+        for _ in range(6):
+            actions = policy.act(env)
+            trace.append((actions, policy.last_stats["root_visits"]))
+            env.step(actions)
+        return trace
+
+    assert run(1) == run(2)
 
 
 @pytest.mark.parametrize(
@@ -52,3 +61,58 @@ def test_mcts_beats_random_after_40_steps():
                 env.step(policy.act(env) if policy else random_legal_actions(env, rng))
             cpr[name].append(env.metrics()["cpr"])
     assert np.mean(cpr["mcts"]) > np.mean(cpr["random"]) + 0.05, cpr
+
+
+def test_plan_is_timestamped_and_smoothed():
+    env = robocover.parallel_env()
+    env.reset(seed=2)
+    policy = robocover.MCTSPolicy(iterations=300, seed=2, time_limit=None)
+    for _ in range(3):
+        env.step(policy.act(env))
+    plan = policy.plan(env)
+    n = len(env.agents)
+    steps = len(plan.actions)
+    assert steps >= 1 and plan.duration == steps * 1.0
+    assert plan.start_time == 3.0, "the env's clock: 3 steps of 1 s"
+    # One start time for every robot, then one segment per step.
+    assert np.allclose(plan.segment_starts(), 3.0 + np.arange(steps))
+    assert plan.knots.shape == (n, steps * 10 + 1, 3)
+    assert np.allclose(plan.knots[:, 0], env.poses()[:, :3])
+    assert np.allclose(np.diff(plan.times), 0.02) and plan.times[0] == 3.0
+    assert np.isclose(plan.times[-1], 3.0 + steps)
+    assert plan.poses.shape == (n, len(plan.times), 3) and plan.velocities.shape == (n, len(plan.times), 2)
+    # The smoothed reference passes through the planned poses.
+    idx = np.searchsorted(plan.times, plan.knot_times[-1] - 1e-9)
+    assert np.allclose(plan.poses[:, idx], plan.knots[:, -1], atol=1e-6)
+    assert plan.actions[0] == {a: plan.stats["actions"][i] for i, a in enumerate(env.possible_agents)}
+
+
+def test_smoothing_lowers_peak_accelerations():
+    env = robocover.parallel_env()
+    env.reset(seed=0)
+    policy = robocover.MCTSPolicy(iterations=200, seed=0, time_limit=None)
+    raw, smooth = [], []
+    for _ in range(12):
+        plan = policy.plan(env)
+        raw += [t.peak_accel + t.peak_alpha for t in plan.tracking(smoothed=False)]
+        smooth += [t.peak_accel + t.peak_alpha for t in plan.tracking(smoothed=True)]
+        env.step(plan.actions[0])
+    assert np.mean(smooth) < 0.7 * np.mean(raw), (np.mean(smooth), np.mean(raw))
+
+
+def test_large_teams_plan_decoupled():
+    env = robocover.parallel_env(n_robots=16)
+    env.reset(seed=0)
+    policy = robocover.MCTSPolicy(iterations=100, seed=0, time_limit=None)
+    actions = policy.act(env)
+    assert len(actions) == 16 and policy.last_stats["phase"] == "decoupled"
+    env.step(actions)
+
+
+def test_more_bad_config():
+    with pytest.raises(ValueError, match="iterations"):
+        robocover.MCTSPolicy(iterations=2**40)
+    with pytest.raises(ValueError, match="mode"):
+        robocover.MCTSPolicy(mode="wide")
+    with pytest.raises(ValueError, match="overlap_weight"):
+        robocover.MCTSPolicy(overlap_weight=-1.0)

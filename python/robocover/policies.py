@@ -12,6 +12,7 @@ import numpy as np
 
 from . import _core
 from .errors import ConfigError
+from .plan import Plan, make_plan
 from .world import check_seed
 
 
@@ -98,11 +99,25 @@ class MCTSPolicy:
 
     def act(self, env: Any) -> dict[str, int]:
         base = env.unwrapped
+        actions = self._decide(base)
+        return {a: actions[base.possible_agents.index(a)] for a in base.agents}
+
+    def plan(self, env: Any, start_time: float | None = None) -> Plan:
+        """Decides like :meth:`act` and returns the timestamped, smoothed plan
+        of the line the search expects to follow; ``plan.actions[0]`` is the
+        decision. ``start_time`` defaults to the env's clock (steps x dt)."""
+        base = env.unwrapped
+        self._decide(base)
+        stats = self.last_stats or {}
+        line = stats.get("line") or [stats["actions"]]
+        return make_plan(base, line, start_time, stats)
+
+    def _decide(self, base: Any) -> list[int]:
         core = base._core
         if core.steps == 0:
             self._planner.clear()
         actions, self.last_stats = self._planner.plan(core, int(self._rng.integers(2**63)))
-        return {a: actions[base.possible_agents.index(a)] for a in base.agents}
+        return actions
 
 
 def _integer(name: str, value: Any, low: int, high: int) -> None:

@@ -139,3 +139,8 @@ class WorldView:
     @property
     def map(self) -> _core.Map:
         return self._core.map
+
+    @property
+    def dt(self) -> float:
+        """Seconds one step lasts."""
+        return self._core.dt

@@ -166,6 +166,9 @@ pub struct Decision {
     pub reused: usize,
     /// Approximate bytes the trees hold.
     pub tree_bytes: usize,
+    /// The most visited line of joint actions from the root (of the first
+    /// tree), starting with `actions`.
+    pub line: Vec<Vec<usize>>,
 }
 
 const NONE: u32 = u32::MAX;
@@ -420,6 +423,64 @@ impl Tree {
         Ok(())
     }
 
+    /// The most visited line below the root's child for `picks`.
+    fn line_after(&self, picks: &[u8]) -> Vec<Vec<usize>> {
+        let mut out = Vec::new();
+        let mut at = self.child(0, picks);
+        while let Some(i) = at {
+            let node = &self.nodes[i];
+            let next: Option<Vec<u8>> = match &node.edges {
+                Edges::Joint { children, .. } => children
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, &c)| c != NONE)
+                    .max_by(|a, b| {
+                        self.nodes[*a.1 as usize]
+                            .visits
+                            .cmp(&self.nodes[*b.1 as usize].visits)
+                            .then(b.0.cmp(&a.0))
+                    })
+                    .map(|(j, _)| node.legal.decode(j)),
+                Edges::Decoupled { stats, .. } => Some(
+                    stats
+                        .iter()
+                        .map(|s| {
+                            (0..s.len())
+                                .max_by(|&a, &b| s[a].0.cmp(&s[b].0).then(b.cmp(&a)))
+                                .unwrap_or(0) as u8
+                        })
+                        .collect(),
+                ),
+                Edges::Leaf => None,
+            };
+            let Some(p) = next.filter(|_| node.visits >= 2) else {
+                break;
+            };
+            match self.child(i, &p) {
+                Some(c) => {
+                    out.push(node.legal.actions(&p));
+                    at = Some(c);
+                }
+                None => break,
+            }
+        }
+        out
+    }
+
+    /// The child of node `i` reached by `picks`.
+    fn child(&self, i: usize, picks: &[u8]) -> Option<usize> {
+        let node = &self.nodes[i];
+        let c = match &node.edges {
+            Edges::Joint { children, .. } => children[node.legal.encode(picks)],
+            Edges::Decoupled { children, .. } => children
+                .iter()
+                .find(|(p, _)| p == picks)
+                .map_or(NONE, |c| c.1),
+            Edges::Leaf => NONE,
+        };
+        (c != NONE).then_some(c as usize)
+    }
+
     /// The subtree under the root's child reached by `actions`, if its world
     /// is `world`.
     fn reroot(mut self, actions: &[usize], world: &World) -> Option<Tree> {
@@ -432,22 +493,14 @@ impl Tree {
             .zip(&root.legal.0)
             .map(|(&a, l)| l.iter().position(|&x| x as usize == a).map(|k| k as u8))
             .collect();
-        let picks = picks?;
-        let child = match &root.edges {
-            Edges::Joint { children, .. } => children[root.legal.encode(&picks)],
-            Edges::Decoupled { children, .. } => children
-                .iter()
-                .find(|(p, _)| *p == picks)
-                .map_or(NONE, |c| c.1),
-            Edges::Leaf => NONE,
-        };
-        if child == NONE || !self.nodes[child as usize].world.same_state(world) {
+        let child = self.child(0, &picks?)?;
+        if !self.nodes[child].world.same_state(world) {
             return None;
         }
         // Copy the subtree breadth first, renumbering as we go.
         let mut map = vec![NONE; self.nodes.len()];
-        let mut order = vec![child as usize];
-        map[child as usize] = 0;
+        let mut order = vec![child];
+        map[child] = 0;
         let mut head = 0;
         while head < order.len() {
             let i = order[head];
@@ -682,6 +735,7 @@ fn cleanup(world: &World, start: Instant) -> Decision {
         phase: "cleanup",
         reused: 0,
         tree_bytes: 0,
+        line: vec![],
     }
 }
 
@@ -754,7 +808,10 @@ fn decide(
     } else {
         vec![0; world.n_robots()]
     };
+    let mut line = vec![actions.clone()];
+    line.extend(trees[0].line_after(&picks));
     Decision {
+        line,
         actions,
         iterations,
         nodes: trees.iter().map(|t| t.nodes.len()).sum(),

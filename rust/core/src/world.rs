@@ -264,17 +264,30 @@ impl World {
 
     /// Executes one joint action (one action index per robot).
     pub fn step(&mut self, actions: &[usize]) -> Result<StepInfo> {
-        self.step_inner(actions, true)
+        self.step_inner(actions, true, None)
+    }
+
+    /// [`World::step`], also writing every robot's state after each
+    /// sub-step into `trace` (robot-major, `substeps` states each; a robot
+    /// that stopped early repeats its resting state).
+    pub fn step_traced(&mut self, actions: &[usize], trace: &mut Vec<State>) -> Result<StepInfo> {
+        trace.clear();
+        self.step_inner(actions, true, Some(trace))
     }
 
     /// [`World::step`] for a world that is only looked at afterwards (the
     /// last step of a rollout): the next step's candidates are not ranked,
     /// so `rankings` and `masks` are empty until the next `step` ranks them.
     pub fn step_last(&mut self, actions: &[usize]) -> Result<StepInfo> {
-        self.step_inner(actions, false)
+        self.step_inner(actions, false, None)
     }
 
-    fn step_inner(&mut self, actions: &[usize], rank_next: bool) -> Result<StepInfo> {
+    fn step_inner(
+        &mut self,
+        actions: &[usize],
+        rank_next: bool,
+        mut trace: Option<&mut Vec<State>>,
+    ) -> Result<StepInfo> {
         if self.rankings.len() != self.robots.len() {
             self.rank_all();
         }
@@ -343,6 +356,10 @@ impl World {
                     ..start
                 },
             };
+            if let Some(t) = trace.as_deref_mut() {
+                t.extend_from_slice(path);
+                t.extend(std::iter::repeat_n(end, s - path.len()));
+            }
             seen.clear_all();
             let stay = [end];
             let poses: &[State] = if path.is_empty() { &stay } else { path };

@@ -239,6 +239,57 @@ impl CoreEnv {
         arr
     }
 
+    /// Replays joint actions on a copy of the world: returns every robot's
+    /// state after each sub-step, (N, steps * substeps, 5) float64 (x, y,
+    /// theta unwrapped along the line, v, omega), and the executed
+    /// commands, (N, steps, 2) float64. The env itself does not move.
+    fn preview<'py>(
+        &self,
+        py: Python<'py>,
+        line: Vec<Vec<i64>>,
+    ) -> PyResult<(
+        Bound<'py, numpy::PyArray3<f64>>,
+        Bound<'py, numpy::PyArray3<f64>>,
+    )> {
+        let mut world = self.env.world().clone();
+        let n = world.n_robots();
+        let s = world.config().substeps;
+        let mut states: Vec<Vec<f64>> = vec![Vec::new(); n];
+        let mut commands: Vec<Vec<f64>> = vec![Vec::new(); n];
+        let mut trace = Vec::new();
+        let mut theta: Vec<f64> = world.robots().iter().map(|r| r.theta).collect();
+        let mut steps = 0;
+        for joint in &line {
+            if world.done() {
+                break;
+            }
+            let acts: Vec<usize> = joint
+                .iter()
+                .map(|&a| {
+                    usize::try_from(a).map_err(|_| Error::Action(format!("action {a} is negative")))
+                })
+                .collect::<Result<_, _>>()
+                .or_raise(py)?;
+            world.step_traced(&acts, &mut trace).or_raise(py)?;
+            steps += 1;
+            for i in 0..n {
+                let path = &trace[i * s..(i + 1) * s];
+                // Headings are carried on unwrapped across steps.
+                let offset = theta[i] - robocover_core::sensor::wrap_pi(theta[i]);
+                for st in path {
+                    states[i].extend_from_slice(&[st.x, st.y, st.theta + offset, st.v, st.omega]);
+                }
+                let last = &path[s - 1];
+                theta[i] = last.theta + offset;
+                commands[i].extend_from_slice(&[last.v, last.omega]);
+            }
+        }
+        Ok((
+            numpy::PyArray1::from_vec(py, states.concat()).reshape([n, steps * s, 5])?,
+            numpy::PyArray1::from_vec(py, commands.concat()).reshape([n, steps, 2])?,
+        ))
+    }
+
     fn render_ansi(&self) -> String {
         render::ansi(self.env.world())
     }
@@ -281,6 +332,12 @@ impl CoreEnv {
             })
             .or_raise(py)?;
         self.env.world_mut().set_max_cycles(v).or_raise(py)
+    }
+
+    /// Seconds one step lasts.
+    #[getter]
+    fn dt(&self) -> f64 {
+        self.env.world().config().dt
     }
 
     #[getter]

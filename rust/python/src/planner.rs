@@ -112,6 +112,7 @@ impl CorePlanner {
         stats.set_item("actions", d.actions.clone())?;
         stats.set_item("expected_gain", d.expected_gain)?;
         stats.set_item("tree_bytes", d.tree_bytes)?;
+        stats.set_item("line", d.line.clone())?;
         Ok((d.actions, stats))
     }
 

@@ -1,0 +1,31 @@
+"""The benchmark scripts run (in miniature) so they cannot rot."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_planner_benchmark_smoke(tmp_path):
+    out = tmp_path / "planner.json"
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "planner.py"), "--seeds", "1", "--iterations", "40", "--quick",
+         "--scenario", "open", "--out", str(out)],
+        capture_output=True, text=True, timeout=600,
+    )
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(out.read_text())
+    assert [r["policy"] for r in result["quality"]] == ["mcts", "greedy", "random"]
+    assert all(r["iterations_per_s"] > 0 for r in result["speed"])
+    assert "steps_to_full_mean" in proc.stdout
+
+
+def test_step_rate_smoke():
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "step_rate.py"), "--steps", "300"],
+        capture_output=True, text=True, timeout=600,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "steps/s" in proc.stdout
