@@ -96,11 +96,6 @@ impl Ranking {
         }
     }
 
-    /// True when some candidate is feasible but none sees an uncovered cell.
-    pub fn sees_nothing(&self) -> bool {
-        self.n_feasible > 0 && self.scores[self.order[0] as usize] == 0.0
-    }
-
     /// 1 where the action is legal, for an action space of `set.size()`.
     pub fn mask(&self, set: ActionSet, out: &mut [i8]) {
         for (a, m) in out.iter_mut().enumerate().take(set.size()) {
@@ -148,25 +143,35 @@ pub fn trajectory(
     }
 }
 
-/// Scores robot `i`'s candidates, then checks them best first until the
-/// action set is full. With a `guide` (steps from each cell to the robot's
-/// target, see [`crate::guide`]) the score is progress toward a point down
-/// that field instead of coverage per cost. `traj` is scratch.
-pub fn rank(ctx: &Context, i: usize, traj: &mut Vec<State>, guide: Option<Guide>) -> Ranking {
-    let (cfg, model) = (ctx.cfg, ctx.model);
+/// A robot's candidates that the acceleration limits let it reach, with
+/// their end poses and costs.
+pub struct Moves {
+    start: State,
+    cands: [u8; N_CANDIDATES],
+    len: usize,
+    ends: [State; N_CANDIDATES],
+    costs: [f64; N_CANDIDATES],
+}
+
+impl Moves {
+    fn iter(&self) -> impl Iterator<Item = usize> + '_ {
+        self.cands[..self.len].iter().map(|&c| c as usize)
+    }
+}
+
+/// The reachable candidates of robot `i`. `traj` is scratch.
+pub fn moves(ctx: &Context, i: usize, traj: &mut Vec<State>) -> Moves {
+    let cfg = ctx.cfg;
     let start = ctx.robots[i];
     let frame = Frame::new(&start);
     let row = ctx.motions.row_of(&start);
-    let mut ranking = Ranking {
-        order: [0; N_CANDIDATES],
-        n_feasible: 0,
-        feasible: 0,
-        scores: [0.0; N_CANDIDATES],
+    let mut out = Moves {
+        start,
+        cands: [0; N_CANDIDATES],
+        len: 0,
+        ends: [start; N_CANDIDATES],
+        costs: [0.0; N_CANDIDATES],
     };
-    let mut views: Vec<((usize, usize), usize, f64)> = Vec::with_capacity(N_CANDIDATES);
-    let goal = guide.and_then(|g| waypoint(ctx, &g, &start));
-    let mut scored = [0u8; N_CANDIDATES];
-    let mut m = 0;
     for cand in 0..N_CANDIDATES {
         let (v, w) = command(cand, cfg);
         if !reachable(&start, v, w, &cfg.robot, cfg.dt) {
@@ -183,25 +188,66 @@ pub fn rank(ctx: &Context, i: usize, traj: &mut Vec<State>, guide: Option<Guide>
             }
         };
         let turn = (end.theta - start.theta).abs();
-        let cost = 1.0
+        out.costs[cand] = 1.0
             + cfg.cost_length * length / (cfg.robot.v_max * cfg.dt)
             + cfg.cost_turn * turn / (cfg.robot.omega_max * cfg.dt);
-        // Guidance is a heading, not a harvest: its progress is not divided
-        // by the cost, or standing still would win.
-        ranking.scores[cand] = match goal {
-            None => gain(ctx, &end, &mut views) / cost,
-            Some(goal) => progress(ctx, goal, &start, &end),
-        } as f32;
-        scored[m] = cand as u8;
-        m += 1;
+        out.ends[cand] = end;
+        out.cands[out.len] = cand as u8;
+        out.len += 1;
     }
-    let scores = ranking.scores;
-    scored[..m].sort_by(|&a, &b| {
+    out
+}
+
+/// Coverage scores: not-yet-covered cells seen from the end pose per cost.
+pub fn coverage_scores(ctx: &Context, moves: &Moves) -> [f32; N_CANDIDATES] {
+    let mut views: Vec<((usize, usize), usize, f64)> = Vec::with_capacity(N_CANDIDATES);
+    let mut scores = [0f32; N_CANDIDATES];
+    for cand in moves.iter() {
+        scores[cand] = (gain(ctx, &moves.ends[cand], &mut views) / moves.costs[cand]) as f32;
+    }
+    scores
+}
+
+/// True when the robot has moves but none of them sees an uncovered cell.
+pub fn sees_nothing(moves: &Moves, scores: &[f32; N_CANDIDATES]) -> bool {
+    moves.len > 0 && moves.iter().all(|c| scores[c] == 0.0)
+}
+
+/// Guided scores: progress toward a point down the guide's field (not
+/// divided by the cost: guidance is a heading, not a harvest, and standing
+/// still would win). None where the robot is off the field.
+pub fn guided_scores(ctx: &Context, moves: &Moves, guide: &Guide) -> Option<[f32; N_CANDIDATES]> {
+    let goal = waypoint(ctx, guide, &moves.start)?;
+    let mut scores = [0f32; N_CANDIDATES];
+    for cand in moves.iter() {
+        scores[cand] = progress(ctx, goal, &moves.start, &moves.ends[cand]) as f32;
+    }
+    Some(scores)
+}
+
+/// Orders robot `i`'s moves by `scores` and checks them best first until
+/// the action set is full. `traj` is scratch.
+pub fn check(
+    ctx: &Context,
+    i: usize,
+    moves: &Moves,
+    scores: &[f32; N_CANDIDATES],
+    traj: &mut Vec<State>,
+) -> Ranking {
+    let (cfg, model) = (ctx.cfg, ctx.model);
+    let start = moves.start;
+    let mut ranking = Ranking {
+        order: [0; N_CANDIDATES],
+        n_feasible: 0,
+        feasible: 0,
+        scores: *scores,
+    };
+    let mut order = moves.cands;
+    order[..moves.len].sort_by(|&a, &b| {
         scores[b as usize]
             .total_cmp(&scores[a as usize])
             .then(a.cmp(&b))
     });
-
     // No step travels farther than v_max * dt: from a start with that much
     // room, no candidate can reach an obstacle or a teammate.
     let travel = cfg.robot.v_max * cfg.dt + 1e-9;
@@ -212,7 +258,7 @@ pub fn rank(ctx: &Context, i: usize, traj: &mut Vec<State>, guide: Option<Guide>
     });
     let wanted = cfg.action_set.size();
     let mut n = 0;
-    for &cand in &scored[..m] {
+    for &cand in &order[..moves.len] {
         if n == wanted {
             break;
         }
@@ -238,9 +284,10 @@ pub fn rank(ctx: &Context, i: usize, traj: &mut Vec<State>, guide: Option<Guide>
 const LOOKAHEAD: usize = 4;
 
 /// The point `LOOKAHEAD` cells down the guide's field from the robot's
-/// cell, or None off the field. A robot already where its target is in line
-/// of sight, yet seeing none of it from any candidate (it lies in every
-/// candidate's blind wedge), heads for the nearest target cell itself.
+/// cell, or None off the field. A robot already where its field ends, yet
+/// seeing nothing uncovered from any candidate (its target lies in every
+/// candidate's blind wedge, or the field predates cells covered since),
+/// heads for the nearest still uncovered cell of its target itself.
 pub fn waypoint(ctx: &Context, guide: &Guide, start: &State) -> Option<(f64, f64)> {
     let map = &ctx.model.map;
     let (rows, cols) = (map.rows() as i64, map.cols() as i64);
@@ -249,6 +296,7 @@ pub fn waypoint(ctx: &Context, guide: &Guide, start: &State) -> Option<(f64, f64
     match crate::guide::steps_near(field, r * map.cols() + c, map.cols()) {
         crate::guide::FAR => return None,
         0 => {
+            let uncovered = ctx.coverage.uncovered();
             let d2 = |i: u32| {
                 let (x, y) = map.centre(i as usize / map.cols(), i as usize % map.cols());
                 (x - start.x).powi(2) + (y - start.y).powi(2)
@@ -257,6 +305,7 @@ pub fn waypoint(ctx: &Context, guide: &Guide, start: &State) -> Option<(f64, f64
                 .cells
                 .iter()
                 .copied()
+                .filter(|&i| uncovered.get(i as usize / map.cols(), i as usize % map.cols()))
                 .min_by(|&a, &b| d2(a).total_cmp(&d2(b)).then(a.cmp(&b)))
                 .map(|i| map.centre(i as usize / map.cols(), i as usize % map.cols()));
         }

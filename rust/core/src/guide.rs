@@ -10,11 +10,10 @@
 //!
 //! Distance fields are kept behind an `Arc` (the clones of a planner share
 //! them) and only components with uncovered cells left are handed out.
-//! They are built anew when an idle robot has no live component to go to,
-//! or arrives where its field ends and sees nothing: that end may have been
-//! computed for cells covered since. A robot arriving at such an end within
-//! `REBUILD_STEPS` of the last build heads straight for its component's
-//! nearest cell instead, which bounds the cost of fields for wandering teams.
+//! They are built anew when an idle robot has no live component to go to;
+//! a robot that arrives where its field ends and sees nothing (that end may
+//! have been computed for cells covered since) has its own component's
+//! field computed anew from the cells still uncovered.
 
 use std::sync::Arc;
 
@@ -22,8 +21,6 @@ use crate::bits::GridBits;
 use crate::model::MapModel;
 use crate::sensor::or_window;
 
-/// Steps a set of fields is kept before an arrival may rebuild it.
-pub const REBUILD_STEPS: u32 = 8;
 /// Cells of a component whose viewpoints seed its field, at most.
 const SEED_CELLS: usize = 48;
 /// Field value of cells from which no target can be reached.
@@ -33,8 +30,6 @@ pub const FAR: u16 = u16::MAX;
 #[derive(Debug)]
 pub struct Fields {
     uncovered: GridBits,
-    /// The world step the fields were built at.
-    pub built_step: u32,
     /// The cells of each component, as row-major indices.
     cells: Vec<Vec<u32>>,
     /// One field per component: 4-connected steps over reachable cells to
@@ -67,52 +62,46 @@ impl Fields {
         reach: &GridBits,
         uncovered: &GridBits,
         targets: usize,
-        step: u32,
     ) -> Arc<Fields> {
-        let map = &model.map;
-        let (rows, cols) = (map.rows(), map.cols());
+        let cols = model.map.cols();
         let mut comps = components(uncovered);
         comps.sort_by_key(|c| std::cmp::Reverse(c.len()));
         comps.truncate(targets);
-        let fields = comps
-            .iter()
-            .map(|cells| {
-                let mut seeds = GridBits::new(rows, cols);
-                // Line of sight to a spread of the component's cells is enough
-                // to lead a robot there; large components need not be seen whole.
-                let stride = cells.len().div_ceil(SEED_CELLS);
-                for &(r, c) in cells.iter().step_by(stride) {
-                    match model.visibility.as_ref().and_then(|v| v.window(cols, r, c)) {
-                        // Line of sight is symmetric between free cells.
-                        Some(w) => or_window(&model.geometry, w, r, c, &mut seeds),
-                        None => {
-                            for (dr, dc) in [(0i64, 0i64), (1, 0), (-1, 0), (0, 1), (0, -1)] {
-                                let (rr, cc) = (r as i64 + dr, c as i64 + dc);
-                                if rr >= 0
-                                    && cc >= 0
-                                    && (rr as usize) < rows
-                                    && (cc as usize) < cols
-                                {
-                                    seeds.set(rr as usize, cc as usize);
-                                }
-                            }
-                        }
-                    }
-                }
-                seeds.and_assign(reach);
-                distance_field(reach, &seeds)
-            })
-            .collect();
-        let cells = comps
+        let open = reach.to_bools();
+        let cells: Vec<Vec<u32>> = comps
             .iter()
             .map(|c| c.iter().map(|&(r, col)| (r * cols + col) as u32).collect())
             .collect();
+        let fields = cells
+            .iter()
+            .map(|c| field_to(model, reach, &open, c))
+            .collect();
         Arc::new(Fields {
             uncovered: uncovered.clone(),
-            built_step: step,
             cells,
             fields,
         })
+    }
+
+    /// These fields with component `k` cut down to its cells still
+    /// uncovered and its field computed anew (a robot arrived where the old
+    /// one ended and saw nothing).
+    pub fn refresh(
+        &self,
+        k: usize,
+        model: &MapModel,
+        reach: &GridBits,
+        uncovered: &GridBits,
+    ) -> Arc<Fields> {
+        let cols = model.map.cols();
+        let mut out = Fields {
+            uncovered: uncovered.clone(),
+            cells: self.cells.clone(),
+            fields: self.fields.clone(),
+        };
+        out.cells[k].retain(|&i| uncovered.get(i as usize / cols, i as usize % cols));
+        out.fields[k] = field_to(model, reach, &reach.to_bools(), &out.cells[k]);
+        Arc::new(out)
     }
 
     pub fn len(&self) -> usize {
@@ -183,7 +172,33 @@ pub fn steps_near(field: &[u16], cell: usize, cols: usize) -> u16 {
             }
         }
     }
-    best.saturating_add(1).min(FAR)
+    best.saturating_add(1)
+}
+
+/// Steps over `open` cells to the nearest cell that sees one of `cells`.
+fn field_to(model: &MapModel, reach: &GridBits, open: &[bool], cells: &[u32]) -> Vec<u16> {
+    let (rows, cols) = (model.map.rows(), model.map.cols());
+    let mut seeds = GridBits::new(rows, cols);
+    // Line of sight to a spread of the component's cells is enough to lead
+    // a robot there; large components need not be seen whole.
+    let stride = cells.len().div_ceil(SEED_CELLS).max(1);
+    for &i in cells.iter().step_by(stride) {
+        let (r, c) = (i as usize / cols, i as usize % cols);
+        match model.visibility.as_ref().and_then(|v| v.window(cols, r, c)) {
+            // Line of sight is symmetric between free cells.
+            Some(w) => or_window(&model.geometry, w, r, c, &mut seeds),
+            None => {
+                for (dr, dc) in [(0i64, 0i64), (1, 0), (-1, 0), (0, 1), (0, -1)] {
+                    let (rr, cc) = (r as i64 + dr, c as i64 + dc);
+                    if rr >= 0 && cc >= 0 && (rr as usize) < rows && (cc as usize) < cols {
+                        seeds.set(rr as usize, cc as usize);
+                    }
+                }
+            }
+        }
+    }
+    seeds.and_assign(reach);
+    distance_field(open, rows, cols, &seeds)
 }
 
 /// 4-connected components of a bitmap, each in discovery order.
@@ -218,10 +233,8 @@ fn components(bits: &GridBits) -> Vec<Vec<(usize, usize)>> {
     out
 }
 
-/// Breadth-first steps over `reach` from `seeds`.
-fn distance_field(reach: &GridBits, seeds: &GridBits) -> Vec<u16> {
-    let (rows, cols) = (reach.rows(), reach.cols());
-    let open = reach.to_bools();
+/// Breadth-first steps over the `open` cells from `seeds`.
+fn distance_field(open: &[bool], rows: usize, cols: usize, seeds: &GridBits) -> Vec<u16> {
     let mut dist = vec![FAR; rows * cols];
     let mut queue: Vec<u32> = Vec::with_capacity(rows * cols);
     seeds.for_each(|r, c| {
@@ -281,7 +294,7 @@ mod tests {
         let mut uncovered = GridBits::new(rows, cols);
         uncovered.set(0, 10);
         uncovered.set(0, 1);
-        let fields = Fields::build(&model, &reach, &uncovered, 4, 0);
+        let fields = Fields::build(&model, &reach, &uncovered, 4);
         assert_eq!(fields.len(), 2);
         // From (0, 3) the target at (0, 10) is reached over the top gap.
         let far = fields.field(0)[3].min(fields.field(1)[3]);

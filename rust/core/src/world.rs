@@ -562,69 +562,84 @@ impl World {
             coverage: &self.coverage,
             robots: &self.robots,
         };
+        let n = self.robots.len();
         let mut traj = Vec::with_capacity(self.cfg.substeps);
-        let mut rankings: Vec<Ranking> = (0..self.robots.len())
-            .map(|i| actions::rank(&ctx, i, &mut traj, None))
+        let moves: Vec<_> = (0..n).map(|i| actions::moves(&ctx, i, &mut traj)).collect();
+        let mut scores: Vec<_> = moves
+            .iter()
+            .map(|m| actions::coverage_scores(&ctx, m))
             .collect();
-        // Robots that see nothing uncovered from any candidate are ranked
-        // by the way to their share of what is left.
-        let idle: Vec<usize> = (0..rankings.len())
-            .filter(|&i| rankings[i].sees_nothing())
+        // Robots none of whose moves sees anything uncovered are scored by
+        // the way to their share of what is left.
+        let idle: Vec<usize> = (0..n)
+            .filter(|&i| actions::sees_nothing(&moves[i], &scores[i]))
             .collect();
         if !idle.is_empty() && self.coverage.n_covered() < self.coverage.n_coverable() {
-            let uncovered = self.coverage.uncovered();
-            let map = &self.model.map;
-            let cells: Vec<usize> = self
-                .robots
-                .iter()
-                .map(|s| map.cell_of(s.x, s.y).map_or(0, |(r, c)| r * map.cols() + c))
-                .collect();
-            let (model, reach, steps) = (&self.model, &self.reach, self.steps);
-            let targets = self.robots.len() + 1;
-            let sees_some = |cell: usize| {
-                let (r, c) = (cell / map.cols(), cell % map.cols());
-                match model
-                    .visibility
-                    .as_ref()
-                    .and_then(|v| v.window(map.cols(), r, c))
-                {
-                    Some(w) => any_in_window(&model.geometry, w, r, c, uncovered),
-                    None => true,
-                }
-            };
-            let plan = |f: &Fields| {
-                let alive: Vec<bool> = (0..f.len()).map(|k| f.alive(k, uncovered)).collect();
-                let targets = f.assign(&cells, &alive);
-                let lost = idle.iter().any(|&i| targets[i].is_none());
-                let arrived_blind = steps >= f.built_step + crate::guide::REBUILD_STEPS
-                    && idle.iter().any(|&i| {
-                        targets[i].is_some_and(|k| {
-                            f.steps_from(k, cells[i], map.cols()) == 0 && !sees_some(cells[i])
-                        })
-                    });
-                (targets, lost || arrived_blind)
-            };
-            let mut fields = match &self.fields {
-                Some(f) => f.clone(),
-                None => Fields::build(model, reach, uncovered, targets, steps),
-            };
-            let (mut assigned, stale) = plan(&fields);
-            if stale && !fields.exact(uncovered) {
-                fields = Fields::build(model, reach, uncovered, targets, steps);
-                assigned = plan(&fields).0;
-            }
+            let (fields, assigned) = self.targets(&idle);
             for &i in &idle {
                 if let Some(k) = assigned[i] {
                     let guide = actions::Guide {
                         field: fields.field(k),
                         cells: fields.cells(k),
                     };
-                    rankings[i] = actions::rank(&ctx, i, &mut traj, Some(guide));
+                    if let Some(s) = actions::guided_scores(&ctx, &moves[i], &guide) {
+                        scores[i] = s;
+                    }
                 }
             }
             self.fields = Some(fields);
         }
-        self.rankings = rankings;
+        self.rankings = (0..n)
+            .map(|i| actions::check(&ctx, i, &moves[i], &scores[i], &mut traj))
+            .collect();
+    }
+
+    /// Guide fields, kept or rebuilt, and the component each robot is sent
+    /// to (see [`crate::guide`] for when fields are rebuilt).
+    fn targets(&self, idle: &[usize]) -> (Arc<Fields>, Vec<Option<usize>>) {
+        let uncovered = self.coverage.uncovered();
+        let map = &self.model.map;
+        let cells: Vec<usize> = self
+            .robots
+            .iter()
+            .map(|s| map.cell_of(s.x, s.y).map_or(0, |(r, c)| r * map.cols() + c))
+            .collect();
+        let (model, reach) = (&self.model, &self.reach);
+        let count = self.robots.len() + 1;
+        let sees_some = |cell: usize| {
+            let (r, c) = (cell / map.cols(), cell % map.cols());
+            match model
+                .visibility
+                .as_ref()
+                .and_then(|v| v.window(map.cols(), r, c))
+            {
+                Some(w) => any_in_window(&model.geometry, w, r, c, uncovered),
+                None => true,
+            }
+        };
+        let assign = |f: &Fields| {
+            let alive: Vec<bool> = (0..f.len()).map(|k| f.alive(k, uncovered)).collect();
+            f.assign(&cells, &alive)
+        };
+        let mut fields = match &self.fields {
+            Some(f) => f.clone(),
+            None => Fields::build(model, reach, uncovered, count),
+        };
+        let mut assigned = assign(&fields);
+        if idle.iter().any(|&i| assigned[i].is_none()) && !fields.exact(uncovered) {
+            fields = Fields::build(model, reach, uncovered, count);
+            assigned = assign(&fields);
+        }
+        // Arrived where the field ends and nothing is in sight: that end was
+        // computed for cells covered since.
+        for &i in idle {
+            if let Some(k) = assigned[i] {
+                if fields.steps_from(k, cells[i], map.cols()) == 0 && !sees_some(cells[i]) {
+                    fields = fields.refresh(k, model, reach, uncovered);
+                }
+            }
+        }
+        (fields, assigned)
     }
 
     /// The metrics of section 8 of the design, for the episode so far.
