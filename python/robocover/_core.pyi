@@ -80,9 +80,14 @@ class CoreEnv:
     def components(self) -> list[tuple[int, float, float, float, tuple[int, int, int, int]]]: ...
     def metrics(self) -> dict[str, Any]: ...
     def candidate_scores(self) -> npt.NDArray[np.float32]: ...
+    def preview(self, line: list[list[int]]) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+        """Replays joint actions on a copy: ((N, steps*substeps, 5) states,
+        (N, steps, 2) executed (v, omega))."""
     def render_ansi(self) -> str: ...
     @property
     def map(self) -> Map: ...
+    @property
+    def dt(self) -> float: ...
     @property
     def n_robots(self) -> int: ...
     @property
@@ -103,3 +108,26 @@ class CoreEnv:
     def sensor(self) -> tuple[str, float, float, float, int]: ...
     @property
     def scenario(self) -> str | None: ...
+
+class CorePlanner:
+    """The MCTS planner; its trees carry over between decisions."""
+
+    def __init__(
+        self,
+        iterations: int = 1200,
+        time_limit: float | None = 0.75,
+        c: float = 1.4142135623730951,
+        threads: int = 1,
+        trees: int = 2,
+        depth: int = 2,
+        mode: str = "auto",
+        overlap_weight: float = 10.0,
+        reuse: bool = True,
+        replan_components: int | None = 5,
+        cleanup_cpr: float | None = 0.95,
+        terminal_cpr: float = 0.95,
+        terminal_visits: int = 50,
+        joint_limit: int = 81,
+    ) -> None: ...
+    def plan(self, env: CoreEnv, seed: int) -> tuple[list[int], dict[str, Any]]: ...
+    def clear(self) -> None: ...

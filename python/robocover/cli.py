@@ -119,7 +119,7 @@ def parser() -> argparse.ArgumentParser:
         sp.add_argument("--map", default=None, help="a ROS map YAML, PNG/PGM image or .npy grid instead of a scenario")
         sp.add_argument("--robots", type=int, default=None, help="team size (scenario default: 3)")
         sp.add_argument("--policy", choices=POLICIES, default="mcts", help="policy that drives the robots")
-        sp.add_argument("--iterations", type=int, default=300, help="MCTS simulations per decision")
+        sp.add_argument("--iterations", type=int, default=1200, help="MCTS simulations per decision")
         sp.add_argument("--time-limit", type=float, default=0.75, help="MCTS seconds per decision at most")
         sp.add_argument("--seed", type=int, default=0, help="episode seed (start poses, procedural maps)")
         sp.add_argument("--steps", type=int, default=None, help="step budget (scenario default)")
