@@ -116,23 +116,21 @@ impl Coverage {
                 rest &= rest - 1;
             }
             let mut hits = bits & cov;
+            let mut newly_covered = 0u64;
+            // Branch-free: which of these thresholds a count crosses is data,
+            // not control flow the predictor could learn.
             while hits != 0 {
                 let b = hits.trailing_zeros();
                 let i = base + b as usize;
                 let old = self.counts[i];
-                self.counts[i] = old.saturating_add(1);
-                if old < HEAT_CLIP {
-                    self.block_sum[model.block_of[i] as usize] += 1;
-                }
-                if old == 0 {
-                    self.n_seen += 1;
-                }
-                if old == self.k - 1 {
-                    self.n_covered += 1;
-                    self.uncovered.words_mut()[w] &= !(1u64 << b);
-                }
+                self.counts[i] = old + (old < u8::MAX) as u8;
+                self.block_sum[model.block_of[i] as usize] += (old < HEAT_CLIP) as u32;
+                self.n_seen += (old == 0) as u32;
+                newly_covered |= ((old == self.k - 1) as u64) << b;
                 hits &= hits - 1;
             }
+            self.n_covered += newly_covered.count_ones();
+            self.uncovered.words_mut()[w] &= !newly_covered;
         }
     }
 
