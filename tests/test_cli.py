@@ -14,7 +14,7 @@ def test_run_writes_metrics(tmp_path, capsys):
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     assert SECTION_8 <= metrics.keys()
     assert metrics["steps"] == 15 and len(metrics["cpr_curve"]) == 16
-    assert (tmp_path / "final.npz").exists()
+    assert (tmp_path / "episode.npz").exists() and (tmp_path / "summary.png").exists()
     assert "CPR at k = 2" in capsys.readouterr().out
 
 

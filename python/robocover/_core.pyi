@@ -7,6 +7,7 @@ import numpy as np
 import numpy.typing as npt
 
 __version__: str
+ROBOT_COLOURS: list[tuple[int, int, int]]
 
 class Map:
     """An occupancy grid: 0 free, 1 occupied, 255 unknown; row 0 = lowest y."""
@@ -84,6 +85,7 @@ class CoreEnv:
         """Replays joint actions on a copy: ((N, steps*substeps, 5) states,
         (N, steps, 2) executed (v, omega))."""
     def render_ansi(self) -> str: ...
+    def render_rgb(self, scale: int = 8) -> npt.NDArray[np.uint8]: ...
     @property
     def map(self) -> Map: ...
     @property

@@ -1,4 +1,4 @@
-"""The ``robocover`` command: ``demo``, ``run`` and ``scenarios``."""
+"""The ``robocover`` command: ``demo``, ``run``, ``render`` and ``scenarios``."""
 
 from __future__ import annotations
 
@@ -9,14 +9,15 @@ import time
 from pathlib import Path
 from typing import Any, Sequence
 
-import numpy as np
-
 from . import _core
 from .errors import RobocoverError
 from .parallel import CoverageEnv, parallel_env
 from .policies import GreedyPolicy, MCTSPolicy, RandomPolicy
+from .record import VIDEO_KINDS, Recorder, mp4_available, replay, write_video
+from .summary import extent_of, summary_figure
 
 POLICIES = ("mcts", "greedy", "random")
+FPS = 5
 
 
 def make_policy(name: str, seed: int, iterations: int, time_limit: float) -> Any:
@@ -25,35 +26,52 @@ def make_policy(name: str, seed: int, iterations: int, time_limit: float) -> Any
     return GreedyPolicy() if name == "greedy" else RandomPolicy(seed)
 
 
-def episode(env: CoverageEnv, policy: Any, seed: int, steps: int | None, quiet: bool) -> dict[str, Any]:
-    """Runs one episode; returns the metrics with the per-step CPR curve."""
+def episode(env: CoverageEnv, policy: Any, seed: int, quiet: bool, record: bool = True) -> tuple[dict, Recorder]:
+    """Runs one episode; returns its metrics and recording."""
     env.reset(seed=seed)
-    limit = env.max_cycles if steps is None else min(steps, env.max_cycles)
-    curve = [env.metrics()["cpr"]]
-    t0 = time.perf_counter()
+    rec = Recorder(env, frames=record)
+    limit = env.max_cycles
     live = sys.stdout.isatty()
     width = 30
+    latency: list[float] = []
+    t0 = time.perf_counter()
     for t in range(1, limit + 1):
-        env.step(policy.act(env))
-        cpr = env.metrics()["cpr"]
-        curve.append(cpr)
+        actions = policy.act(env)
+        stats = getattr(policy, "last_stats", None)
+        if stats and stats.get("phase") != "cleanup":
+            latency.append(stats["wall_ms"])
+        env.step(actions)
+        rec.step(actions)
         last = not env.agents or t == limit
         if quiet or not (last or (t % 5 == 0 if live else t % 50 == 0)):
+            if not env.agents:
+                break
             continue
         done = int(width * t / limit)
-        line = f"  [{'#' * done}{'.' * (width - done)}] step {t:4d}/{limit}  CPR {100 * cpr:5.1f} %"
+        plan = f"  plan {latency[-1]:5.1f} ms" if latency else ""
+        line = f"  [{'#' * done}{'.' * (width - done)}] step {t:4d}/{limit}  CPR {100 * rec.cpr[-1]:5.1f} %{plan}"
         # A terminal gets one line redrawn in place, a log one line per report.
         print(f"\r{line}" if live else line, end="\n" if last or not live else "", flush=True)
         if not env.agents:
             break
     metrics = env.metrics()
     metrics["wall_time_s"] = time.perf_counter() - t0
-    metrics["cpr_curve"] = curve
-    return metrics
+    metrics["cpr_curve"] = rec.cpr
+    metrics["plan_latency_ms"] = percentiles(latency)
+    return metrics, rec
+
+
+def percentiles(values: list[float]) -> dict[str, float] | None:
+    if not values:
+        return None
+    import numpy as np
+
+    return {"p50": float(np.percentile(values, 50)), "p99": float(np.percentile(values, 99))}
 
 
 def table(metrics: dict[str, Any], k: int) -> str:
     full = metrics["steps_to_full"]
+    lat = metrics.get("plan_latency_ms")
     rows = [
         (f"steps to 100 % (k = {k})", "not reached" if full is None else str(full)),
         (f"CPR at k = {k}", f"{100 * metrics['cpr']:.1f} %"),
@@ -61,6 +79,7 @@ def table(metrics: dict[str, Any], k: int) -> str:
         ("overlap_max", f"{metrics['overlap_max']:.3f}"),
         ("path length per robot", ", ".join(f"{p:.1f} m" for p in metrics["path_length"])),
         ("contacts", str(metrics["contacts"])),
+        ("planning latency p50 / p99", "-" if lat is None else f"{lat['p50']:.1f} / {lat['p99']:.1f} ms"),
         ("steps run", str(metrics["steps"])),
         ("wall time", f"{metrics['wall_time_s']:.2f} s"),
     ]
@@ -68,27 +87,57 @@ def table(metrics: dict[str, Any], k: int) -> str:
     return "\n".join(f"  {name:<{w}}  {value}" for name, value in rows)
 
 
-def write_outputs(out: Path, env: CoverageEnv, metrics: dict[str, Any]) -> None:
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
-    np.savez_compressed(out / "final.npz", counts=env.counts(), coverable=env.coverable(), poses=env.poses())
-    (out / "final_map.txt").write_text(env._core.render_ansi())
+def video_path(out: Path, kind: str) -> Path | None:
+    if kind == "none":
+        return None
+    if kind == "mp4" and not mp4_available():
+        print("  (no MP4: install imageio-ffmpeg, pip install 'robocover[mp4]'; writing a GIF)")
+        kind = "gif"
+    return out / f"coverage.{kind}"
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    config = {"k": args.k}
-    env = parallel_env(
-        scenario=args.scenario, n_robots=args.robots, map=args.map, max_cycles=args.steps, **config
-    )
+    env_args = {"scenario": args.scenario, "n_robots": args.robots, "map": args.map, "max_cycles": args.steps, "k": args.k}
+    env = parallel_env(**env_args)
     source = args.map if args.map else args.scenario
-    print(f"robocover: {args.policy} policy, {env.num_agents or len(env.possible_agents)} robots, {source}, seed {args.seed}")
+    print(f"robocover: {args.policy} policy, {len(env.possible_agents)} robots, {source}, seed {args.seed}")
     policy = make_policy(args.policy, args.seed, args.iterations, args.time_limit)
-    metrics = episode(env, policy, args.seed, args.steps, args.quiet)
+    metrics, rec = episode(env, policy, args.seed, args.quiet)
     metrics.update(policy=args.policy, scenario=None if args.map else args.scenario, map=args.map, seed=args.seed)
     print(table(metrics, args.k))
     out = Path(args.out)
-    write_outputs(out, env, metrics)
-    print(f"  wrote {out / 'metrics.json'}, {out / 'final.npz'}, {out / 'final_map.txt'}")
+    out.mkdir(parents=True, exist_ok=True)
+    env_meta = {**env_args, "map": str(Path(args.map).resolve()) if args.map else None}
+    rec.save(out, {"env": env_meta, "seed": args.seed, "policy": args.policy})
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+    written = [out / "metrics.json", out / "episode.npz"]
+    video = video_path(out, args.video)
+    if video is not None:
+        written.append(write_video(rec.frames, video, FPS))
+    curves = {args.policy: rec.cpr}
+    if args.compare and args.policy != "greedy":
+        greedy, _ = episode(parallel_env(**env_args), GreedyPolicy(), args.seed, quiet=True, record=False)
+        curves["greedy"] = greedy["cpr_curve"]
+    title = f"{source}: {len(env.possible_agents)} robots, {args.policy}, seed {args.seed}"
+    import numpy as np
+
+    written.append(
+        summary_figure(rec.frames[-1], np.stack(rec.poses), extent_of(env), curves, args.k, title, out / "summary.png")
+    )
+    print("  wrote " + ", ".join(str(p) for p in written))
+    return 0
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    run = Path(args.run_dir)
+    if not (run / "run.json").exists() or not (run / "episode.npz").exists():
+        raise FileNotFoundError(f"{run}: not a run directory (no run.json and episode.npz)")
+    rec = replay(run)
+    video = video_path(run, args.video)
+    if video is None:
+        raise RobocoverError("render needs --video gif or mp4")
+    write_video(rec.frames, video, args.fps)
+    print(f"robocover: replayed {len(rec.actions)} steps, wrote {video}")
     return 0
 
 
@@ -110,7 +159,7 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="robocover",
-        description="Multi-robot area coverage: run a planner on a warehouse, an office or your own ROS map.",
+        description="Multi-robot area coverage: plan three robots over a warehouse, an office or your own ROS map.",
     )
     sub = p.add_subparsers(dest="command", metavar="COMMAND", required=True)
 
@@ -118,19 +167,25 @@ def parser() -> argparse.ArgumentParser:
         sp.add_argument("--scenario", default="warehouse", help="built-in scenario (see `robocover scenarios`)")
         sp.add_argument("--map", default=None, help="a ROS map YAML, PNG/PGM image or .npy grid instead of a scenario")
         sp.add_argument("--robots", type=int, default=None, help="team size (scenario default: 3)")
-        sp.add_argument("--policy", choices=POLICIES, default="mcts", help="policy that drives the robots")
-        sp.add_argument("--iterations", type=int, default=1200, help="MCTS simulations per decision")
-        sp.add_argument("--time-limit", type=float, default=0.75, help="MCTS seconds per decision at most")
-        sp.add_argument("--seed", type=int, default=0, help="episode seed (start poses, procedural maps)")
+        sp.add_argument("--policy", choices=POLICIES, default="mcts", help="policy that drives the robots (default mcts)")
+        sp.add_argument("--seed", type=int, default=0, help="episode seed: start poses, procedural maps, planner")
         sp.add_argument("--steps", type=int, default=None, help="step budget (scenario default)")
-        sp.add_argument("--k", type=int, default=2, help="detections a cell needs to count as covered")
+        sp.add_argument("--k", type=int, default=2, help="detections a cell needs to count as covered (default 2)")
+        sp.add_argument("--iterations", type=int, default=1200, help="MCTS simulations per decision (default 1200)")
+        sp.add_argument("--time-limit", type=float, default=0.75, help="MCTS seconds per decision at most (default 0.75)")
+        sp.add_argument("--video", choices=VIDEO_KINDS, default="gif", help="video of the run (default gif)")
+        sp.add_argument("--no-compare", dest="compare", action="store_false", help="no greedy curve in the summary")
         sp.add_argument("--out", default=out, help=f"output folder (default {out})")
         sp.add_argument("--quiet", action="store_true", help="no progress bar")
 
-    demo = sub.add_parser("demo", help="three robots cover the warehouse; writes robocover-demo/")
+    demo = sub.add_parser("demo", help="MCTS drives three robots over the warehouse; writes robocover-demo/")
     add_run_options(demo, "robocover-demo")
     run = sub.add_parser("run", help="any scenario or map, any built-in policy")
     add_run_options(run, "robocover-run")
+    render = sub.add_parser("render", help="re-render the video of a run directory from its recording")
+    render.add_argument("run_dir", help="a folder written by `robocover run` or `robocover demo`")
+    render.add_argument("--video", choices=("gif", "mp4"), default="gif", help="video kind (default gif)")
+    render.add_argument("--fps", type=float, default=FPS, help=f"frames per second (default {FPS})")
     sub.add_parser("scenarios", help="list the built-in scenarios")
     return p
 
@@ -141,8 +196,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.command == "scenarios":
             return cmd_scenarios(args)
+        if args.command == "render":
+            return cmd_render(args)
         return cmd_run(args)
-    except (RobocoverError, OSError) as err:
+    except (RobocoverError, OSError, RuntimeError) as err:
         p.exit(2, f"robocover: error: {err}\n")
     except KeyboardInterrupt:
         return 130

@@ -38,6 +38,9 @@ class CoverageEnv(WorldView, ParallelEnv):
                          ``contact_penalty``)
     Termination          CPR >= ``target`` (default 1.0): every agent
     Truncation           ``max_cycles`` steps (scenario default): every agent
+    Render modes         ``ansi`` (text), ``rgb_array`` (frames drawn in the
+                         engine, ``render_scale`` = 8 pixels per cell),
+                         ``human`` (matplotlib window)
     Import               ``robocover.parallel_env(...)``
     ==================== =====================================================
 
@@ -216,8 +219,6 @@ class CoverageEnv(WorldView, ParallelEnv):
     def state(self) -> np.ndarray:
         return self._core.state()
 
-    def close(self) -> None:
-        pass
 
 
 def parallel_env(

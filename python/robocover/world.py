@@ -14,7 +14,9 @@ from .errors import ConfigError, StartError
 from .maps import MapLike, as_map
 
 OBS_MODES = ("vector", "dict")
-RENDER_MODES = ["ansi"]
+RENDER_MODES = ["ansi", "rgb_array", "human"]
+# Matplotlib backends that draw into files, never into a window.
+HEADLESS_BACKENDS = ("agg", "pdf", "ps", "svg", "cairo", "template", "module://matplotlib_inline")
 
 _SEED_LIMIT = 2**64
 
@@ -106,15 +108,50 @@ class WorldView:
         if render_mode is not None and render_mode not in RENDER_MODES:
             raise ConfigError(f"render_mode must be None or one of {RENDER_MODES}, got {render_mode!r}")
         self.render_mode = render_mode
+        self.render_scale = config.pop("render_scale", 8)
+        if isinstance(self.render_scale, bool) or not isinstance(self.render_scale, numbers.Integral) or not 1 <= self.render_scale <= 64:
+            raise ConfigError(f"render_scale must be an integer in [1, 64] pixels per cell, got {self.render_scale!r}")
+        self._window = None
         self.obs_mode = split_obs_mode(config)
         self._core = make_core(scenario, n_robots, map, starts, max_cycles, config)
         self._masks = np.ones((self._core.n_robots, self._core.n_actions), np.int8)
 
-    def render(self) -> str | None:
+    def render(self) -> str | np.ndarray | None:
+        """``ansi``: the map as text; ``rgb_array``: an (H, W, 3) uint8 frame
+        (``render_scale`` pixels per cell, drawn in the engine); ``human``:
+        the same frame in a matplotlib window."""
         if self.render_mode is None:
-            gymnasium.logger.warn("render() called without a render_mode; pass render_mode='ansi'")
+            gymnasium.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'ansi'")
             return None
-        return self._core.render_ansi()
+        if self.render_mode == "ansi":
+            return self._core.render_ansi()
+        frame = self._core.render_rgb(self.render_scale)
+        if self.render_mode == "rgb_array":
+            return frame
+        self._show(frame)
+        return None
+
+    def _show(self, frame: np.ndarray) -> None:
+        import matplotlib
+        import matplotlib.pyplot as plt
+
+        if self._window is None:
+            fig, ax = plt.subplots(figsize=(6, 6))
+            ax.set_axis_off()
+            self._window = (fig, ax.imshow(frame))
+        fig, image = self._window
+        image.set_data(frame)
+        fig.canvas.draw_idle()
+        # A window needs the event loop; headless backends only draw.
+        if not matplotlib.get_backend().lower().startswith(HEADLESS_BACKENDS):
+            plt.pause(1.0 / self.metadata.get("render_fps", 5))
+
+    def close(self) -> None:
+        if self._window is not None:
+            import matplotlib.pyplot as plt
+
+            plt.close(self._window[0])
+            self._window = None
 
     def metrics(self) -> dict[str, Any]:
         """The metrics of the episode so far (see the README's metric list)."""

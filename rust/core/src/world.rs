@@ -647,7 +647,7 @@ impl World {
         Metrics::of(self)
     }
 
-    pub(crate) fn swept(&self) -> &[GridBits] {
+    pub fn swept(&self) -> &[GridBits] {
         &self.swept
     }
 

@@ -290,6 +290,26 @@ impl CoreEnv {
         ))
     }
 
+    /// An RGB frame, (height, width, 3) uint8, `scale` pixels per cell.
+    #[pyo3(signature = (scale=8))]
+    fn render_rgb<'py>(
+        &self,
+        py: Python<'py>,
+        scale: usize,
+    ) -> PyResult<Bound<'py, numpy::PyArray3<u8>>> {
+        if !(1..=64).contains(&scale) {
+            return Err(to_py(
+                py,
+                Error::Config(format!(
+                    "scale must be in [1, 64] pixels per cell, got {scale}"
+                )),
+            ));
+        }
+        let world = self.env.world();
+        let frame = py.detach(|| render::rgb(world, scale));
+        numpy::PyArray1::from_vec(py, frame.pixels).reshape([frame.height, frame.width, 3])
+    }
+
     fn render_ansi(&self) -> String {
         render::ansi(self.env.world())
     }

@@ -24,5 +24,12 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(map::scenario_info, m)?)?;
     m.add_function(wrap_pyfunction!(config::config_keys, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    let colours: Vec<(u8, u8, u8)> = (0..9)
+        .map(|i| {
+            let c = robocover_core::render::robot_colour(i);
+            (c[0], c[1], c[2])
+        })
+        .collect();
+    m.add("ROBOT_COLOURS", colours)?;
     Ok(())
 }
