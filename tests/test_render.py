@@ -55,3 +55,22 @@ def test_render_refuses_a_folder_that_is_no_run(tmp_path):
     with pytest.raises(SystemExit) as err:
         main(["render", str(tmp_path)])
     assert err.value.code == 2
+
+
+def test_matplotlib_animation_of_a_run(tmp_path):
+    out = tmp_path / "run"
+    assert main(["run", "--scenario", "open", "--policy", "random", "--steps", "6", "--out", str(out), "--quiet",
+                 "--video", "none", "--no-compare"]) == 0
+    assert not (out / "coverage.gif").exists()
+    assert main(["render", str(out), "--style", "matplotlib"]) == 0
+    frames = iio.imread(out / "animation.gif", index=None)
+    assert frames.shape[0] == 7 and frames.shape[-1] in (3, 4)
+
+
+def test_demo_end_to_end(tmp_path, capsys):
+    out = tmp_path / "demo"
+    assert main(["demo", "--iterations", "40", "--steps", "8", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "mcts policy" in text and "planning latency p50 / p99" in text
+    assert iio.imread(out / "coverage.gif", index=None).shape[0] == 9
+    assert (out / "summary.png").stat().st_size > 10_000

@@ -132,6 +132,14 @@ def cmd_render(args: argparse.Namespace) -> int:
     run = Path(args.run_dir)
     if not (run / "run.json").exists() or not (run / "episode.npz").exists():
         raise FileNotFoundError(f"{run}: not a run directory (no run.json and episode.npz)")
+    if args.style == "matplotlib":
+        from .animation import animate
+
+        meta = json.loads((run / "run.json").read_text())
+        path = run / f"animation.{args.video}"
+        animate(run, path, args.fps, k=meta["env"].get("k", 2))
+        print(f"robocover: drew {path}")
+        return 0
     rec = replay(run)
     video = video_path(run, args.video)
     if video is None:
@@ -186,6 +194,13 @@ def parser() -> argparse.ArgumentParser:
     render.add_argument("run_dir", help="a folder written by `robocover run` or `robocover demo`")
     render.add_argument("--video", choices=("gif", "mp4"), default="gif", help="video kind (default gif)")
     render.add_argument("--fps", type=float, default=FPS, help=f"frames per second (default {FPS})")
+    render.add_argument(
+        "--style",
+        choices=("engine", "matplotlib"),
+        default="engine",
+        help="engine: replay the actions and redraw the frames (coverage.gif); "
+        "matplotlib: the annotated debugging animation from the recording (animation.gif)",
+    )
     sub.add_parser("scenarios", help="list the built-in scenarios")
     return p
 
