@@ -29,3 +29,16 @@ def test_step_rate_smoke():
     )
     assert proc.returncode == 0, proc.stderr
     assert "steps/s" in proc.stdout
+
+
+def test_harness_smoke(tmp_path):
+    out = tmp_path / "run.json"
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "run.py"), "--quick", "--out", str(out)],
+        capture_output=True, text=True, timeout=600,
+    )
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(out.read_text())
+    assert result["world_step_per_s"] > 0 and result["parallel_env_step_per_s"] > 0
+    assert {(r["num_envs"], r["threads"]) for r in result["vector"]} == {(1, 1), (1, 2), (16, 1), (16, 2)}
+    assert result["machine"]["cpus"] >= 1 and result["memory"]["engine_bytes_per_env"] > 0

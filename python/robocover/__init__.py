@@ -16,6 +16,7 @@ from .errors import ActionError, ConfigError, MapError, RobocoverError, StartErr
 from .maps import Map, load_map
 from .parallel import CoverageEnv, env, parallel_env, raw_env
 from .policies import GreedyPolicy, MCTSPolicy, RandomPolicy
+from .vector import CoverageVectorEnv, RobotVecEnv, VectorEnv
 
 __version__ = _core.__version__
 
@@ -31,7 +32,11 @@ def scenario_info(name: str) -> dict:
 
 
 if "robocover/Coverage-v0" not in gymnasium.registry:
-    gymnasium.register(id="robocover/Coverage-v0", entry_point="robocover.gym_env:CoverageGymEnv")
+    gymnasium.register(
+        id="robocover/Coverage-v0",
+        entry_point="robocover.gym_env:CoverageGymEnv",
+        vector_entry_point="robocover.vector:CoverageVectorEnv",
+    )
 
 __all__ = [
     "ActionError",
@@ -43,7 +48,10 @@ __all__ = [
     "MapError",
     "RandomPolicy",
     "RobocoverError",
+    "RobotVecEnv",
     "StartError",
+    "VectorEnv",
+    "CoverageVectorEnv",
     "env",
     "load_map",
     "parallel_env",

@@ -31,6 +31,7 @@ pub mod render;
 pub mod rng;
 pub mod scenario;
 pub mod sensor;
+pub mod vector;
 pub mod world;
 
 pub use config::{ActionSet, Config, SensorKind};

@@ -210,20 +210,7 @@ impl CoreEnv {
 
     /// The metrics of the episode so far.
     fn metrics<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let m = self.env.world().metrics();
-        let d = PyDict::new(py);
-        d.set_item("cpr", m.cpr)?;
-        d.set_item("coverage_k1", m.coverage_k1)?;
-        d.set_item("steps_to_full", m.steps_to_full)?;
-        d.set_item("overlap_max", m.overlap_max)?;
-        d.set_item("path_length", PyList::new(py, &m.path_length)?)?;
-        d.set_item("makespan", m.makespan)?;
-        d.set_item("contacts", m.contacts)?;
-        d.set_item("masked_actions", m.masked_actions)?;
-        d.set_item("steps", m.steps)?;
-        d.set_item("coverable_cells", m.coverable_cells)?;
-        d.set_item("covered_cells", m.covered_cells)?;
-        Ok(d)
+        metrics_dict(py, &self.env.world().metrics())
     }
 
     /// Candidate scores of every robot, (N, 15) float32 (0 = infeasible).
@@ -390,4 +377,24 @@ impl CoreEnv {
     fn scenario(&self) -> Option<&'static str> {
         self.env.scenario().map(|s| s.name)
     }
+}
+
+/// Metrics as a Python dict, the same keys everywhere.
+pub fn metrics_dict<'py>(
+    py: Python<'py>,
+    m: &robocover_core::metrics::Metrics,
+) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("cpr", m.cpr)?;
+    d.set_item("coverage_k1", m.coverage_k1)?;
+    d.set_item("steps_to_full", m.steps_to_full)?;
+    d.set_item("overlap_max", m.overlap_max)?;
+    d.set_item("path_length", PyList::new(py, &m.path_length)?)?;
+    d.set_item("makespan", m.makespan)?;
+    d.set_item("contacts", m.contacts)?;
+    d.set_item("masked_actions", m.masked_actions)?;
+    d.set_item("steps", m.steps)?;
+    d.set_item("coverable_cells", m.coverable_cells)?;
+    d.set_item("covered_cells", m.covered_cells)?;
+    Ok(d)
 }

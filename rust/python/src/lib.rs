@@ -9,20 +9,67 @@ mod env;
 mod errors;
 mod map;
 mod planner;
+mod vector;
 
 use pyo3::prelude::*;
+
+/// Steps a world `steps` times with random legal actions, entirely in the
+/// engine (episodes reset as they end), and returns steps per second: the
+/// engine's own rate, without Python in the loop.
+#[pyfunction]
+#[pyo3(signature = (steps, scenario="warehouse", n_robots=3, seed=0))]
+fn bench_world_steps(
+    py: Python<'_>,
+    steps: usize,
+    scenario: &str,
+    n_robots: usize,
+    seed: u64,
+) -> PyResult<f64> {
+    use errors::OrRaise;
+    use robocover_core::env::{Env, EnvSpec};
+    let spec = EnvSpec {
+        scenario: Some(scenario.into()),
+        n_robots: Some(n_robots),
+        ..EnvSpec::default()
+    };
+    let mut env = Env::new(spec, robocover_core::Config::default(), seed).or_raise(py)?;
+    py.detach(|| {
+        let mut rng = robocover_core::rng::Rng::new(seed ^ 0x5eed);
+        let mut actions = Vec::with_capacity(n_robots);
+        let mut episode = seed;
+        let t = std::time::Instant::now();
+        for _ in 0..steps {
+            if env.world().done() {
+                episode += 1;
+                env.reset(Some(episode))?;
+            }
+            actions.clear();
+            actions.extend(
+                env.world()
+                    .rankings()
+                    .iter()
+                    .map(|r| rng.below((r.n_feasible as usize).clamp(1, 3))),
+            );
+            env.world_mut().step(&actions)?;
+        }
+        Ok(steps as f64 / t.elapsed().as_secs_f64())
+    })
+    .or_raise(py)
+}
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<map::PyMap>()?;
     m.add_class::<env::CoreEnv>()?;
     m.add_class::<planner::CorePlanner>()?;
+    m.add_class::<vector::CoreVectorEnv>()?;
     m.add_function(wrap_pyfunction!(map::load_image, m)?)?;
     m.add_function(wrap_pyfunction!(map::load_ros_yaml, m)?)?;
     m.add_function(wrap_pyfunction!(map::scenario_map, m)?)?;
     m.add_function(wrap_pyfunction!(map::scenario_names, m)?)?;
     m.add_function(wrap_pyfunction!(map::scenario_info, m)?)?;
     m.add_function(wrap_pyfunction!(config::config_keys, m)?)?;
+    m.add_function(wrap_pyfunction!(bench_world_steps, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     let colours: Vec<(u8, u8, u8)> = (0..9)
         .map(|i| {

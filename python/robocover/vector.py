@@ -1,0 +1,217 @@
+"""Batched environments stepped in the engine, for training at scale.
+
+* :class:`VectorEnv`: ``num_envs`` coverage worlds, every robot an agent:
+  observations ``(num_envs, N, 256 + 5N + 15)``, action masks
+  ``(num_envs, N, 3)``, rewards, terminations and truncations
+  ``(num_envs, N)``.
+* :class:`CoverageVectorEnv`: the same as a ``gymnasium.vector.VectorEnv``
+  for centralised control (``gymnasium.make_vec("robocover/Coverage-v0",
+  num_envs=..., vectorization_mode="vector_entry_point")``).
+* :class:`RobotVecEnv`: every robot of every env as one row (``num_envs * N``
+  rows), the Stable-Baselines3 ``VecEnv`` interface, for parameter-sharing
+  trainers.
+
+The step runs in the engine over ``threads`` threads with the GIL released,
+and writes into arrays numpy allocated once: the arrays a step returns are
+overwritten by the next step or reset (copy what you keep). Env i is seeded
+``env_seeds[i]``, derived from the vector's seed, and behaves exactly like
+``robocover.parallel_env(...)`` reset with that seed. An env whose episode
+ended resets at its next step, which ignores its actions and returns its
+first observation with reward 0 (``metadata["autoreset_mode"]`` is
+``NEXT_STEP``).
+"""
+
+from __future__ import annotations
+
+import numbers
+import os
+from typing import Any, Sequence
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode
+
+from . import _core
+from .errors import ActionError, ConfigError
+from .maps import MapLike, as_map
+from .world import check_seed, check_starts, fresh_seed
+
+
+def _core_vector(num_envs, scenario, n_robots, map, starts, seed, threads, max_cycles, config) -> _core.CoreVectorEnv:
+    if isinstance(num_envs, bool) or not isinstance(num_envs, numbers.Integral) or num_envs < 1:
+        raise ConfigError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+    if threads is None:
+        threads = os.cpu_count() or 1
+    if isinstance(threads, bool) or not isinstance(threads, numbers.Integral) or threads < 1:
+        raise ConfigError(f"threads must be None or an integer >= 1, got {threads!r}")
+    if n_robots is not None and (isinstance(n_robots, bool) or not isinstance(n_robots, numbers.Integral) or n_robots < 1):
+        raise ConfigError(f"n_robots must be an integer >= 1, got {n_robots!r}")
+    if config.pop("obs_mode", "vector") != "vector":
+        raise ConfigError("vector envs put masks in infos; obs_mode must be 'vector'")
+    config.pop("render_mode", None)
+    seed = check_seed(seed)
+    return _core.CoreVectorEnv(
+        int(num_envs),
+        scenario=scenario,
+        map=as_map(map),
+        n_robots=None if n_robots is None else int(n_robots),
+        starts=check_starts(starts),
+        seed=fresh_seed() if seed is None else seed,
+        threads=int(threads),
+        max_cycles=max_cycles,
+        **config,
+    )
+
+
+def _int_actions(actions: Any, shape: tuple[int, ...]) -> np.ndarray:
+    a = np.asarray(actions)
+    if a.dtype.kind not in "iu" or a.shape != shape:
+        raise ActionError(f"actions must be integers of shape {shape}, got dtype {a.dtype} and shape {a.shape}")
+    return np.ascontiguousarray(a, dtype=np.int64)
+
+
+class VectorEnv:
+    """``num_envs`` coverage envs with one agent per robot (see the module)."""
+
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(
+        self,
+        num_envs: int,
+        scenario: str = "warehouse",
+        n_robots: int | None = None,
+        seed: int | None = None,
+        threads: int | None = None,
+        max_cycles: int | None = None,
+        map: MapLike | None = None,
+        starts: Sequence[Sequence[float]] | None = None,
+        **config: Any,
+    ) -> None:
+        self._core = _core_vector(num_envs, scenario, n_robots, map, starts, seed, threads, max_cycles, config)
+        e, n, length, a = self._core.num_envs, self._core.n_robots, self._core.obs_len, self._core.n_actions
+        self.num_envs, self.n_robots = e, n
+        self.single_observation_space = spaces.Box(0.0, 1.0, (length,), np.float32)
+        self.single_action_space = spaces.Discrete(a)
+        self.observation_space = spaces.Box(0.0, 1.0, (e, n, length), np.float32)
+        self.action_space = spaces.MultiDiscrete(np.full((e, n), a))
+        self._masks = np.ones((e, n, a), np.int8)
+
+    @property
+    def env_seeds(self) -> list[int]:
+        """The seed env i was last reset with (derived from the vector's seed)."""
+        return self._core.seeds
+
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        obs, masks = self._core.reset(check_seed(seed))
+        self._masks = masks
+        return obs, {"action_mask": masks}
+
+    def step(self, actions: Any):
+        acts = _int_actions(actions, (self.num_envs, self.n_robots))
+        obs, masks, rewards, terminated, truncated = self._core.step(acts)
+        self._masks = masks
+        return obs, rewards, terminated, truncated, {"action_mask": masks}
+
+    def action_masks(self) -> np.ndarray:
+        return self._masks
+
+    def metrics(self, i: int) -> dict[str, Any]:
+        """The metrics of env i's current episode."""
+        return self._core.metrics(i)
+
+    def close(self) -> None:
+        pass
+
+
+class CoverageVectorEnv(gymnasium.vector.VectorEnv):
+    """Centralised control of ``num_envs`` envs: observation = each env's
+    state (robot 0 first), action = one index per robot."""
+
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(self, num_envs: int = 1, scenario: str = "warehouse", n_robots: int | None = None,
+                 threads: int | None = None, max_cycles: int | None = None, map: MapLike | None = None,
+                 starts: Sequence[Sequence[float]] | None = None, **config: Any) -> None:
+        self.render_mode = config.pop("render_mode", None)
+        self._core = _core_vector(num_envs, scenario, n_robots, map, starts, None, threads, max_cycles, config)
+        e, n, length, a = self._core.num_envs, self._core.n_robots, self._core.obs_len, self._core.n_actions
+        self.num_envs, self.n_robots = e, n
+        self.single_observation_space = spaces.Box(0.0, 1.0, (length,), np.float32)
+        self.single_action_space = spaces.MultiDiscrete([a] * n)
+        self.observation_space = gymnasium.vector.utils.batch_space(self.single_observation_space, e)
+        self.action_space = gymnasium.vector.utils.batch_space(self.single_action_space, e)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        obs, masks = self._core.reset(check_seed(seed))
+        # Robot 0's observation is the state: its pose block leads either way.
+        return obs[:, 0, :], {"action_mask": masks}
+
+    def step(self, actions: Any):
+        acts = _int_actions(actions, (self.num_envs, self.n_robots))
+        obs, masks, rewards, terminated, truncated = self._core.step(acts)
+        return obs[:, 0, :], rewards[:, 0].astype(np.float64), terminated[:, 0], truncated[:, 0], {"action_mask": masks}
+
+
+class RobotVecEnv:
+    """Every robot of every env as one row: the Stable-Baselines3 ``VecEnv``
+    interface (``num_envs`` = envs x robots), with same-step resets and
+    ``infos[i]["terminal_observation"]`` as SB3 expects. Actions are the
+    robots' indices; masked ones run as hold."""
+
+    def __init__(self, num_envs: int, scenario: str = "warehouse", n_robots: int | None = None,
+                 seed: int | None = None, threads: int | None = None, **config: Any) -> None:
+        self._core = _core_vector(num_envs, scenario, n_robots, None, None, seed, threads, config.pop("max_cycles", None), config)
+        self.envs, self.n_robots = self._core.num_envs, self._core.n_robots
+        self.num_envs = self.envs * self.n_robots
+        self.observation_space = spaces.Box(0.0, 1.0, (self._core.obs_len,), np.float32)
+        self.action_space = spaces.Discrete(self._core.n_actions)
+        self.render_mode = None
+        self._actions: np.ndarray | None = None
+
+    def reset(self) -> np.ndarray:
+        obs, _ = self._core.reset(None)
+        return obs.reshape(self.num_envs, -1).copy()
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = _int_actions(np.asarray(actions).reshape(self.envs, self.n_robots), (self.envs, self.n_robots))
+
+    def step_wait(self):
+        obs, _, rewards, terminated, truncated = self._core.step(self._actions)
+        done = (terminated | truncated).reshape(-1)
+        flat = obs.reshape(self.num_envs, -1)
+        infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        if done.any():
+            for i in np.flatnonzero(done):
+                infos[i]["terminal_observation"] = flat[i].copy()
+                infos[i]["TimeLimit.truncated"] = bool(truncated.reshape(-1)[i] and not terminated.reshape(-1)[i])
+            self._core.reset_finished()
+        return flat.copy(), rewards.reshape(-1).copy(), done, infos
+
+    def step(self, actions: np.ndarray):
+        self.step_async(actions)
+        return self.step_wait()
+
+    def close(self) -> None:
+        pass
+
+    def seed(self, seed: int | None = None) -> list[None]:
+        self._core.reset(check_seed(seed))
+        return [None] * self.num_envs
+
+    def get_attr(self, name: str, indices: Any = None) -> list[Any]:
+        return [getattr(self, name)] * len(self._indices(indices))
+
+    def set_attr(self, name: str, value: Any, indices: Any = None) -> None:
+        setattr(self, name, value)
+
+    def env_method(self, name: str, *args: Any, indices: Any = None, **kwargs: Any) -> list[Any]:
+        return [getattr(self, name)(*args, **kwargs)] * len(self._indices(indices))
+
+    def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
+        return [False] * len(self._indices(indices))
+
+    def _indices(self, indices: Any) -> list[int]:
+        if indices is None:
+            return list(range(self.num_envs))
+        return [indices] if isinstance(indices, int) else list(indices)

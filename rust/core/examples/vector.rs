@@ -1,0 +1,63 @@
+//! Batched stepping rate: `cargo run --release --example vector -- [envs] [threads] [steps]`.
+
+use std::time::Instant;
+
+use robocover_core::config::Config;
+use robocover_core::env::EnvSpec;
+use robocover_core::rng::Rng;
+use robocover_core::vector::{Outputs, VectorEnv};
+
+fn main() {
+    let arg = |i: usize, d: usize| {
+        std::env::args()
+            .nth(i)
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(d)
+    };
+    let (envs, threads, steps) = (arg(1, 1024), arg(2, 1), arg(3, 100));
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("pool");
+    let spec = EnvSpec {
+        scenario: Some("warehouse".into()),
+        ..EnvSpec::default()
+    };
+    let mut v = pool
+        .install(|| VectorEnv::new(spec, Config::default(), envs, 0))
+        .expect("vector env");
+    let (n, l, a) = (v.n_robots(), v.obs_len(), v.n_actions());
+    let mut obs = vec![0f32; envs * n * l];
+    let mut masks = vec![0i8; envs * n * a];
+    let (mut r, mut te, mut tr) = (
+        vec![0f32; envs * n],
+        vec![false; envs * n],
+        vec![false; envs * n],
+    );
+    let mut rng = Rng::new(1);
+    let mut acts = vec![0usize; envs * n];
+    let t = Instant::now();
+    for _ in 0..steps {
+        for (i, act) in acts.iter_mut().enumerate() {
+            let legal = masks[i * a..(i + 1) * a]
+                .iter()
+                .filter(|&&m| m == 1)
+                .count()
+                .max(1);
+            *act = rng.below(legal);
+        }
+        let out = Outputs {
+            obs: &mut obs,
+            masks: &mut masks,
+            rewards: &mut r,
+            terminated: &mut te,
+            truncated: &mut tr,
+        };
+        pool.install(|| v.step(&acts, out)).expect("step");
+    }
+    let secs = t.elapsed().as_secs_f64();
+    println!(
+        "{envs} envs, {threads} threads: {:.0} env-steps/s",
+        (envs * steps) as f64 / secs
+    );
+}

@@ -1,0 +1,234 @@
+//! Many environments stepped together: what RL training runs on.
+//!
+//! Environment i is seeded with `Rng::derive(seed, i)`, so env i of a
+//! vector seeded s is the single env seeded with that derived seed, step
+//! for step. All envs share the static tables (map model, motion table,
+//! coverable region) of the first. Stepping runs over the rayon pool; the
+//! results do not depend on the number of threads. An env whose episode
+//! ended is reset at its next step (Gymnasium's next-step autoreset): that
+//! step ignores its actions, returns its first observation, reward 0 and
+//! no termination.
+
+use rayon::prelude::*;
+
+use crate::config::Config;
+use crate::encoding::{self, obs_len};
+use crate::env::{Env, EnvSpec};
+use crate::error::{Error, Result};
+use crate::rng::Rng;
+
+/// Output buffers of a batched step, env-major.
+pub struct Outputs<'a> {
+    /// num_envs x N x obs_len.
+    pub obs: &'a mut [f32],
+    /// num_envs x N x actions.
+    pub masks: &'a mut [i8],
+    /// num_envs x N (the team reward, per robot).
+    pub rewards: &'a mut [f32],
+    /// num_envs x N.
+    pub terminated: &'a mut [bool],
+    pub truncated: &'a mut [bool],
+}
+
+#[derive(Clone, Debug)]
+pub struct VectorEnv {
+    envs: Vec<Env>,
+    pending_reset: Vec<bool>,
+    seeds: Vec<u64>,
+}
+
+impl VectorEnv {
+    pub fn new(spec: EnvSpec, cfg: Config, num_envs: usize, seed: u64) -> Result<VectorEnv> {
+        if num_envs == 0 {
+            return Err(Error::Config("num_envs must be >= 1".into()));
+        }
+        let seeds: Vec<u64> = (0..num_envs as u64).map(|i| Rng::derive(seed, i)).collect();
+        let first = Env::new(spec, cfg, seeds[0])?;
+        let mut envs = vec![first; num_envs];
+        envs.par_iter_mut()
+            .zip(seeds.par_iter())
+            .skip(1)
+            .try_for_each(|(env, &s)| env.reset(Some(s)))?;
+        Ok(VectorEnv {
+            pending_reset: vec![false; num_envs],
+            envs,
+            seeds,
+        })
+    }
+
+    pub fn num_envs(&self) -> usize {
+        self.envs.len()
+    }
+
+    pub fn n_robots(&self) -> usize {
+        self.envs[0].n_robots()
+    }
+
+    pub fn n_actions(&self) -> usize {
+        self.envs[0].world().config().action_set.size()
+    }
+
+    pub fn obs_len(&self) -> usize {
+        obs_len(self.n_robots())
+    }
+
+    /// The seed each env was last reset with from a vector seed.
+    pub fn seeds(&self) -> &[u64] {
+        &self.seeds
+    }
+
+    pub fn env(&self, i: usize) -> &Env {
+        &self.envs[i]
+    }
+
+    /// Resets every env (with seeds derived from `seed`, or continuing each
+    /// env's stream) and writes the first observations and masks.
+    pub fn reset(&mut self, seed: Option<u64>, obs: &mut [f32], masks: &mut [i8]) -> Result<()> {
+        if let Some(s) = seed {
+            self.seeds = (0..self.envs.len() as u64)
+                .map(|i| Rng::derive(s, i))
+                .collect();
+        }
+        let (ol, ml) = self.sizes();
+        let reseed = seed.is_some();
+        self.envs
+            .par_iter_mut()
+            .zip(self.seeds.par_iter())
+            .zip(obs.par_chunks_mut(ol))
+            .zip(masks.par_chunks_mut(ml))
+            .try_for_each(|(((env, &s), o), m)| {
+                env.reset(reseed.then_some(s))?;
+                encoding::observations(env.world(), o);
+                env.world().masks(m);
+                Ok(())
+            })?;
+        self.pending_reset.fill(false);
+        Ok(())
+    }
+
+    fn sizes(&self) -> (usize, usize) {
+        let n = self.n_robots();
+        (n * self.obs_len(), n * self.n_actions())
+    }
+
+    /// Steps every env with its robots' actions (num_envs x N, env-major).
+    pub fn step(&mut self, actions: &[usize], out: Outputs) -> Result<()> {
+        let (n, a) = (self.n_robots(), self.n_actions());
+        if actions.len() != self.envs.len() * n {
+            return Err(Error::Action(format!(
+                "expected {} actions ({} envs x {n} robots), got {}",
+                self.envs.len() * n,
+                self.envs.len(),
+                actions.len()
+            )));
+        }
+        if let Some(i) = actions.iter().position(|&x| x >= a) {
+            return Err(Error::Action(format!(
+                "env {} robot_{}: action {} is outside Discrete({a})",
+                i / n,
+                i % n,
+                actions[i]
+            )));
+        }
+        let (ol, ml) = self.sizes();
+        self.envs
+            .par_iter_mut()
+            .zip(self.pending_reset.par_iter_mut())
+            .zip(actions.par_chunks(n))
+            .zip(out.obs.par_chunks_mut(ol))
+            .zip(out.masks.par_chunks_mut(ml))
+            .zip(out.rewards.par_chunks_mut(n))
+            .zip(out.terminated.par_chunks_mut(n))
+            .zip(out.truncated.par_chunks_mut(n))
+            .try_for_each(|(((((((env, pending), acts), o), m), r), te), tr)| {
+                let (reward, term, trunc) = if *pending {
+                    env.reset(None)?;
+                    *pending = false;
+                    (0.0, false, false)
+                } else {
+                    let info = env.world_mut().step(acts)?;
+                    *pending = info.terminated || info.truncated;
+                    (info.reward as f32, info.terminated, info.truncated)
+                };
+                encoding::observations(env.world(), o);
+                env.world().masks(m);
+                r.fill(reward);
+                te.fill(term);
+                tr.fill(trunc);
+                Ok(())
+            })
+    }
+
+    /// Resets the envs whose episode ended at the last step now (rather than
+    /// at their next step) and writes their first observations and masks;
+    /// returns which envs were reset. For trainers that expect same-step
+    /// resets.
+    pub fn reset_finished(&mut self, obs: &mut [f32], masks: &mut [i8]) -> Result<Vec<bool>> {
+        let (ol, ml) = self.sizes();
+        let was = self.pending_reset.clone();
+        self.envs
+            .par_iter_mut()
+            .zip(self.pending_reset.par_iter_mut())
+            .zip(obs.par_chunks_mut(ol))
+            .zip(masks.par_chunks_mut(ml))
+            .try_for_each(|(((env, pending), o), m)| {
+                if *pending {
+                    env.reset(None)?;
+                    *pending = false;
+                    encoding::observations(env.world(), o);
+                    env.world().masks(m);
+                }
+                Ok::<(), Error>(())
+            })?;
+        Ok(was)
+    }
+
+    /// Approximate bytes of one env's own state (shared tables excluded).
+    pub fn bytes_per_env(&self) -> usize {
+        self.envs[0].world().own_bytes() + std::mem::size_of::<Env>()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec() -> EnvSpec {
+        EnvSpec {
+            scenario: Some("warehouse".into()),
+            max_cycles: Some(20),
+            ..EnvSpec::default()
+        }
+    }
+
+    #[test]
+    fn env_i_is_the_single_env_of_its_derived_seed() {
+        let mut v = VectorEnv::new(spec(), Config::default(), 3, 9).unwrap();
+        let (ol, ml) = (3 * obs_len(3), 9);
+        let (mut obs, mut masks) = (vec![0f32; 3 * ol], vec![0i8; 3 * ml]);
+        v.reset(Some(9), &mut obs, &mut masks).unwrap();
+        let mut single = Env::new(spec(), Config::default(), Rng::derive(9, 2)).unwrap();
+        let mut o = vec![0f32; ol];
+        encoding::observations(single.world(), &mut o);
+        assert_eq!(&obs[2 * ol..], &o[..]);
+        let (mut r, mut te, mut tr) = (vec![0f32; 9], vec![false; 9], vec![false; 9]);
+        for _ in 0..25 {
+            let acts = vec![0usize; 9];
+            let out = Outputs {
+                obs: &mut obs,
+                masks: &mut masks,
+                rewards: &mut r,
+                terminated: &mut te,
+                truncated: &mut tr,
+            };
+            v.step(&acts, out).unwrap();
+            if single.world().done() {
+                single.reset(None).unwrap();
+            } else {
+                single.world_mut().step(&[0, 0, 0]).unwrap();
+            }
+            encoding::observations(single.world(), &mut o);
+            assert_eq!(&obs[2 * ol..], &o[..]);
+        }
+    }
+}

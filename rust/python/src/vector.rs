@@ -1,0 +1,243 @@
+//! `CoreVectorEnv`: many envs stepped in the engine, writing into arrays
+//! numpy allocated once.
+
+use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray2};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use robocover_core::env::EnvSpec;
+use robocover_core::vector::{Outputs, VectorEnv};
+use robocover_core::Error;
+
+use crate::config;
+use crate::errors::{to_py, OrRaise};
+use crate::map::PyMap;
+
+type Buffers = (
+    Py<PyArray3<f32>>,
+    Py<PyArray3<i8>>,
+    Py<PyArray2<f32>>,
+    Py<PyArray2<bool>>,
+    Py<PyArray2<bool>>,
+);
+
+/// A batch of environments; `step` and `reset` overwrite the same arrays.
+#[pyclass(module = "robocover._core")]
+pub struct CoreVectorEnv {
+    inner: VectorEnv,
+    pool: rayon::ThreadPool,
+    buffers: Buffers,
+    actions: Vec<usize>,
+}
+
+#[pymethods]
+impl CoreVectorEnv {
+    #[new]
+    #[pyo3(signature = (num_envs, scenario=None, map=None, n_robots=None, starts=None, seed=0, threads=1, **config))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        py: Python<'_>,
+        num_envs: usize,
+        scenario: Option<String>,
+        map: Option<PyRef<'_, PyMap>>,
+        n_robots: Option<usize>,
+        starts: Option<Vec<(f64, f64, f64)>>,
+        seed: u64,
+        threads: usize,
+        config: Option<&Bound<'_, PyDict>>,
+    ) -> PyResult<Self> {
+        if threads == 0 {
+            return Err(to_py(py, Error::Config("threads must be >= 1".into())));
+        }
+        let (cfg, max_cycles) = config::parse(py, config)?;
+        let spec = EnvSpec {
+            scenario,
+            map: map.map(|m| m.inner.clone()),
+            n_robots,
+            starts: starts.map(|s| s.into_iter().map(|(x, y, t)| [x, y, t]).collect()),
+            max_cycles,
+        };
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .map_err(|e| {
+                to_py(
+                    py,
+                    Error::Config(format!("could not start {threads} threads: {e}")),
+                )
+            })?;
+        let inner = py
+            .detach(|| pool.install(|| VectorEnv::new(spec, cfg, num_envs, seed)))
+            .or_raise(py)?;
+        let (e, n, l, a) = (
+            inner.num_envs(),
+            inner.n_robots(),
+            inner.obs_len(),
+            inner.n_actions(),
+        );
+        let buffers = (
+            PyArray3::<f32>::zeros(py, [e, n, l], false).unbind(),
+            PyArray3::<i8>::zeros(py, [e, n, a], false).unbind(),
+            PyArray2::<f32>::zeros(py, [e, n], false).unbind(),
+            PyArray2::<bool>::zeros(py, [e, n], false).unbind(),
+            PyArray2::<bool>::zeros(py, [e, n], false).unbind(),
+        );
+        Ok(CoreVectorEnv {
+            actions: Vec::with_capacity(e * n),
+            inner,
+            pool,
+            buffers,
+        })
+    }
+
+    /// Resets every env; returns (observations, masks), the env's buffers.
+    #[pyo3(signature = (seed=None))]
+    fn reset<'py>(
+        &mut self,
+        py: Python<'py>,
+        seed: Option<u64>,
+    ) -> PyResult<(Bound<'py, PyArray3<f32>>, Bound<'py, PyArray3<i8>>)> {
+        let (obs, masks) = (
+            self.buffers.0.bind(py).clone(),
+            self.buffers.1.bind(py).clone(),
+        );
+        {
+            let (mut o, mut m) = (obs.readwrite(), masks.readwrite());
+            let (os, ms) = (o.as_slice_mut()?, m.as_slice_mut()?);
+            let (inner, pool) = (&mut self.inner, &self.pool);
+            py.detach(|| pool.install(|| inner.reset(seed, os, ms)))
+                .or_raise(py)?;
+        }
+        Ok((obs, masks))
+    }
+
+    /// Steps every env with an int64 (num_envs, N) action array; returns
+    /// (observations, masks, rewards, terminations, truncations).
+    #[allow(clippy::type_complexity)]
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        actions: PyReadonlyArray2<'py, i64>,
+    ) -> PyResult<(
+        Bound<'py, PyArray3<f32>>,
+        Bound<'py, PyArray3<i8>>,
+        Bound<'py, PyArray2<f32>>,
+        Bound<'py, PyArray2<bool>>,
+        Bound<'py, PyArray2<bool>>,
+    )> {
+        let (e, n) = (self.inner.num_envs(), self.inner.n_robots());
+        let view = actions.as_array();
+        if view.dim() != (e, n) {
+            return Err(to_py(
+                py,
+                Error::Action(format!(
+                    "actions must have shape ({e}, {n}) (num_envs, robots), got {:?}",
+                    view.dim()
+                )),
+            ));
+        }
+        self.actions.clear();
+        for (i, &a) in view.iter().enumerate() {
+            if a < 0 {
+                return Err(to_py(
+                    py,
+                    Error::Action(format!(
+                        "env {} robot_{}: action {a} is negative",
+                        i / n,
+                        i % n
+                    )),
+                ));
+            }
+            self.actions.push(a as usize);
+        }
+        let b = &self.buffers;
+        let (obs, masks, rew, term, trunc) = (
+            b.0.bind(py).clone(),
+            b.1.bind(py).clone(),
+            b.2.bind(py).clone(),
+            b.3.bind(py).clone(),
+            b.4.bind(py).clone(),
+        );
+        {
+            let (mut o, mut m, mut r, mut te, mut tr) = (
+                obs.readwrite(),
+                masks.readwrite(),
+                rew.readwrite(),
+                term.readwrite(),
+                trunc.readwrite(),
+            );
+            let out = Outputs {
+                obs: o.as_slice_mut()?,
+                masks: m.as_slice_mut()?,
+                rewards: r.as_slice_mut()?,
+                terminated: te.as_slice_mut()?,
+                truncated: tr.as_slice_mut()?,
+            };
+            let (inner, pool, acts) = (&mut self.inner, &self.pool, &self.actions);
+            py.detach(|| pool.install(|| inner.step(acts, out)))
+                .or_raise(py)?;
+        }
+        Ok((obs, masks, rew, term, trunc))
+    }
+
+    /// Resets the envs that ended at the last step now; returns which, as
+    /// a (num_envs,) bool array. Their rows of the buffers are rewritten.
+    fn reset_finished<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<bool>>> {
+        let (obs, masks) = (
+            self.buffers.0.bind(py).clone(),
+            self.buffers.1.bind(py).clone(),
+        );
+        let (mut o, mut m) = (obs.readwrite(), masks.readwrite());
+        let (os, ms) = (o.as_slice_mut()?, m.as_slice_mut()?);
+        let (inner, pool) = (&mut self.inner, &self.pool);
+        let was = py
+            .detach(|| pool.install(|| inner.reset_finished(os, ms)))
+            .or_raise(py)?;
+        Ok(PyArray1::from_vec(py, was))
+    }
+
+    #[getter]
+    fn num_envs(&self) -> usize {
+        self.inner.num_envs()
+    }
+
+    #[getter]
+    fn n_robots(&self) -> usize {
+        self.inner.n_robots()
+    }
+
+    #[getter]
+    fn obs_len(&self) -> usize {
+        self.inner.obs_len()
+    }
+
+    #[getter]
+    fn n_actions(&self) -> usize {
+        self.inner.n_actions()
+    }
+
+    /// The seed each env was last seeded with.
+    #[getter]
+    fn seeds(&self) -> Vec<u64> {
+        self.inner.seeds().to_vec()
+    }
+
+    /// Approximate bytes of one env's own state (shared tables excluded).
+    #[getter]
+    fn bytes_per_env(&self) -> usize {
+        self.inner.bytes_per_env()
+    }
+
+    /// Metrics of env `i`'s episode so far.
+    fn metrics<'py>(&self, py: Python<'py>, i: usize) -> PyResult<Bound<'py, PyDict>> {
+        if i >= self.inner.num_envs() {
+            return Err(to_py(
+                py,
+                Error::Config(format!(
+                    "env {i} does not exist ({} envs)",
+                    self.inner.num_envs()
+                )),
+            ));
+        }
+        crate::env::metrics_dict(py, &self.inner.env(i).world().metrics())
+    }
+}

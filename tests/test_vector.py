@@ -1,0 +1,125 @@
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium.vector import AutoresetMode
+
+import robocover
+
+
+def test_shapes_dtypes_and_spaces():
+    v = robocover.VectorEnv(4, scenario="warehouse", n_robots=3, seed=1, threads=2)
+    obs, info = v.reset(seed=1)
+    assert obs.shape == (4, 3, 286) and obs.dtype == np.float32
+    assert info["action_mask"].shape == (4, 3, 3) and info["action_mask"].dtype == np.int8
+    obs, rew, term, trunc, info = v.step(np.zeros((4, 3), np.int64))
+    assert rew.shape == (4, 3) and rew.dtype == np.float32
+    assert term.shape == trunc.shape == (4, 3) and term.dtype == np.bool_
+    assert v.single_observation_space.shape == (286,) and v.single_action_space.n == 3
+    assert v.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
+    assert v.observation_space.contains(obs)
+
+
+def test_env_i_matches_a_single_env_of_its_seed():
+    v = robocover.VectorEnv(3, seed=7, max_cycles=30)
+    obs, _ = v.reset(seed=7)
+    seed = v.env_seeds[2]
+    single = robocover.parallel_env(max_cycles=30)
+    sobs, _ = single.reset(seed=seed)
+    assert np.array_equal(obs[2], np.stack([sobs[a] for a in single.agents]))
+    rng = np.random.default_rng(0)
+    for t in range(40):
+        masks = v.action_masks()
+        acts = (rng.random((3, 3)) * masks.sum(-1)).astype(np.int64)
+        obs, rew, term, trunc, _ = v.step(acts)
+        if not single.agents:
+            sobs, _ = single.reset()
+        else:
+            sobs, srew, *_ = single.step({a: int(acts[2, i]) for i, a in enumerate(single.possible_agents)})
+            assert rew[2, 0] == np.float32(srew["robot_0"])
+        assert np.array_equal(obs[2], np.stack([sobs[a] for a in single.possible_agents])), t
+
+
+def test_autoreset_next_step():
+    v = robocover.VectorEnv(2, seed=0, max_cycles=3)
+    v.reset(seed=0)
+    acts = np.zeros((2, 3), np.int64)
+    for _ in range(2):
+        _, _, term, trunc, _ = v.step(acts)
+        assert not (term | trunc).any()
+    _, _, term, trunc, _ = v.step(acts)
+    assert trunc.all() and not term.any()
+    obs, rew, term, trunc, _ = v.step(acts)
+    assert (rew == 0).all() and not (term | trunc).any(), "the reset step"
+    assert v.metrics(0)["steps"] == 0
+
+
+def test_same_results_for_any_thread_count():
+    def run(threads):
+        v = robocover.VectorEnv(6, seed=3, threads=threads)
+        out = [v.reset(seed=3)[0].copy()]
+        rng = np.random.default_rng(1)
+        for _ in range(20):
+            acts = (rng.random((6, 3)) * v.action_masks().sum(-1)).astype(np.int64)
+            obs, rew, *_ = v.step(acts)
+            out += [obs.copy(), rew.copy()]
+        return out
+
+    a, b = run(1), run(2)
+    assert all(np.array_equal(x, y) for x, y in zip(a, b))
+
+
+def test_gymnasium_make_vec():
+    env = gymnasium.make_vec("robocover/Coverage-v0", num_envs=3, vectorization_mode="vector_entry_point")
+    obs, info = env.reset(seed=2)
+    assert obs.shape == (3, 286) and env.single_observation_space.shape == (286,)
+    assert env.single_action_space == gymnasium.spaces.MultiDiscrete([3, 3, 3])
+    obs, rew, term, trunc, info = env.step(env.action_space.sample())
+    assert rew.shape == (3,) and term.shape == (3,)
+    assert env.observation_space.contains(obs)
+
+
+def test_robot_rows_adapter():
+    venv = robocover.RobotVecEnv(2, seed=5, max_cycles=4)
+    assert venv.num_envs == 6
+    obs = venv.reset()
+    assert obs.shape == (6, 286)
+    for _ in range(4):
+        obs, rew, done, infos = venv.step(np.zeros(6, np.int64))
+    assert done.all() and all("terminal_observation" in i for i in infos)
+    assert obs.shape == (6, 286) and rew.shape == (6,)
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [({"num_envs": 0}, "num_envs"), ({"num_envs": 2, "threads": 0}, "threads"), ({"num_envs": 2, "n_robots": 0}, "n_robots")],
+)
+def test_bad_construction(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        robocover.VectorEnv(**kwargs)
+
+
+def test_bad_actions():
+    v = robocover.VectorEnv(2, seed=0)
+    v.reset(seed=0)
+    with pytest.raises(ValueError, match="shape"):
+        v.step(np.zeros((3, 3), np.int64))
+    with pytest.raises(ValueError, match="integers"):
+        v.step(np.zeros((2, 3), np.float32))
+    with pytest.raises(ValueError, match="outside Discrete"):
+        v.step(np.full((2, 3), 5))
+    with pytest.raises(ValueError, match="negative"):
+        v.step(np.full((2, 3), -1))
+
+
+def test_stable_baselines3_training_runs():
+    pytest.importorskip("torch")
+    sb3 = pytest.importorskip("stable_baselines3")
+    from stable_baselines3.common.vec_env import VecEnv
+
+    class SB3Robots(robocover.RobotVecEnv, VecEnv):
+        def __init__(self, *args, **kwargs):
+            robocover.RobotVecEnv.__init__(self, *args, **kwargs)
+            VecEnv.__init__(self, self.num_envs, self.observation_space, self.action_space)
+
+    model = sb3.PPO("MlpPolicy", SB3Robots(4, seed=0), n_steps=32, batch_size=64, verbose=0)
+    model.learn(total_timesteps=256)
