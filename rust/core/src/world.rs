@@ -549,6 +549,23 @@ impl World {
             + 256 * 4
     }
 
+    /// The overlap_max metric alone: max over robot pairs of shared swept
+    /// cells over the smaller swept set.
+    pub fn overlap_max(&self) -> f64 {
+        let sizes: Vec<usize> = self.swept.iter().map(|s| s.count()).collect();
+        let mut worst: f64 = 0.0;
+        for i in 0..self.swept.len() {
+            for j in i + 1..self.swept.len() {
+                let smaller = sizes[i].min(sizes[j]);
+                if smaller > 0 {
+                    worst =
+                        worst.max(self.swept[i].count_and(&self.swept[j]) as f64 / smaller as f64);
+                }
+            }
+        }
+        worst
+    }
+
     /// Cells robots swept that a teammate had swept before them.
     pub fn shared_sweeps(&self) -> u32 {
         self.shared_sweeps
