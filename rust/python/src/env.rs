@@ -89,13 +89,7 @@ impl CoreEnv {
             }
             other => other.map(|n| n as usize),
         };
-        let spec = EnvSpec {
-            scenario,
-            map: map.map(|m| m.inner.clone()),
-            n_robots,
-            starts: starts.map(|s| s.into_iter().map(|(x, y, t)| [x, y, t]).collect()),
-            max_cycles,
-        };
+        let spec = env_spec(scenario, map, n_robots, starts, max_cycles);
         let env = py.detach(|| Env::new(spec, cfg, seed)).or_raise(py)?;
         Ok(CoreEnv {
             actions: Vec::with_capacity(env.n_robots()),
@@ -397,4 +391,37 @@ pub fn metrics_dict<'py>(
     d.set_item("coverable_cells", m.coverable_cells)?;
     d.set_item("covered_cells", m.covered_cells)?;
     Ok(d)
+}
+
+/// What an env is built from, out of the Python arguments.
+pub fn env_spec(
+    scenario: Option<String>,
+    map: Option<PyRef<'_, PyMap>>,
+    n_robots: Option<usize>,
+    starts: Option<Vec<(f64, f64, f64)>>,
+    max_cycles: Option<u32>,
+) -> EnvSpec {
+    EnvSpec {
+        scenario,
+        map: map.map(|m| m.inner.clone()),
+        n_robots,
+        starts: starts.map(|s| s.into_iter().map(|(x, y, t)| [x, y, t]).collect()),
+        max_cycles,
+    }
+}
+
+/// A rayon pool of `threads` threads, or a ConfigError saying why not.
+pub fn thread_pool(py: Python<'_>, threads: usize) -> PyResult<rayon::ThreadPool> {
+    if threads == 0 {
+        return Err(to_py(py, Error::Config("threads must be >= 1".into())));
+    }
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| {
+            to_py(
+                py,
+                Error::Config(format!("could not start {threads} threads: {e}")),
+            )
+        })
 }

@@ -5,7 +5,7 @@ use pyo3::types::PyDict;
 use robocover_core::mcts::{MctsConfig, Planner, TreeMode};
 use robocover_core::Error;
 
-use crate::env::CoreEnv;
+use crate::env::{thread_pool, CoreEnv};
 use crate::errors::{to_py, OrRaise};
 
 /// An MCTS planner with its own thread pool; its trees carry over between
@@ -55,9 +55,6 @@ impl CorePlanner {
                 ))
             }
         };
-        if threads == 0 {
-            return Err(to_py(py, Error::Config("threads must be >= 1".into())));
-        }
         let cfg = MctsConfig {
             iterations,
             time_limit,
@@ -76,15 +73,7 @@ impl CorePlanner {
             ..MctsConfig::default()
         };
         let planner = Planner::new(cfg).or_raise(py)?;
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .map_err(|e| {
-                to_py(
-                    py,
-                    Error::Config(format!("could not start {threads} threads: {e}")),
-                )
-            })?;
+        let pool = thread_pool(py, threads)?;
         Ok(CorePlanner { planner, pool })
     }
 

@@ -4,11 +4,11 @@
 use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use robocover_core::env::EnvSpec;
 use robocover_core::vector::{Outputs, VectorEnv};
 use robocover_core::Error;
 
 use crate::config;
+use crate::env::{env_spec, thread_pool};
 use crate::errors::{to_py, OrRaise};
 use crate::map::PyMap;
 
@@ -45,26 +45,9 @@ impl CoreVectorEnv {
         threads: usize,
         config: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
-        if threads == 0 {
-            return Err(to_py(py, Error::Config("threads must be >= 1".into())));
-        }
         let (cfg, max_cycles) = config::parse(py, config)?;
-        let spec = EnvSpec {
-            scenario,
-            map: map.map(|m| m.inner.clone()),
-            n_robots,
-            starts: starts.map(|s| s.into_iter().map(|(x, y, t)| [x, y, t]).collect()),
-            max_cycles,
-        };
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .map_err(|e| {
-                to_py(
-                    py,
-                    Error::Config(format!("could not start {threads} threads: {e}")),
-                )
-            })?;
+        let spec = env_spec(scenario, map, n_robots, starts, max_cycles);
+        let pool = thread_pool(py, threads)?;
         let inner = py
             .detach(|| pool.install(|| VectorEnv::new(spec, cfg, num_envs, seed)))
             .or_raise(py)?;
