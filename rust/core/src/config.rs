@@ -93,8 +93,8 @@ impl Default for RewardWeights {
     }
 }
 
-/// Log-distance radio model: RSSI(d) = p0 - 10 n log10(max(d, 1 m))
-/// - wall_loss * (blocked cells the straight line crosses). A link holds
+/// Log-distance radio model: RSSI(d) = p0 - 10 n log10(max(d, 1 m)),
+/// less wall_loss per blocked cell the straight line crosses. A link holds
 /// while RSSI >= RSSI_free(range), so `range` is the free-space reach.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CommParams {

@@ -158,7 +158,7 @@ pub fn components_of(map: &crate::map::Map, bits: &GridBits) -> Vec<Component> {
         .collect();
     // Roots are first runs, so the list is in row-major order of first
     // cells; a stable sort keeps that order among equal sizes.
-    found.sort_by(|a, b| b.cells.cmp(&a.cells));
+    found.sort_by_key(|c| std::cmp::Reverse(c.cells));
     found
 }
 

@@ -97,9 +97,9 @@ impl Frame {
     #[inline]
     fn blend(&mut self, x: usize, y: usize, rgb: [u8; 3], alpha: f32) {
         let i = (y * self.width + x) * 3;
-        for k in 0..3 {
-            let old = self.pixels[i + k] as f32;
-            self.pixels[i + k] = (old + (rgb[k] as f32 - old) * alpha).round() as u8;
+        for (p, &c) in self.pixels[i..i + 3].iter_mut().zip(&rgb) {
+            let old = *p as f32;
+            *p = (old + (c as f32 - old) * alpha).round() as u8;
         }
     }
 

@@ -35,7 +35,7 @@ impl Rng {
     /// Uniform integer in [0, n); n must be > 0.
     pub fn below(&mut self, n: usize) -> usize {
         // Multiply-shift keeps the bias below 2^-32 for any n we use.
-        ((self.next_u64() >> 32) * n as u64 >> 32) as usize
+        (((self.next_u64() >> 32) * n as u64) >> 32) as usize
     }
 
     /// A new independent stream, for seeding a child (a VectorEnv's envs).
