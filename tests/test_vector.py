@@ -111,6 +111,22 @@ def test_bad_actions():
         v.step(np.full((2, 3), -1))
 
 
+def test_read_only_buffers_are_an_error_not_a_crash():
+    v = robocover.VectorEnv(2, seed=0)
+    obs, _ = v.reset(seed=0)
+    obs.flags.writeable = False
+    with pytest.raises(ValueError, match="writable"):
+        v.step(np.zeros((2, 3), np.int64))
+
+
+def test_robot_rows_seed_applies_to_the_next_reset():
+    a = robocover.RobotVecEnv(2, seed=1)
+    a.seed(5)
+    b = robocover.RobotVecEnv(2, seed=2)
+    b.seed(5)
+    assert np.array_equal(a.reset(), b.reset())
+
+
 def test_stable_baselines3_training_runs():
     pytest.importorskip("torch")
     sb3 = pytest.importorskip("stable_baselines3")

@@ -104,6 +104,8 @@ def make_plan(
     base = env.unwrapped
     core = base._core
     dt = base.dt
+    if not line or not base.agents:
+        raise ValueError("a plan needs at least one joint action from a running episode")
     states, commands = core.preview([list(map(int, joint)) for joint in line])
     n, k, _ = states.shape
     steps = commands.shape[1]

@@ -92,10 +92,22 @@ def replay(run_dir: Path) -> Recorder:
     env = parallel_env(**meta["env"])
     env.reset(seed=meta["seed"])
     rec = Recorder(env)
-    for t, joint in enumerate(episode["actions"]):
+
+    def check(t: int) -> None:
+        same = (
+            np.array_equal(rec.poses[t], episode["poses"][t])
+            and np.array_equal(rec.counts[t], episode["counts"][t])
+            and rec.cpr[t] == episode["cpr"][t]
+        )
+        if not same:
+            raise RuntimeError(f"{run_dir}: the replay diverged from the recording at step {t}")
+
+    check(0)
+    for t, joint in enumerate(episode["actions"], start=1):
+        if not env.agents:
+            raise RuntimeError(f"{run_dir}: the replayed episode ended at step {t - 1}, before the recording did")
         actions = dict(zip(env.possible_agents, map(int, joint)))
         env.step(actions)
         rec.step(actions)
-        if not np.array_equal(rec.poses[-1], episode["poses"][t + 1]):
-            raise RuntimeError(f"{run_dir}: the replay diverged from the recording at step {t + 1}")
+        check(t)
     return rec

@@ -168,9 +168,11 @@ class RobotVecEnv:
         self.action_space = spaces.Discrete(self._core.n_actions)
         self.render_mode = None
         self._actions: np.ndarray | None = None
+        self._seed: int | None = None
 
     def reset(self) -> np.ndarray:
-        obs, _ = self._core.reset(None)
+        obs, _ = self._core.reset(self._seed)
+        self._seed = None
         return obs.reshape(self.num_envs, -1).copy()
 
     def step_async(self, actions: np.ndarray) -> None:
@@ -196,7 +198,8 @@ class RobotVecEnv:
         pass
 
     def seed(self, seed: int | None = None) -> list[None]:
-        self._core.reset(check_seed(seed))
+        """Seeds the next reset (as SB3 does: seed, then reset)."""
+        self._seed = check_seed(seed)
         return [None] * self.num_envs
 
     def get_attr(self, name: str, indices: Any = None) -> list[Any]:

@@ -246,7 +246,11 @@ fn distance_field(open: &[bool], rows: usize, cols: usize, seeds: &GridBits) -> 
     while head < queue.len() {
         let i = queue[head] as usize;
         head += 1;
-        let d = dist[i] + 1;
+        // Paths longer than the field can count stay unreached.
+        let d = dist[i].saturating_add(1);
+        if d == FAR {
+            continue;
+        }
         let (r, c) = (i / cols, i % cols);
         let mut visit = |j: usize| {
             if open[j] && dist[j] == FAR {

@@ -69,7 +69,8 @@ pub struct MctsConfig {
     pub terminal_cpr: f64,
     pub terminal_visits: u32,
     pub mode: TreeMode,
-    /// `Auto` searches joint actions up to this many children per node.
+    /// `Auto` searches joint actions up to this many children per node
+    /// (never more than [`MAX_JOINT`]).
     pub joint_limit: usize,
     /// Keep the subtree of the executed action between decisions.
     pub reuse: bool,
@@ -117,8 +118,11 @@ impl MctsConfig {
         if !(self.c.is_finite() && self.c >= 0.0) {
             return bad(format!("c must be a finite number >= 0, got {}", self.c));
         }
-        if self.trees == 0 {
-            return bad("trees must be >= 1".into());
+        if self.trees == 0 || self.trees > MAX_TREES {
+            return bad(format!(
+                "trees must be in [1, {MAX_TREES}], got {}",
+                self.trees
+            ));
         }
         if !(self.discount.is_finite() && (0.0..=1.0).contains(&self.discount)) {
             return bad(format!("discount must be in [0, 1], got {}", self.discount));
@@ -172,6 +176,11 @@ pub struct Decision {
 }
 
 const NONE: u32 = u32::MAX;
+/// Most children a joint node may have; larger joint spaces are searched
+/// decoupled whatever the mode asks.
+pub const MAX_JOINT: usize = 4096;
+/// Most root-parallel trees.
+pub const MAX_TREES: usize = 64;
 
 /// The legal action indices of every robot.
 #[derive(Clone, Debug)]
@@ -266,9 +275,9 @@ fn make_node(world: World, parent: u32, via: Vec<u8>, depth: u32, cfg: &MctsConf
         Legal::of(&world)
     };
     let joint = match cfg.mode {
-        TreeMode::Joint => legal.joint_size(usize::MAX),
+        TreeMode::Joint => legal.joint_size(MAX_JOINT),
         TreeMode::Decoupled => None,
-        TreeMode::Auto => legal.joint_size(cfg.joint_limit),
+        TreeMode::Auto => legal.joint_size(cfg.joint_limit.min(MAX_JOINT)),
     };
     let edges = if world.done() {
         Edges::Leaf
@@ -497,6 +506,12 @@ impl Tree {
         if !self.nodes[child].world.same_state(world) {
             return None;
         }
+        // Kept values stay as measured from the old root, so they include
+        // the gain of the step just taken: the reused line starts ahead of
+        // fresh alternatives. Measuring them from the new root instead made
+        // the team re-decide more and cover slower (warehouse seeds 0-9: 71
+        // steps to 100 % instead of 65, and worse than random after 30
+        // steps in the test below), so the commitment is kept on purpose.
         // Copy the subtree breadth first, renumbering as we go.
         let mut map = vec![NONE; self.nodes.len()];
         let mut order = vec![child];
@@ -681,22 +696,22 @@ impl Planner {
         };
         let reused = trees.iter().map(|t| t.nodes.len() - 1).sum();
         let root = RootValue::of(world);
-        let per_tree: Vec<u32> = (0..cfg.trees as u32)
-            .map(|k| {
-                cfg.iterations / cfg.trees as u32 + (k < cfg.iterations % cfg.trees as u32) as u32
-            })
+        let (its, count) = (cfg.iterations as usize, cfg.trees);
+        let per_tree: Vec<u32> = (0..count)
+            .map(|k| (its / count + usize::from(k < its % count)) as u32)
             .collect();
+        // With fewer threads than trees, trees run in turns: each gets its
+        // share of the time limit, measured from its own start.
+        let turns = count.div_ceil(rayon::current_num_threads().max(1));
+        let budget = cfg.time_limit.map(|t| t / turns as f64);
         let done: Vec<Result<u32>> = trees
             .par_iter_mut()
             .enumerate()
             .map(|(k, tree)| {
                 let mut rng = Rng::new(Rng::derive(cfg.seed, k as u64));
+                let began = Instant::now();
                 let mut n = 0;
-                while n < per_tree[k]
-                    && cfg
-                        .time_limit
-                        .is_none_or(|t| start.elapsed().as_secs_f64() < t)
-                {
+                while n < per_tree[k] && budget.is_none_or(|t| began.elapsed().as_secs_f64() < t) {
                     tree.iterate(&cfg, &mut rng, &root)?;
                     n += 1;
                 }

@@ -52,6 +52,9 @@ pub fn ansi(world: &World) -> String {
     out
 }
 
+/// Largest frame drawn, pixels.
+pub const MAX_PIXELS: usize = 1 << 25;
+
 /// Robot colours, in order (teams larger than this reuse them).
 const ROBOT_COLOURS: [[u8; 3]; 9] = [
     [31, 119, 180],
@@ -129,11 +132,19 @@ fn cell_rgb(value: u8, coverable: bool, count: u8, k: u8) -> [u8; 3] {
 /// every robot's swept cells in its colour, the uncovered components'
 /// bounding boxes, and each robot as a disc with a heading tick inside a
 /// short wedge of its sensor's field of view.
-pub fn rgb(world: &World, scale: usize) -> Frame {
+pub fn rgb(world: &World, scale: usize) -> crate::error::Result<Frame> {
     let model = world.model();
     let map = &model.map;
     let (rows, cols) = (map.rows(), map.cols());
     let s = scale.max(1);
+    let pixels = (rows * s)
+        .checked_mul(cols * s)
+        .filter(|&p| p <= MAX_PIXELS);
+    if pixels.is_none() {
+        return Err(crate::error::Error::Config(format!(
+            "a {rows} x {cols} map at {s} pixels per cell is larger than {MAX_PIXELS} pixels; use a smaller render_scale"
+        )));
+    }
     let mut f = Frame {
         width: cols * s,
         height: rows * s,
@@ -215,7 +226,7 @@ pub fn rgb(world: &World, scale: usize) -> Frame {
             }
         }
     }
-    f
+    Ok(f)
 }
 
 #[cfg(test)]
@@ -231,7 +242,7 @@ mod tests {
             ..EnvSpec::default()
         };
         let env = Env::new(spec, Config::default(), 1).unwrap();
-        let f = rgb(env.world(), 4);
+        let f = rgb(env.world(), 4).unwrap();
         assert_eq!(
             (f.width, f.height, f.pixels.len()),
             (160, 160, 160 * 160 * 3)

@@ -527,11 +527,15 @@ impl World {
         }
     }
 
-    /// True when `other` is in the same state: the same robots, counts and
-    /// step (what a planner checks before reusing a subtree).
+    /// True when `other` is in the same state: the same robots, rankings,
+    /// counts, sweeps, step and episode length (what a planner checks before
+    /// reusing a subtree).
     pub fn same_state(&self, other: &World) -> bool {
         self.steps == other.steps
             && self.robots == other.robots
+            && self.rankings == other.rankings
+            && self.shared_sweeps == other.shared_sweeps
+            && self.cfg.max_cycles == other.cfg.max_cycles
             && self.coverage.counts() == other.coverage.counts()
             && Arc::ptr_eq(&self.model, &other.model)
     }

@@ -106,6 +106,30 @@ fn decoupled_search_scales_to_sixteen_robots() {
 }
 
 #[test]
+fn joint_mode_never_allocates_huge_nodes() {
+    // 3^10 joint actions exceed MAX_JOINT: searched decoupled even when
+    // joint is asked for.
+    let e = env("open", 10, 1);
+    let d = search(
+        e.world(),
+        &MctsConfig {
+            mode: TreeMode::Joint,
+            ..budget(40)
+        },
+    )
+    .unwrap();
+    assert_eq!(d.phase, "decoupled");
+    assert!(search(
+        e.world(),
+        &MctsConfig {
+            trees: 65,
+            ..budget(40)
+        }
+    )
+    .is_err());
+}
+
+#[test]
 fn raw_action_sets_are_searched_decoupled_with_legal_actions() {
     let spec = EnvSpec {
         scenario: Some("warehouse".into()),

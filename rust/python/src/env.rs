@@ -287,7 +287,7 @@ impl CoreEnv {
             ));
         }
         let world = self.env.world();
-        let frame = py.detach(|| render::rgb(world, scale));
+        let frame = py.detach(|| render::rgb(world, scale)).or_raise(py)?;
         numpy::PyArray1::from_vec(py, frame.pixels).reshape([frame.height, frame.width, 3])
     }
 

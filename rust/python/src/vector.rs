@@ -20,6 +20,20 @@ type Buffers = (
     Py<PyArray2<bool>>,
 );
 
+/// A writable borrow of one of the env's buffers, or a ValueError when
+/// Python code has made it read-only or holds it borrowed.
+fn writable<'a, 'py, T: numpy::Element, D: numpy::ndarray::Dimension>(
+    py: Python<'py>,
+    arr: &'a Bound<'py, numpy::PyArray<T, D>>,
+) -> PyResult<numpy::PyReadwriteArray<'py, T, D>> {
+    arr.try_readwrite().map_err(|e| {
+        to_py(
+            py,
+            Error::Config(format!("the env's output arrays must stay writable and unborrowed ({e}); copy them to keep or change them")),
+        )
+    })
+}
+
 /// A batch of environments; `step` and `reset` overwrite the same arrays.
 #[pyclass(module = "robocover._core")]
 pub struct CoreVectorEnv {
@@ -84,7 +98,7 @@ impl CoreVectorEnv {
             self.buffers.1.bind(py).clone(),
         );
         {
-            let (mut o, mut m) = (obs.readwrite(), masks.readwrite());
+            let (mut o, mut m) = (writable(py, &obs)?, writable(py, &masks)?);
             let (os, ms) = (o.as_slice_mut()?, m.as_slice_mut()?);
             let (inner, pool) = (&mut self.inner, &self.pool);
             py.detach(|| pool.install(|| inner.reset(seed, os, ms)))
@@ -142,11 +156,11 @@ impl CoreVectorEnv {
         );
         {
             let (mut o, mut m, mut r, mut te, mut tr) = (
-                obs.readwrite(),
-                masks.readwrite(),
-                rew.readwrite(),
-                term.readwrite(),
-                trunc.readwrite(),
+                writable(py, &obs)?,
+                writable(py, &masks)?,
+                writable(py, &rew)?,
+                writable(py, &term)?,
+                writable(py, &trunc)?,
             );
             let out = Outputs {
                 obs: o.as_slice_mut()?,
@@ -169,7 +183,7 @@ impl CoreVectorEnv {
             self.buffers.0.bind(py).clone(),
             self.buffers.1.bind(py).clone(),
         );
-        let (mut o, mut m) = (obs.readwrite(), masks.readwrite());
+        let (mut o, mut m) = (writable(py, &obs)?, writable(py, &masks)?);
         let (os, ms) = (o.as_slice_mut()?, m.as_slice_mut()?);
         let (inner, pool) = (&mut self.inner, &self.pool);
         let was = py
