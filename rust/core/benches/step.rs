@@ -8,6 +8,10 @@ use robocover_core::encoding::{obs_len, observations};
 use robocover_core::env::{Env, EnvSpec};
 use robocover_core::rng::Rng;
 
+// The allocator the Python extension ships with.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn random_actions(env: &Env, rng: &mut Rng, out: &mut Vec<usize>) {
     out.clear();
     for r in env.world().rankings() {

@@ -8,6 +8,10 @@ use robocover_core::config::Config;
 use robocover_core::env::{Env, EnvSpec};
 use robocover_core::mcts::{search, MctsConfig};
 
+// The allocator the Python extension ships with.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() {
     let arg = |i: usize, d: u64| {
         std::env::args()

@@ -7,6 +7,10 @@ use robocover_core::config::Config;
 use robocover_core::env::{Env, EnvSpec};
 use robocover_core::rng::Rng;
 
+// The allocator the Python extension ships with.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() {
     let steps: usize = std::env::args()
         .nth(1)

@@ -2,6 +2,10 @@
 
 use std::time::Instant;
 
+// The allocator the Python extension ships with.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 use robocover_core::config::Config;
 use robocover_core::env::EnvSpec;
 use robocover_core::rng::Rng;

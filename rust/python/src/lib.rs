@@ -13,6 +13,12 @@ mod vector;
 
 use pyo3::prelude::*;
 
+// The engine allocates small scratch buffers on every step from every
+// thread; glibc's allocator serialises them (a batched step ran 1.3x
+// faster on two threads instead of 2x), mimalloc does not.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 /// Steps a world `steps` times with random legal actions, entirely in the
 /// engine (episodes reset as they end), and returns steps per second: the
 /// engine's own rate, without Python in the loop.
