@@ -104,6 +104,8 @@ def main() -> None:
         },
         "started": time.strftime("%Y-%m-%dT%H:%M:%S"),
     }
+    # Memory first, while the process's high-water mark is still low.
+    result["memory"] = memory_per_env(64 if quick else 4096)
     world = _core.bench_world_steps(300 if quick else 200_000)
     py = parallel_rate(StepArgs(steps=300 if quick else 50_000))
     print(f"world step (engine, 1 core)      {world:12,.0f} steps/s")
@@ -130,7 +132,6 @@ def main() -> None:
     result["mcts"] = mcts_speed(2 if quick else 20)
     for k, v in result["mcts"].items():
         print(f"MCTS 1200 iterations, {k:>9}: {v['iterations_per_s']:9,.0f} it/s, p50 {v['latency_p50_ms']:.1f} ms, p99 {v['latency_p99_ms']:.1f} ms")
-    result["memory"] = memory_per_env(64 if quick else 4096)
     m = result["memory"]
     print(f"memory per env: {m['engine_bytes_per_env'] / 1024:.1f} KB of engine state, {m['rss_kb_per_env']:.1f} KB resident")
     out = Path(args.out) if args.out else Path(__file__).parent / "results" / f"run-{time.strftime('%Y%m%d-%H%M%S')}.json"
