@@ -8,6 +8,7 @@ import numpy.typing as npt
 
 __version__: str
 ROBOT_COLOURS: list[tuple[int, int, int]]
+MIN_COMPONENT_AREA: float
 
 class Map:
     """An occupancy grid: 0 free, 1 occupied, 255 unknown; row 0 = lowest y."""
@@ -73,7 +74,6 @@ class CoreEnv:
     def step(self, actions: list[int]) -> StepResult:
         """(observations, masks, (reward, coverage, time, contact terms),
         contacts, masked-robot bits, terminated, truncated)."""
-    def observe_all(self) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.int8]]: ...
     def state(self) -> npt.NDArray[np.float32]: ...
     def counts(self) -> npt.NDArray[np.uint8]: ...
     def coverable(self) -> npt.NDArray[np.bool_]: ...

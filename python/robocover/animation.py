@@ -13,11 +13,8 @@ from typing import Any
 
 import numpy as np
 
+from ._core import MIN_COMPONENT_AREA
 from .render_colours import HEX
-
-# Components of fewer cells than this many square metres are not boxed
-# (the state encoding's threshold).
-MIN_COMPONENT_M2 = 2.0
 
 
 def uncovered_boxes(counts: np.ndarray, coverable: np.ndarray, k: int, resolution: float) -> list[tuple[int, int, int, int]]:
@@ -29,7 +26,7 @@ def uncovered_boxes(counts: np.ndarray, coverable: np.ndarray, k: int, resolutio
     boxes = []
     sizes = ndimage.sum_labels(np.ones_like(labels), labels, index=np.arange(1, n + 1)) if n else []
     for sl, size in zip(ndimage.find_objects(labels), sizes):
-        if sl is not None and size * resolution**2 > MIN_COMPONENT_M2:
+        if sl is not None and size * resolution**2 > MIN_COMPONENT_AREA:
             boxes.append((sl[0].start, sl[1].start, sl[0].stop - 1, sl[1].stop - 1))
     return boxes
 

@@ -349,7 +349,8 @@ fn progress(ctx: &Context, goal: (f64, f64), start: &State, end: &State) -> f64 
     dist(start) - dist(end) + 0.25 * facing.cos() + shift
 }
 
-fn path_length(start: &State, traj: &[State]) -> f64 {
+/// Metres driven from `start` through the states of `traj`.
+pub fn path_length(start: &State, traj: &[State]) -> f64 {
     std::iter::once(start)
         .chain(traj.iter())
         .zip(traj.iter())

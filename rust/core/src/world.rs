@@ -366,11 +366,7 @@ impl World {
             self.sense(poses, &mut seen, &mut window);
             self.coverage.add(&self.model, &seen);
             self.sweep(i, poses);
-            self.path_length[i] += std::iter::once(&start)
-                .chain(poses.iter())
-                .zip(poses.iter())
-                .map(|(a, b)| ((b.x - a.x).powi(2) + (b.y - a.y).powi(2)).sqrt())
-                .sum::<f64>();
+            self.path_length[i] += actions::path_length(&start, poses);
             self.robots[i] = end;
         }
 

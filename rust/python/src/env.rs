@@ -154,14 +154,6 @@ impl CoreEnv {
         ))
     }
 
-    /// Observations and masks of the current state, without stepping.
-    fn observe_all<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> (Bound<'py, PyArray2<f32>>, Bound<'py, PyArray2<i8>>) {
-        self.observe(py)
-    }
-
     /// The state vector, robot 0 first.
     fn state<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
         let w = self.env.world();

@@ -84,5 +84,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
         })
         .collect();
     m.add("ROBOT_COLOURS", colours)?;
+    m.add(
+        "MIN_COMPONENT_AREA",
+        robocover_core::encoding::MIN_COMPONENT_AREA,
+    )?;
     Ok(())
 }
