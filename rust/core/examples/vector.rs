@@ -1,4 +1,5 @@
-//! Batched stepping rate: `cargo run --release --example vector -- [envs] [threads] [steps]`.
+//! Batched stepping rate (step time only) and a checksum of all outputs:
+//! `cargo run --release --example vector -- [envs] [threads] [steps]`.
 
 use std::time::Instant;
 
@@ -40,7 +41,9 @@ fn main() {
     );
     let mut rng = Rng::new(1);
     let mut acts = vec![0usize; envs * n];
-    let t = Instant::now();
+    // A checksum of everything the steps wrote: optimisations must not change it.
+    let mut sum = 0u64;
+    let mut secs = 0.0;
     for _ in 0..steps {
         for (i, act) in acts.iter_mut().enumerate() {
             let legal = masks[i * a..(i + 1) * a]
@@ -57,11 +60,18 @@ fn main() {
             terminated: &mut te,
             truncated: &mut tr,
         };
+        let t = Instant::now();
         pool.install(|| v.step(&acts, out)).expect("step");
+        secs += t.elapsed().as_secs_f64();
+        sum = obs
+            .iter()
+            .map(|x| x.to_bits() as u64)
+            .chain(r.iter().map(|x| x.to_bits() as u64))
+            .chain(masks.iter().map(|&m| m as u64))
+            .fold(sum, |h, x| (h ^ x).wrapping_mul(0x100000001b3));
     }
-    let secs = t.elapsed().as_secs_f64();
     println!(
-        "{envs} envs, {threads} threads: {:.0} env-steps/s",
+        "{envs} envs, {threads} threads: {:.0} env-steps/s (checksum {sum:016x})",
         (envs * steps) as f64 / secs
     );
 }

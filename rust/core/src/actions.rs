@@ -151,6 +151,8 @@ pub struct Moves {
     len: usize,
     ends: [State; N_CANDIDATES],
     costs: [f64; N_CANDIDATES],
+    /// Path length, which bounds how far any sub-step gets from the start.
+    lengths: [f64; N_CANDIDATES],
 }
 
 impl Moves {
@@ -171,6 +173,7 @@ pub fn moves(ctx: &Context, i: usize, traj: &mut Vec<State>) -> Moves {
         len: 0,
         ends: [start; N_CANDIDATES],
         costs: [0.0; N_CANDIDATES],
+        lengths: [0.0; N_CANDIDATES],
     };
     for cand in 0..N_CANDIDATES {
         let (v, w) = command(cand, cfg);
@@ -192,6 +195,7 @@ pub fn moves(ctx: &Context, i: usize, traj: &mut Vec<State>) -> Moves {
             + cfg.cost_length * length / (cfg.robot.v_max * cfg.dt)
             + cfg.cost_turn * turn / (cfg.robot.omega_max * cfg.dt);
         out.ends[cand] = end;
+        out.lengths[cand] = length;
         out.cands[out.len] = cand as u8;
         out.len += 1;
     }
@@ -248,14 +252,18 @@ pub fn check(
             .total_cmp(&scores[a as usize])
             .then(a.cmp(&b))
     });
-    // No step travels farther than v_max * dt: from a start with that much
-    // room, no candidate can reach an obstacle or a teammate.
-    let travel = cfg.robot.v_max * cfg.dt + 1e-9;
-    let open = model.point_clearance(start.x, start.y) - model.radius >= travel;
-    let reach2 = (2.0 * model.radius + travel).powi(2);
-    let apart = ctx.robots.iter().enumerate().all(|(j, mate)| {
-        j == i || (mate.x - start.x).powi(2) + (mate.y - start.y).powi(2) >= reach2
-    });
+    // No sub-step gets farther from the start than the candidate's path
+    // length: a start with more room than that, to obstacles or to every
+    // teammate, settles the candidate without walking its sub-steps.
+    let room = model.point_clearance(start.x, start.y) - model.radius;
+    let gap = ctx
+        .robots
+        .iter()
+        .enumerate()
+        .filter(|&(j, _)| j != i)
+        .map(|(_, mate)| ((mate.x - start.x).powi(2) + (mate.y - start.y).powi(2)).sqrt())
+        .fold(f64::INFINITY, f64::min)
+        - 2.0 * model.radius;
     let wanted = cfg.action_set.size();
     let mut n = 0;
     for &cand in &order[..moves.len] {
@@ -263,10 +271,16 @@ pub fn check(
             break;
         }
         let cand = cand as usize;
-        trajectory(ctx.motions, cfg, &start, cand, traj);
-        let blocked = (!open && !model.path_clear(traj))
-            || (!apart && traj.iter().any(|s| near_teammate(ctx, i, s)))
-            || !traj.iter().all(|s| in_radio_contact(ctx, i, s));
+        let reach = moves.lengths[cand] + 1e-9;
+        let (open, apart) = (room >= reach, gap >= reach);
+        let blocked = if open && apart && cfg.comm.is_none() {
+            false
+        } else {
+            trajectory(ctx.motions, cfg, &start, cand, traj);
+            (!open && !model.path_clear(traj))
+                || (!apart && traj.iter().any(|s| near_teammate(ctx, i, s)))
+                || !traj.iter().all(|s| in_radio_contact(ctx, i, s))
+        };
         if blocked {
             ranking.scores[cand] = 0.0;
             continue;

@@ -62,8 +62,64 @@ pub fn coverable(model: &MapModel, reachable: &GridBits) -> GridBits {
     out
 }
 
+/// `BYTES[b]`: byte i is 1 where bit i of `b` is set.
+const BYTES: [u64; 256] = {
+    let mut t = [0u64; 256];
+    let mut b = 0;
+    while b < 256 {
+        let mut i = 0;
+        while i < 8 {
+            t[b] |= ((b as u64 >> i) & 1) << (8 * i);
+            i += 1;
+        }
+        b += 1;
+    }
+    t
+};
+
+/// Adds 1, saturating, to `counts[base + i]` for every bit i of `bits`,
+/// eight counts at a time: a u64 of the counts gains the bit pattern's
+/// bytes wherever a byte is below 255.
+fn increment(counts: &mut [u8], base: usize, bits: u64) {
+    const LOW7: u64 = 0x7f7f_7f7f_7f7f_7f7f;
+    for g in 0..8 {
+        let byte = (bits >> (8 * g)) as u8;
+        if byte == 0 {
+            continue;
+        }
+        let at = base + 8 * g;
+        match counts.get_mut(at..at + 8) {
+            Some(chunk) => {
+                let x = u64::from_le_bytes(chunk.try_into().expect("eight bytes"));
+                // High bit of each byte of x that is not 255.
+                let room = (((!x & LOW7) + LOW7) | !x) & !LOW7;
+                let add = BYTES[byte as usize] & (room >> 7);
+                chunk.copy_from_slice(&(x + add).to_le_bytes());
+            }
+            // The grid's last cells: fewer than eight left.
+            None => {
+                for i in 0..8 {
+                    if byte >> i & 1 == 1 {
+                        counts[at + i] = counts[at + i].saturating_add(1);
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Levels kept as bitmaps: `at_least` plane j holds the cells seen at
+/// least j + 1 times, for j < LEVELS.
+const LEVELS: usize = HEAT_CLIP as usize;
+
 /// Per-cell detection counts with the running totals the step, reward and
 /// encoding need, kept up to date on every increment.
+///
+/// The totals are counted a bitmap word at a time: bitmaps of "seen at
+/// least 1..=5 times" tell which cells a detection moves across a
+/// threshold, and popcounts over those words (per heatmap block run, see
+/// [`MapModel::block_runs`]) update the sums. Only the u8 counts
+/// themselves are touched cell by cell.
 #[derive(Clone, Debug)]
 pub struct Coverage {
     k: u8,
@@ -71,6 +127,8 @@ pub struct Coverage {
     coverable: Arc<GridBits>,
     /// Coverable cells with count < k.
     uncovered: GridBits,
+    /// LEVELS bitmaps of the grid's words, one after the other.
+    at_least: Vec<u64>,
     n_coverable: u32,
     n_covered: u32,
     n_seen: u32,
@@ -90,6 +148,7 @@ impl Coverage {
             counts: vec![0; model.map.cells()],
             n_coverable: coverable.count() as u32,
             uncovered: (*coverable).clone(),
+            at_least: vec![0; LEVELS * coverable.words().len()],
             coverable,
             n_covered: 0,
             n_seen: 0,
@@ -102,35 +161,54 @@ impl Coverage {
     pub fn add(&mut self, model: &MapModel, seen: &GridBits) {
         let cols = model.map.cols();
         let wpr = seen.words_per_row();
+        let nw = seen.words().len();
         let coverable = self.coverable.words();
         for (w, (&bits, &cov)) in seen.words().iter().zip(coverable).enumerate() {
             if bits == 0 {
                 continue;
             }
             let base = (w / wpr) * cols + (w % wpr) * 64;
-            // Cells outside the coverable set only count.
-            let mut rest = bits & !cov;
-            while rest != 0 {
-                let i = base + rest.trailing_zeros() as usize;
-                self.counts[i] = self.counts[i].saturating_add(1);
-                rest &= rest - 1;
+            increment(&mut self.counts, base, bits);
+            let mut old = [0u64; LEVELS];
+            for (j, o) in old.iter_mut().enumerate() {
+                *o = self.at_least[j * nw + w];
             }
-            let mut hits = bits & cov;
-            let mut newly_covered = 0u64;
-            // Branch-free: which of these thresholds a count crosses is data,
-            // not control flow the predictor could learn.
-            while hits != 0 {
-                let b = hits.trailing_zeros();
-                let i = base + b as usize;
-                let old = self.counts[i];
-                self.counts[i] = old + (old < u8::MAX) as u8;
-                self.block_sum[model.block_of[i] as usize] += (old < HEAT_CLIP) as u32;
-                self.n_seen += (old == 0) as u32;
-                newly_covered |= ((old == self.k - 1) as u64) << b;
-                hits &= hits - 1;
+            self.at_least[w] |= bits;
+            for j in 1..LEVELS {
+                self.at_least[j * nw + w] |= bits & old[j - 1];
             }
+            let hits = bits & cov;
+            self.n_seen += (hits & !old[0]).count_ones();
+            let warm = hits & !old[LEVELS - 1];
+            if warm != 0 {
+                let runs = model.run_start[w] as usize..model.run_start[w + 1] as usize;
+                for &(mask, b) in &model.block_runs[runs] {
+                    self.block_sum[b as usize] += (warm & mask).count_ones();
+                }
+            }
+            let newly_covered = self.crossing(hits & self.uncovered.words()[w], &old, base);
             self.n_covered += newly_covered.count_ones();
             self.uncovered.words_mut()[w] &= !newly_covered;
+        }
+    }
+
+    /// Of `hits` (uncovered cells of one word, just counted), those whose
+    /// count reached k; `old` are the word's levels before the count.
+    fn crossing(&self, hits: u64, old: &[u64; LEVELS], base: usize) -> u64 {
+        match self.k as usize {
+            1 => hits,
+            // Uncovered means count < k, so count >= k - 1 means k - 1.
+            k if k <= LEVELS + 1 => hits & old[k - 2],
+            _ => {
+                let mut out = 0;
+                let mut rest = hits & old[LEVELS - 1];
+                while rest != 0 {
+                    let b = rest.trailing_zeros();
+                    out |= ((self.counts[base + b as usize] == self.k) as u64) << b;
+                    rest &= rest - 1;
+                }
+                out
+            }
         }
     }
 
@@ -207,6 +285,23 @@ mod tests {
         assert!(cov.get(0, 0) && cov.get(7, 6));
         assert!(!cov.get(3, 9) && !cov.get(4, 10), "sealed room");
         assert!(!cov.get(3, 7), "walls are never coverable");
+    }
+
+    #[test]
+    fn increments_saturate_and_stay_in_their_cells() {
+        let mut counts = vec![0u8; 21];
+        counts[3] = 254;
+        counts[4] = 255;
+        let bits = [0, 1, 3, 4, 16, 20].iter().fold(0u64, |b, i| b | 1 << i);
+        increment(&mut counts, 0, bits);
+        increment(&mut counts, 0, bits);
+        let mut want = vec![0u8; 21];
+        for i in [0, 1, 16, 20] {
+            want[i] = 2;
+        }
+        want[3] = 255;
+        want[4] = 255;
+        assert_eq!(counts, want);
     }
 
     #[test]

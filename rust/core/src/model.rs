@@ -15,7 +15,7 @@ pub const HEATMAP: usize = 16;
 
 /// Sub-cells per cell side of the clearance grid; odd, so that a cell's
 /// middle sub-cell shares its centre.
-const SUB: usize = 3;
+const SUB: usize = 5;
 
 /// Largest map a world is built on, cells (1024 x 1024).
 pub const MAX_MODEL_CELLS: usize = 1 << 20;
@@ -44,6 +44,35 @@ pub struct MapModel {
     pub visibility: Option<Visibility>,
     /// Heatmap block (row-major from the lower-left) of each cell.
     pub block_of: Vec<u8>,
+    /// The columns of each bitmap word that share a heatmap block, as
+    /// (bit mask, block): word w's runs are
+    /// `block_runs[run_start[w]..run_start[w + 1]]`. Blocks grow along a
+    /// row, so each block meets a word in one run; counting a bitmap per
+    /// block is one popcount per run.
+    pub block_runs: Vec<(u64, u8)>,
+    pub run_start: Vec<u32>,
+}
+
+/// Runs of equal blocks per bitmap word (see [`MapModel::block_runs`]).
+fn block_runs(block_of: &[u8], rows: usize, cols: usize) -> (Vec<(u64, u8)>, Vec<u32>) {
+    let wpr = crate::bits::words_for(cols);
+    let mut runs: Vec<(u64, u8)> = Vec::new();
+    let mut start = Vec::with_capacity(rows * wpr + 1);
+    for r in 0..rows {
+        for q in 0..wpr {
+            start.push(runs.len() as u32);
+            let first = runs.len();
+            for c in q * 64..cols.min(q * 64 + 64) {
+                let (bit, b) = (1u64 << (c % 64), block_of[r * cols + c]);
+                match runs[first..].last_mut() {
+                    Some(run) if run.1 == b => run.0 |= bit,
+                    _ => runs.push((bit, b)),
+                }
+            }
+        }
+    }
+    start.push(runs.len() as u32);
+    (runs, start)
 }
 
 impl MapModel {
@@ -103,7 +132,8 @@ impl MapModel {
                 let bc = ((2 * c + 1) * HEATMAP / (2 * cols)).min(HEATMAP - 1);
                 (br * HEATMAP + bc) as u8
             })
-            .collect();
+            .collect::<Vec<u8>>();
+        let (block_runs, run_start) = block_runs(&block_of, rows, cols);
         Ok(Arc::new(MapModel {
             map,
             blocked,
@@ -116,6 +146,8 @@ impl MapModel {
             geometry,
             visibility,
             block_of,
+            block_runs,
+            run_start,
         }))
     }
 
