@@ -108,7 +108,27 @@ fn increment(counts: &mut [u8], base: usize, bits: u64) {
     }
 }
 
-/// Levels kept as bitmaps: `at_least` plane j holds the cells seen at
+/// Of `hits` (uncovered cells of one word, just counted), those whose
+/// count reached k; `old` are the word's levels before the count.
+fn crossing(k: u8, counts: &[u8], hits: u64, old: &[u64; LEVELS], base: usize) -> u64 {
+    match k as usize {
+        1 => hits,
+        // Uncovered means count < k, so count >= k - 1 means k - 1.
+        k if k <= LEVELS + 1 => hits & old[k - 2],
+        _ => {
+            let mut out = 0;
+            let mut rest = hits & old[LEVELS - 1];
+            while rest != 0 {
+                let b = rest.trailing_zeros();
+                out |= ((counts[base + b as usize] == k) as u64) << b;
+                rest &= rest - 1;
+            }
+            out
+        }
+    }
+}
+
+/// Levels kept as bitmaps: `at_least` level j holds the cells seen at
 /// least j + 1 times, for j < LEVELS.
 const LEVELS: usize = HEAT_CLIP as usize;
 
@@ -127,8 +147,8 @@ pub struct Coverage {
     coverable: Arc<GridBits>,
     /// Coverable cells with count < k.
     uncovered: GridBits,
-    /// LEVELS bitmaps of the grid's words, one after the other.
-    at_least: Vec<u64>,
+    /// Per grid word: its LEVELS bitmap words.
+    at_least: Vec<[u64; LEVELS]>,
     n_coverable: u32,
     n_covered: u32,
     n_seen: u32,
@@ -136,6 +156,8 @@ pub struct Coverage {
     block_sum: Vec<u32>,
     /// Per heatmap block: number of coverable cells.
     block_cells: Arc<Vec<u32>>,
+    /// Per heatmap block: its value (see [`Coverage::heat`]).
+    heat: Vec<f32>,
 }
 
 impl Coverage {
@@ -148,11 +170,12 @@ impl Coverage {
             counts: vec![0; model.map.cells()],
             n_coverable: coverable.count() as u32,
             uncovered: (*coverable).clone(),
-            at_least: vec![0; LEVELS * coverable.words().len()],
+            at_least: vec![[0; LEVELS]; coverable.words().len()],
             coverable,
             n_covered: 0,
             n_seen: 0,
             block_sum: vec![0; HEATMAP * HEATMAP],
+            heat: block_cells.iter().map(|&n| if n == 0 { 1.0 } else { 0.0 }).collect(),
             block_cells: Arc::new(block_cells),
         }
     }
@@ -161,21 +184,21 @@ impl Coverage {
     pub fn add(&mut self, model: &MapModel, seen: &GridBits) {
         let cols = model.map.cols();
         let wpr = seen.words_per_row();
-        let nw = seen.words().len();
         let coverable = self.coverable.words();
-        for (w, (&bits, &cov)) in seen.words().iter().zip(coverable).enumerate() {
+        let words = seen.words().iter().zip(coverable).zip(&mut self.at_least);
+        for (w, ((&bits, &cov), levels)) in words.enumerate() {
             if bits == 0 {
                 continue;
             }
-            let base = (w / wpr) * cols + (w % wpr) * 64;
+            let base = match wpr {
+                1 => w * cols,
+                _ => (w / wpr) * cols + (w % wpr) * 64,
+            };
             increment(&mut self.counts, base, bits);
-            let mut old = [0u64; LEVELS];
-            for (j, o) in old.iter_mut().enumerate() {
-                *o = self.at_least[j * nw + w];
-            }
-            self.at_least[w] |= bits;
+            let old = *levels;
+            levels[0] |= bits;
             for j in 1..LEVELS {
-                self.at_least[j * nw + w] |= bits & old[j - 1];
+                levels[j] |= bits & old[j - 1];
             }
             let hits = bits & cov;
             self.n_seen += (hits & !old[0]).count_ones();
@@ -183,32 +206,19 @@ impl Coverage {
             if warm != 0 {
                 let runs = model.run_start[w] as usize..model.run_start[w + 1] as usize;
                 for &(mask, b) in &model.block_runs[runs] {
-                    self.block_sum[b as usize] += (warm & mask).count_ones();
+                    let more = (warm & mask).count_ones();
+                    if more != 0 {
+                        let b = b as usize;
+                        self.block_sum[b] += more;
+                        self.heat[b] = self.block_sum[b] as f32
+                            / (HEAT_CLIP as f32 * self.block_cells[b] as f32);
+                    }
                 }
             }
-            let newly_covered = self.crossing(hits & self.uncovered.words()[w], &old, base);
+            let uncovered = &mut self.uncovered.words_mut()[w];
+            let newly_covered = crossing(self.k, &self.counts, *uncovered & hits, &old, base);
             self.n_covered += newly_covered.count_ones();
-            self.uncovered.words_mut()[w] &= !newly_covered;
-        }
-    }
-
-    /// Of `hits` (uncovered cells of one word, just counted), those whose
-    /// count reached k; `old` are the word's levels before the count.
-    fn crossing(&self, hits: u64, old: &[u64; LEVELS], base: usize) -> u64 {
-        match self.k as usize {
-            1 => hits,
-            // Uncovered means count < k, so count >= k - 1 means k - 1.
-            k if k <= LEVELS + 1 => hits & old[k - 2],
-            _ => {
-                let mut out = 0;
-                let mut rest = hits & old[LEVELS - 1];
-                while rest != 0 {
-                    let b = rest.trailing_zeros();
-                    out |= ((self.counts[base + b as usize] == self.k) as u64) << b;
-                    rest &= rest - 1;
-                }
-                out
-            }
+            *uncovered &= !newly_covered;
         }
     }
 
@@ -246,13 +256,10 @@ impl Coverage {
         self.n_seen as f64 / self.n_coverable.max(1) as f64
     }
 
-    /// Heatmap value of block `b`: mean of min(count, 5) / 5 over its
-    /// coverable cells, 1.0 for a block without any.
-    pub fn heat(&self, b: usize) -> f32 {
-        match self.block_cells[b] {
-            0 => 1.0,
-            n => self.block_sum[b] as f32 / (HEAT_CLIP as f32 * n as f32),
-        }
+    /// Heatmap values per block: mean of min(count, 5) / 5 over the
+    /// block's coverable cells, 1.0 for a block without any.
+    pub fn heatmap(&self) -> &[f32] {
+        &self.heat
     }
 }
 

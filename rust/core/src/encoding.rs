@@ -47,8 +47,8 @@ pub struct Component {
 /// consecutive columns, runs that share a column with a run of the row
 /// below are joined (union-find), and each run adds its cells' sums in
 /// closed form, so the work follows the number of runs, not of cells.
-pub fn components(world: &World) -> Vec<Component> {
-    components_of(&world.model().map, world.coverage().uncovered())
+pub fn components(world: &World) -> &[Component] {
+    world.components()
 }
 
 /// [`components`] of any bitmap over `map`.
@@ -207,9 +207,7 @@ struct Shared {
 fn shared(world: &World) -> Shared {
     let cov = world.coverage();
     let mut heat = [0f32; HEAT_LEN];
-    for (b, h) in heat.iter_mut().enumerate() {
-        *h = cov.heat(b);
-    }
+    heat.copy_from_slice(cov.heatmap());
     let map = &world.model().map;
     let (ox, oy) = (map.origin()[0], map.origin()[1]);
     let mut comps = [0f32; MAX_COMPONENTS * COMPONENT_LEN];

@@ -31,10 +31,13 @@ pub const FAR: u16 = u16::MAX;
 pub struct Fields {
     uncovered: GridBits,
     /// The cells of each component, as row-major indices.
-    cells: Vec<Vec<u32>>,
+    cells: Vec<Arc<[u32]>>,
     /// One field per component: 4-connected steps over reachable cells to
-    /// the nearest cell that sees the component.
-    fields: Vec<Vec<u16>>,
+    /// the nearest cell that sees the component. Shared between the
+    /// versions a refresh makes.
+    fields: Vec<Arc<[u16]>>,
+    /// The reachable cells as a search grid (see [`Grid`]).
+    grid: Arc<Grid>,
 }
 
 impl Fields {
@@ -67,19 +70,20 @@ impl Fields {
         let mut comps = components(uncovered);
         comps.sort_by_key(|c| std::cmp::Reverse(c.len()));
         comps.truncate(targets);
-        let open = reach.to_bools();
-        let cells: Vec<Vec<u32>> = comps
+        let grid = Arc::new(Grid::new(reach));
+        let cells: Vec<Arc<[u32]>> = comps
             .iter()
             .map(|c| c.iter().map(|&(r, col)| (r * cols + col) as u32).collect())
             .collect();
         let fields = cells
             .iter()
-            .map(|c| field_to(model, reach, &open, c))
+            .map(|c| field_to(model, reach, &grid, c))
             .collect();
         Arc::new(Fields {
             uncovered: uncovered.clone(),
             cells,
             fields,
+            grid,
         })
     }
 
@@ -98,9 +102,14 @@ impl Fields {
             uncovered: uncovered.clone(),
             cells: self.cells.clone(),
             fields: self.fields.clone(),
+            grid: self.grid.clone(),
         };
-        out.cells[k].retain(|&i| uncovered.get(i as usize / cols, i as usize % cols));
-        out.fields[k] = field_to(model, reach, &reach.to_bools(), &out.cells[k]);
+        out.cells[k] = self.cells[k]
+            .iter()
+            .copied()
+            .filter(|&i| uncovered.get(i as usize / cols, i as usize % cols))
+            .collect();
+        out.fields[k] = field_to(model, reach, &self.grid, &out.cells[k]);
         Arc::new(out)
     }
 
@@ -175,8 +184,8 @@ pub fn steps_near(field: &[u16], cell: usize, cols: usize) -> u16 {
     best.saturating_add(1)
 }
 
-/// Steps over `open` cells to the nearest cell that sees one of `cells`.
-fn field_to(model: &MapModel, reach: &GridBits, open: &[bool], cells: &[u32]) -> Vec<u16> {
+/// Steps over reachable cells to the nearest cell that sees one of `cells`.
+fn field_to(model: &MapModel, reach: &GridBits, grid: &Grid, cells: &[u32]) -> Arc<[u16]> {
     let (rows, cols) = (model.map.rows(), model.map.cols());
     let mut seeds = GridBits::new(rows, cols);
     // Line of sight to a spread of the component's cells is enough to lead
@@ -198,7 +207,63 @@ fn field_to(model: &MapModel, reach: &GridBits, open: &[bool], cells: &[u32]) ->
         }
     }
     seeds.and_assign(reach);
-    distance_field(open, rows, cols, &seeds)
+    grid.distances(&seeds)
+}
+
+/// The grid a breadth-first search runs on: the map with a one-cell
+/// border, each cell UNSEEN where it is reachable and WALL elsewhere, so a
+/// step needs neither bounds checks nor a second lookup.
+#[derive(Debug)]
+struct Grid {
+    rows: usize,
+    cols: usize,
+    cells: Vec<u16>,
+}
+
+const UNSEEN: u16 = FAR;
+const WALL: u16 = FAR - 1;
+
+impl Grid {
+    fn new(open: &GridBits) -> Grid {
+        let (rows, cols) = (open.rows(), open.cols());
+        let mut cells = vec![WALL; (rows + 2) * (cols + 2)];
+        open.for_each(|r, c| cells[(r + 1) * (cols + 2) + c + 1] = UNSEEN);
+        Grid { rows, cols, cells }
+    }
+
+    /// Breadth-first steps from `seeds` (all open), FAR where unreached.
+    fn distances(&self, seeds: &GridBits) -> Arc<[u16]> {
+        let width = self.cols + 2;
+        let mut dist = self.cells.clone();
+        let mut queue: Vec<u32> = Vec::with_capacity(self.rows * self.cols);
+        seeds.for_each(|r, c| {
+            let i = (r + 1) * width + c + 1;
+            dist[i] = 0;
+            queue.push(i as u32);
+        });
+        // The queue is a plain vector read from the front: each cell enters once.
+        let mut head = 0;
+        while head < queue.len() {
+            let i = queue[head] as usize;
+            head += 1;
+            // Paths longer than the field can count (FAR - 2 steps) stay
+            // unreached.
+            let d = dist[i] + 1;
+            if d >= WALL {
+                continue;
+            }
+            for j in [i - width, i + width, i - 1, i + 1] {
+                if dist[j] == UNSEEN {
+                    dist[j] = d;
+                    queue.push(j as u32);
+                }
+            }
+        }
+        (0..self.rows)
+            .flat_map(|r| &dist[(r + 1) * width + 1..][..self.cols])
+            .map(|&d| if d == WALL { FAR } else { d })
+            .collect()
+    }
 }
 
 /// 4-connected components of a bitmap, each in discovery order.
@@ -231,47 +296,6 @@ fn components(bits: &GridBits) -> Vec<Vec<(usize, usize)>> {
         out.push(cells);
     });
     out
-}
-
-/// Breadth-first steps over the `open` cells from `seeds`.
-fn distance_field(open: &[bool], rows: usize, cols: usize, seeds: &GridBits) -> Vec<u16> {
-    let mut dist = vec![FAR; rows * cols];
-    let mut queue: Vec<u32> = Vec::with_capacity(rows * cols);
-    seeds.for_each(|r, c| {
-        dist[r * cols + c] = 0;
-        queue.push((r * cols + c) as u32);
-    });
-    // The queue is a plain vector read from the front: each cell enters once.
-    let mut head = 0;
-    while head < queue.len() {
-        let i = queue[head] as usize;
-        head += 1;
-        // Paths longer than the field can count stay unreached.
-        let d = dist[i].saturating_add(1);
-        if d == FAR {
-            continue;
-        }
-        let (r, c) = (i / cols, i % cols);
-        let mut visit = |j: usize| {
-            if open[j] && dist[j] == FAR {
-                dist[j] = d;
-                queue.push(j as u32);
-            }
-        };
-        if r > 0 {
-            visit(i - cols);
-        }
-        if r + 1 < rows {
-            visit(i + cols);
-        }
-        if c > 0 {
-            visit(i - 1);
-        }
-        if c + 1 < cols {
-            visit(i + 1);
-        }
-    }
-    dist
 }
 
 #[cfg(test)]

@@ -207,11 +207,17 @@ impl MapModel {
         let Some((clear, cx, cy)) = self.sub_cell(x, y) else {
             return true;
         };
-        // The sub-cell centre's clearance bounds the point's from below,
-        // which settles most points without the exact test.
+        // The sub-cell centre's clearance, give or take the point's distance
+        // to that centre, bounds the point's from both sides, which settles
+        // most points without the exact test (1e-6 covers the f32 rounding).
+        let d2 = (x - cx).powi(2) + (y - cy).powi(2);
         let slack = clear - self.radius - 1e-6;
-        if slack > 0.0 && (x - cx).powi(2) + (y - cy).powi(2) <= slack * slack {
+        if slack > 0.0 && d2 <= slack * slack {
             return false;
+        }
+        let short = self.radius - clear - 1e-6;
+        if short > 0.0 && d2 < short * short {
+            return true;
         }
         disc_hits(&self.map, x, y, self.radius)
     }
@@ -250,9 +256,23 @@ fn disc_hits(m: &Map, x: f64, y: f64, radius: f64) -> bool {
     {
         return true;
     }
-    let mut hit = false;
-    crate::sensor::footprint_cells(m, x, y, radius, |r, c| hit |= m.blocks(r, c));
-    hit
+    // The cells footprint_cells would visit (the disc lies on the map, so
+    // its box needs no clipping), blocked ones first since most are free.
+    let res = m.resolution();
+    let (c0, c1) = (((x - radius - ox) / res) as usize, ((x + radius - ox) / res) as usize);
+    let (r0, r1) = (((y - radius - oy) / res) as usize, ((y + radius - oy) / res) as usize);
+    let (c1, r1) = (c1.min(m.cols() - 1), r1.min(m.rows() - 1));
+    let r2 = radius * radius;
+    (r0..=r1).any(|r| {
+        (c0..=c1).any(|c| {
+            m.blocks(r, c) && {
+                let (cx0, cy0) = (ox + c as f64 * res, oy + r as f64 * res);
+                let dx = (cx0 - x).max(0.0).max(x - (cx0 + res));
+                let dy = (cy0 - y).max(0.0).max(y - (cy0 + res));
+                dx * dx + dy * dy < r2
+            }
+        })
+    })
 }
 
 /// Clearance of each sub-cell centre, capped at `cap`.

@@ -353,11 +353,20 @@ fn line_of_sight(map: &Map, geo: &Geometry, r: usize, c: usize, window: &mut [u6
 pub fn or_window(geo: &Geometry, window: &[u64], r: usize, c: usize, out: &mut GridBits) {
     let rad = geo.radius as isize;
     let col0 = c as isize - rad;
-    for i in 0..geo.side {
-        let gr = r as isize - rad + i as isize;
-        if gr < 0 || gr >= out.rows() as isize {
-            continue;
+    // Only the window rows that lie on the map.
+    let first = (rad - r as isize).max(0) as usize;
+    let last = (out.rows() as isize - r as isize + rad).min(geo.side as isize) as usize;
+    if geo.words == 1 && out.words_per_row() == 1 {
+        // One word per row on both sides (as in count_in_view).
+        let top = (r as isize - rad + first as isize) as usize;
+        let rows = &mut out.words_mut()[top..];
+        for (w, g) in window[first..last].iter().zip(rows) {
+            *g |= if col0 >= 0 { w << col0 } else { w >> -col0 };
         }
+        return;
+    }
+    for i in first..last {
+        let gr = r as isize - rad + i as isize;
         let row = out.row_mut(gr as usize);
         for w in 0..geo.words {
             let v = window[i * geo.words + w];

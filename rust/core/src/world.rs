@@ -8,12 +8,13 @@
 //! one detection to every cell it saw from any of its sub-steps, and the
 //! candidates of the next step are ranked.
 
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
 
 use crate::actions::{self, Context, Ranking, HOLD};
 use crate::bits::GridBits;
 use crate::config::{Config, SensorKind};
 use crate::coverage::{self, Coverage};
+use crate::encoding::{components_of, Component};
 use crate::error::{Error, Result};
 use crate::guide::Fields;
 use crate::kinematics::{settle, MotionTable, State};
@@ -51,6 +52,8 @@ pub struct World {
     reach: Arc<GridBits>,
     /// Distance fields toward uncovered cells, while they fit the counts.
     fields: Option<Arc<Fields>>,
+    /// The uncovered components, once asked for, until cells are covered.
+    components: OnceLock<Vec<Component>>,
     rankings: Vec<Ranking>,
     /// Cells each robot's disc has swept (for overlap_max).
     swept: Vec<GridBits>,
@@ -184,6 +187,7 @@ impl World {
             coverage: cover,
             reach,
             fields: None,
+            components: OnceLock::new(),
             robots,
             model,
             motions: cache.motions(&cfg),
@@ -242,6 +246,12 @@ impl World {
 
     pub fn cpr(&self) -> f64 {
         self.coverage.cpr()
+    }
+
+    /// The uncovered components (see [`crate::encoding::components`]).
+    pub fn components(&self) -> &[Component] {
+        self.components
+            .get_or_init(|| components_of(&self.model.map, self.coverage.uncovered()))
     }
 
     /// Sets the episode length; an episode already past it ends at its next step.
@@ -337,6 +347,7 @@ impl World {
         }
         let contacts = self.resolve_contacts(&trajs, &mut moving);
         let before = self.coverage.cpr();
+        let covered = self.coverage.n_covered();
 
         let mut seen = GridBits::new(self.model.map.rows(), self.model.map.cols());
         let mut window = vec![0u64; self.model.geometry.window_len()];
@@ -370,6 +381,9 @@ impl World {
             self.robots[i] = end;
         }
 
+        if self.coverage.n_covered() != covered {
+            self.components = OnceLock::new();
+        }
         self.steps += 1;
         self.contacts += contacts;
         self.masked_actions += masked.count_ones();

@@ -189,7 +189,7 @@ impl CoreEnv {
     /// Uncovered components as (cells, cx, cy, angle, (row0, col0, row1, col1)).
     fn components(&self) -> Vec<(u32, f64, f64, f64, (usize, usize, usize, usize))> {
         encoding::components(self.env.world())
-            .into_iter()
+            .iter()
             .map(|c| (c.cells, c.cx, c.cy, c.angle, c.bbox))
             .collect()
     }
