@@ -62,6 +62,12 @@ impl GridBits {
         self.words[r * self.wpr + c / 64] >> (c % 64) & 1 == 1
     }
 
+    /// The word index and bit of cell (r, c).
+    #[inline]
+    pub fn word_of(&self, r: usize, c: usize) -> (usize, u64) {
+        (r * self.wpr + c / 64, 1 << (c % 64))
+    }
+
     #[inline]
     pub fn set(&mut self, r: usize, c: usize) {
         self.words[r * self.wpr + c / 64] |= 1 << (c % 64);

@@ -82,11 +82,11 @@ const BYTES: [u64; 256] = {
 /// bytes wherever a byte is below 255.
 fn increment(counts: &mut [u8], base: usize, bits: u64) {
     const LOW7: u64 = 0x7f7f_7f7f_7f7f_7f7f;
-    for g in 0..8 {
-        let byte = (bits >> (8 * g)) as u8;
-        if byte == 0 {
-            continue;
-        }
+    let mut rest = bits;
+    while rest != 0 {
+        let g = rest.trailing_zeros() as usize / 8;
+        let byte = (rest >> (8 * g)) as u8;
+        rest &= !(0xff << (8 * g));
         let at = base + 8 * g;
         match counts.get_mut(at..at + 8) {
             Some(chunk) => {

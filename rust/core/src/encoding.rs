@@ -226,7 +226,7 @@ fn write_pose(world: &World, i: usize, out: &mut [f32]) {
     let unit = |v: f64| v.clamp(0.0, 1.0) as f32;
     out[0] = unit((s.x - map.origin()[0]) / map.width());
     out[1] = unit((s.y - map.origin()[1]) / map.height());
-    out[2] = unit(s.theta.rem_euclid(2.0 * PI) / (2.0 * PI));
+    out[2] = unit(crate::sensor::rem_turn(s.theta) / (2.0 * PI));
     out[3] = unit(s.v / p.v_max);
     out[4] = unit((s.omega + p.omega_max) / (2.0 * p.omega_max));
 }

@@ -13,9 +13,11 @@ use crate::sensor::{Geometry, Visibility};
 /// Side of the coverage heatmap of the encoding.
 pub const HEATMAP: usize = 16;
 
-/// Sub-cells per cell side of the clearance grid; odd, so that a cell's
-/// middle sub-cell shares its centre.
-const SUB: usize = 5;
+/// Sub-cells per cell side of the clearance grid. Even, so that no
+/// sub-cell centre sits where robots often stand: at a cell centre, which
+/// at 0.5 m cells is exactly one radius from a wall, where the bound
+/// settles nothing.
+const SUB: usize = 4;
 
 /// Largest map a world is built on, cells (1024 x 1024).
 pub const MAX_MODEL_CELLS: usize = 1 << 20;
@@ -32,9 +34,11 @@ pub struct MapModel {
     pub blocked: GridBits,
     pub free: GridBits,
     /// Distance to the nearest blocked cell or map edge from the centre of
-    /// each of SUB x SUB sub-cells per cell (the middle one's centre is the
-    /// cell's), capped a little beyond one step's travel (metres).
+    /// each of SUB x SUB sub-cells per cell, capped a little beyond one
+    /// step's travel (metres).
     clearance: Vec<f32>,
+    /// The same at each cell's centre.
+    centre_clearance: Vec<f32>,
     pub radius: f64,
     pub sensor: SensorKind,
     sensor_range: f64,
@@ -124,7 +128,9 @@ impl MapModel {
             }
         };
         let travel = cfg.robot.v_max * cfg.dt;
-        let clearance = clearance_map(&map, radius + (2.0 * res).max(travel + res));
+        let cap = radius + (2.0 * res).max(travel + res);
+        let clearance = clearance_map(&map, cap);
+        let centre_clearance = centre_clearance(&map, cap);
         let block_of = (0..rows * cols)
             .map(|i| {
                 let (r, c) = (i / cols, i % cols);
@@ -139,6 +145,7 @@ impl MapModel {
             blocked,
             free,
             clearance,
+            centre_clearance,
             radius,
             sensor: cfg.sensor,
             sensor_range: cfg.sensor_range,
@@ -162,8 +169,7 @@ impl MapModel {
 
     /// Clearance of the centre of cell (r, c).
     pub fn clearance(&self, r: usize, c: usize) -> f64 {
-        let mid = SUB / 2;
-        self.clearance[(r * SUB + mid) * self.map.cols() * SUB + c * SUB + mid] as f64
+        self.centre_clearance[r * self.map.cols() + c] as f64
     }
 
     /// The sub-cell holding (x, y): its clearance and centre.
@@ -235,6 +241,10 @@ impl MapModel {
                 if self.collides(p.x, p.y) {
                     return false;
                 }
+                // Turning in place repeats a position: it is clear again.
+                while i < path.len() && (path[i].x, path[i].y) == (p.x, p.y) {
+                    i += 1;
+                }
                 continue;
             }
             let room2 = room * room;
@@ -279,37 +289,54 @@ fn disc_hits(m: &Map, x: f64, y: f64, radius: f64) -> bool {
 fn clearance_map(m: &Map, cap: f64) -> Vec<f32> {
     let (rows, cols, res) = (m.rows(), m.cols(), m.resolution());
     let (ox, oy) = (m.origin()[0], m.origin()[1]);
-    let reach = (cap / res).ceil() as isize + 1;
     let step = res / SUB as f64;
     let mut out = vec![0f32; rows * cols * SUB * SUB];
     for fr in 0..rows * SUB {
         for fc in 0..cols * SUB {
-            let (r, c) = (fr / SUB, fc / SUB);
-            if m.blocks(r, c) {
-                continue;
-            }
             let (x, y) = (ox + (fc as f64 + 0.5) * step, oy + (fr as f64 + 0.5) * step);
-            let edge = [x - ox, y - oy, ox + m.width() - x, oy + m.height() - y];
-            let mut best = edge.iter().copied().fold(cap, f64::min);
-            for dr in -reach..=reach {
-                for dc in -reach..=reach {
-                    let (rr, cc) = (r as isize + dr, c as isize + dc);
-                    if rr < 0 || cc < 0 || rr >= rows as isize || cc >= cols as isize {
-                        continue;
-                    }
-                    if !m.blocks(rr as usize, cc as usize) {
-                        continue;
-                    }
-                    let (x0, y0) = (ox + cc as f64 * res, oy + rr as f64 * res);
-                    let gx = (x0 - x).max(0.0).max(x - (x0 + res));
-                    let gy = (y0 - y).max(0.0).max(y - (y0 + res));
-                    best = best.min(gx.hypot(gy));
-                }
-            }
-            out[fr * cols * SUB + fc] = best as f32;
+            out[fr * cols * SUB + fc] = clearance_at(m, fr / SUB, fc / SUB, x, y, cap) as f32;
         }
     }
     out
+}
+
+/// Clearance of each cell centre, capped at `cap`.
+fn centre_clearance(m: &Map, cap: f64) -> Vec<f32> {
+    let (rows, cols) = (m.rows(), m.cols());
+    (0..rows * cols)
+        .map(|i| {
+            let (r, c) = (i / cols, i % cols);
+            let (x, y) = m.centre(r, c);
+            clearance_at(m, r, c, x, y, cap) as f32
+        })
+        .collect()
+}
+
+/// Distance from (x, y), a point of cell (r, c), to the nearest blocked
+/// cell or map edge, capped at `cap`; 0 inside a blocked cell.
+fn clearance_at(m: &Map, r: usize, c: usize, x: f64, y: f64, cap: f64) -> f64 {
+    if m.blocks(r, c) {
+        return 0.0;
+    }
+    let (rows, cols, res) = (m.rows() as isize, m.cols() as isize, m.resolution());
+    let (ox, oy) = (m.origin()[0], m.origin()[1]);
+    let reach = (cap / res).ceil() as isize + 1;
+    let edge = [x - ox, y - oy, ox + m.width() - x, oy + m.height() - y];
+    let mut best = edge.iter().copied().fold(cap, f64::min);
+    for dr in -reach..=reach {
+        for dc in -reach..=reach {
+            let (rr, cc) = (r as isize + dr, c as isize + dc);
+            if rr < 0 || cc < 0 || rr >= rows || cc >= cols || !m.blocks(rr as usize, cc as usize)
+            {
+                continue;
+            }
+            let (x0, y0) = (ox + cc as f64 * res, oy + rr as f64 * res);
+            let gx = (x0 - x).max(0.0).max(x - (x0 + res));
+            let gy = (y0 - y).max(0.0).max(y - (y0 + res));
+            best = best.min(gx.hypot(gy));
+        }
+    }
+    best
 }
 
 #[cfg(test)]

@@ -29,10 +29,25 @@ use crate::map::Map;
 /// candidate trajectories (the count update itself is exact).
 pub const HEADING_BINS: usize = 32;
 
+/// `a.rem_euclid(2 pi)`, without the division for angles within one turn
+/// of zero (where the remainder is `a` or `a + 2 pi`, exactly as
+/// `rem_euclid` computes it).
+#[inline]
+pub fn rem_turn(a: f64) -> f64 {
+    const TURN: f64 = 2.0 * PI;
+    if (0.0..TURN).contains(&a) {
+        a
+    } else if a > -TURN && a < 0.0 {
+        a + TURN
+    } else {
+        a.rem_euclid(TURN)
+    }
+}
+
 /// Wraps an angle into (-pi, pi].
 #[inline]
 pub fn wrap_pi(a: f64) -> f64 {
-    let w = a.rem_euclid(2.0 * PI);
+    let w = rem_turn(a);
     if w > PI {
         w - 2.0 * PI
     } else {
@@ -43,7 +58,7 @@ pub fn wrap_pi(a: f64) -> f64 {
 /// The heading bin that holds heading `theta`.
 #[inline]
 pub fn heading_bin(theta: f64) -> usize {
-    let t = (theta.rem_euclid(2.0 * PI)) / (2.0 * PI);
+    let t = rem_turn(theta) / (2.0 * PI);
     ((t * HEADING_BINS as f64) as usize).min(HEADING_BINS - 1)
 }
 
@@ -83,7 +98,7 @@ pub struct Geometry {
     prefix_masks: Vec<u64>,
 }
 
-const PREFIX_BINS: usize = 64;
+const PREFIX_BINS: usize = 256;
 
 /// Cells that the segment from the centre of cell (0, 0) to the centre of
 /// cell (dr, dc) enters, without its two end cells, in walking order.
@@ -481,6 +496,29 @@ mod tests {
         let side = |x: i64, y: i64| (ex * y - ey * x).signum();
         let s = [side(x0, y0), side(x1, y0), side(x0, y1), side(x1, y1)];
         !(s.iter().all(|&v| v > 0) || s.iter().all(|&v| v < 0))
+    }
+
+    #[test]
+    fn rem_turn_is_rem_euclid() {
+        let turn = 2.0 * PI;
+        for a in [
+            0.0,
+            -0.0,
+            1e-300,
+            -1e-300,
+            3.0,
+            -3.0,
+            turn,
+            -turn,
+            turn - 1e-12,
+            -turn + 1e-12,
+            7.5,
+            -7.5,
+            100.0,
+            f64::NAN,
+        ] {
+            assert_eq!(rem_turn(a).to_bits(), a.rem_euclid(turn).to_bits(), "{a}");
+        }
     }
 
     #[test]

@@ -68,6 +68,26 @@ pub struct World {
     done: bool,
 }
 
+/// Marks the cells of `words` swept by robot `i`; returns how many of
+/// those new to it a teammate had swept before.
+fn mark_swept(swept: &mut [GridBits], i: usize, words: &[(usize, u64)]) -> u32 {
+    let mut shared = 0;
+    for &(w, bits) in words {
+        let new = bits & !swept[i].words()[w];
+        if new == 0 {
+            continue;
+        }
+        let others = swept
+            .iter()
+            .enumerate()
+            .filter(|&(j, _)| j != i)
+            .fold(0, |acc, (_, s)| acc | s.words()[w]);
+        shared += (new & others).count_ones();
+        swept[i].words_mut()[w] |= new;
+    }
+    shared
+}
+
 /// Checks start poses: finite, on the map, clear of obstacles, apart.
 pub fn check_starts(model: &MapModel, starts: &[[f64; 3]]) -> Result<()> {
     if starts.is_empty() || starts.len() > MAX_ROBOTS {
@@ -512,29 +532,33 @@ impl World {
 
     fn sweep(&mut self, i: usize, poses: &[State]) {
         let map = &self.model.map;
-        let mut cells: Vec<(usize, usize)> = Vec::with_capacity(16);
+        // The footprint gathered as bitmap words, (word index, bits): one
+        // step covers a few rows, so a handful of words.
+        let mut words: [(usize, u64); 16] = [(0, 0); 16];
+        let mut used = 0;
         let mut last = None;
         for p in poses {
             // Turning in place sweeps nothing new.
-            if last != Some((p.x, p.y)) {
-                footprint_cells(map, p.x, p.y, self.model.radius, |r, c| cells.push((r, c)));
-                last = Some((p.x, p.y));
-            }
-        }
-        for (r, c) in cells {
-            if self.swept[i].get(r, c) {
+            if last == Some((p.x, p.y)) {
                 continue;
             }
-            self.swept[i].set(r, c);
-            if self
-                .swept
-                .iter()
-                .enumerate()
-                .any(|(j, s)| j != i && s.get(r, c))
-            {
-                self.shared_sweeps += 1;
-            }
+            last = Some((p.x, p.y));
+            footprint_cells(map, p.x, p.y, self.model.radius, |r, c| {
+                let (w, bit) = self.swept[i].word_of(r, c);
+                match words[..used].iter_mut().find(|e| e.0 == w) {
+                    Some(e) => e.1 |= bit,
+                    None => {
+                        if used == words.len() {
+                            self.shared_sweeps += mark_swept(&mut self.swept, i, &words);
+                            used = 0;
+                        }
+                        words[used] = (w, bit);
+                        used += 1;
+                    }
+                }
+            });
         }
+        self.shared_sweeps += mark_swept(&mut self.swept, i, &words[..used]);
     }
 
     /// True when `other` is in the same state: the same robots, rankings,
