@@ -204,7 +204,10 @@ pub fn moves(ctx: &Context, i: usize, traj: &mut Vec<State>) -> Moves {
 
 /// Coverage scores: not-yet-covered cells seen from the end pose per cost.
 pub fn coverage_scores(ctx: &Context, moves: &Moves) -> [f32; N_CANDIDATES] {
-    let mut views: Vec<((usize, usize), usize, f64)> = Vec::with_capacity(N_CANDIDATES);
+    let mut views = Views {
+        seen: [((0, 0), 0, 0.0); N_CANDIDATES],
+        len: 0,
+    };
     let mut scores = [0f32; N_CANDIDATES];
     for cand in moves.iter() {
         scores[cand] = (gain(ctx, &moves.ends[cand], &mut views) / moves.costs[cand]) as f32;
@@ -393,10 +396,16 @@ fn near_teammate(ctx: &Context, i: usize, s: &State) -> bool {
         .any(|(j, m)| j != i && (m.x - s.x).powi(2) + (m.y - s.y).powi(2) < min_d2)
 }
 
+/// Views counted so far: (cell, heading bin, gain).
+struct Views {
+    seen: [((usize, usize), usize, f64); N_CANDIDATES],
+    len: usize,
+}
+
 /// Not-yet-covered cells visible from pose `end`. Candidates often end in
 /// the same cell and heading bin, so views already counted are looked up
 /// in `views`.
-fn gain(ctx: &Context, end: &State, views: &mut Vec<((usize, usize), usize, f64)>) -> f64 {
+fn gain(ctx: &Context, end: &State, views: &mut Views) -> f64 {
     let model = ctx.model;
     let map = &model.map;
     let uncovered = ctx.coverage.uncovered();
@@ -406,13 +415,15 @@ fn gain(ctx: &Context, end: &State, views: &mut Vec<((usize, usize), usize, f64)
                 return 0.0;
             };
             let bin = heading_bin(end.theta);
-            if let Some(&(_, _, g)) = views.iter().find(|v| v.0 == (r, c) && v.1 == bin) {
+            let counted = &views.seen[..views.len];
+            if let Some(&(_, _, g)) = counted.iter().find(|v| v.0 == (r, c) && v.1 == bin) {
                 return g;
             }
             let g = vis.window(map.cols(), r, c).map_or(0.0, |w| {
                 count_in_view(&model.geometry, w, bin, r, c, uncovered) as f64
             });
-            views.push(((r, c), bin, g));
+            views.seen[views.len] = ((r, c), bin, g);
+            views.len += 1;
             g
         }
         _ => {

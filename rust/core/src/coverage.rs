@@ -202,18 +202,18 @@ impl Coverage {
             }
             let hits = bits & cov;
             self.n_seen += (hits & !old[0]).count_ones();
-            let warm = hits & !old[LEVELS - 1];
-            if warm != 0 {
-                let runs = model.run_start[w] as usize..model.run_start[w + 1] as usize;
-                for &(mask, b) in &model.block_runs[runs] {
-                    let more = (warm & mask).count_ones();
-                    if more != 0 {
-                        let b = b as usize;
-                        self.block_sum[b] += more;
-                        self.heat[b] = self.block_sum[b] as f32
-                            / (HEAT_CLIP as f32 * self.block_cells[b] as f32);
-                    }
-                }
+            // Blocks gain where counts were below the clip: run by run,
+            // from the lowest such cell's run.
+            let mut warm = hits & !old[LEVELS - 1];
+            let runs = &model.block_runs[model.run_start[w] as usize..];
+            while warm != 0 {
+                let run = model.run_of[base + warm.trailing_zeros() as usize];
+                let (mask, b) = runs[run as usize];
+                let b = b as usize;
+                self.block_sum[b] += (warm & mask).count_ones();
+                self.heat[b] =
+                    self.block_sum[b] as f32 / (HEAT_CLIP as f32 * self.block_cells[b] as f32);
+                warm &= !mask;
             }
             let uncovered = &mut self.uncovered.words_mut()[w];
             let newly_covered = crossing(self.k, &self.counts, *uncovered & hits, &old, base);

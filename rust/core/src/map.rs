@@ -18,6 +18,10 @@ pub struct Map {
     rows: usize,
     cols: usize,
     resolution: f64,
+    /// 1 / resolution where that is exact (a power of two), so that
+    /// metres turn into cells by a multiplication giving the division's
+    /// result bit for bit.
+    exact_inverse: Option<f64>,
     origin: [f64; 3],
     grid: Vec<u8>,
 }
@@ -78,10 +82,13 @@ impl Map {
         if !grid.contains(&FREE) {
             return Err(Error::Map("map has no free cell (value 0)".into()));
         }
+        let inverse = 1.0 / resolution;
+        let power_of_two = resolution.to_bits() & ((1u64 << 52) - 1) == 0;
         Ok(Map {
             rows,
             cols,
             resolution,
+            exact_inverse: (power_of_two && inverse.is_finite()).then_some(inverse),
             origin,
             grid,
         })
@@ -132,11 +139,20 @@ impl Map {
         self.grid[r * self.cols + c] != FREE
     }
 
+    /// `metres / resolution`.
+    #[inline]
+    pub fn in_cells(&self, metres: f64) -> f64 {
+        match self.exact_inverse {
+            Some(inv) => metres * inv,
+            None => metres / self.resolution,
+        }
+    }
+
     /// The cell holding world point (x, y), if it lies on the map.
     #[inline]
     pub fn cell_of(&self, x: f64, y: f64) -> Option<(usize, usize)> {
-        let c = (x - self.origin[0]) / self.resolution;
-        let r = (y - self.origin[1]) / self.resolution;
+        let c = self.in_cells(x - self.origin[0]);
+        let r = self.in_cells(y - self.origin[1]);
         // Truncation is floor for the non-negative values that pass (NaN fails).
         if c >= 0.0 && r >= 0.0 && (c as usize) < self.cols && (r as usize) < self.rows {
             Some((r as usize, c as usize))

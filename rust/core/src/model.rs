@@ -13,10 +13,10 @@ use crate::sensor::{Geometry, Visibility};
 /// Side of the coverage heatmap of the encoding.
 pub const HEATMAP: usize = 16;
 
-/// Sub-cells per cell side of the clearance grid. Even, so that no
-/// sub-cell centre sits where robots often stand: at a cell centre, which
-/// at 0.5 m cells is exactly one radius from a wall, where the bound
-/// settles nothing.
+/// Sub-cells per cell side of the clearance grid. A power of two (see
+/// `sub_cell`), so even: no sub-cell centre sits where robots often stand,
+/// at a cell centre, which at 0.5 m cells is exactly one radius from a
+/// wall, where the bound settles nothing.
 const SUB: usize = 4;
 
 /// Largest map a world is built on, cells (1024 x 1024).
@@ -55,13 +55,19 @@ pub struct MapModel {
     /// block is one popcount per run.
     pub block_runs: Vec<(u64, u8)>,
     pub run_start: Vec<u32>,
+    /// Per cell: the index of its run among its word's runs.
+    pub run_of: Vec<u8>,
 }
 
-/// Runs of equal blocks per bitmap word (see [`MapModel::block_runs`]).
-fn block_runs(block_of: &[u8], rows: usize, cols: usize) -> (Vec<(u64, u8)>, Vec<u32>) {
+/// Runs of equal blocks per bitmap word, their starts and each cell's run
+/// (see [`MapModel::block_runs`]).
+type BlockRuns = (Vec<(u64, u8)>, Vec<u32>, Vec<u8>);
+
+fn block_runs(block_of: &[u8], rows: usize, cols: usize) -> BlockRuns {
     let wpr = crate::bits::words_for(cols);
     let mut runs: Vec<(u64, u8)> = Vec::new();
     let mut start = Vec::with_capacity(rows * wpr + 1);
+    let mut run_of = vec![0u8; rows * cols];
     for r in 0..rows {
         for q in 0..wpr {
             start.push(runs.len() as u32);
@@ -72,11 +78,12 @@ fn block_runs(block_of: &[u8], rows: usize, cols: usize) -> (Vec<(u64, u8)>, Vec
                     Some(run) if run.1 == b => run.0 |= bit,
                     _ => runs.push((bit, b)),
                 }
+                run_of[r * cols + c] = (runs.len() - 1 - first) as u8;
             }
         }
     }
     start.push(runs.len() as u32);
-    (runs, start)
+    (runs, start, run_of)
 }
 
 impl MapModel {
@@ -139,7 +146,7 @@ impl MapModel {
                 (br * HEATMAP + bc) as u8
             })
             .collect::<Vec<u8>>();
-        let (block_runs, run_start) = block_runs(&block_of, rows, cols);
+        let (block_runs, run_start, run_of) = block_runs(&block_of, rows, cols);
         Ok(Arc::new(MapModel {
             map,
             blocked,
@@ -155,6 +162,7 @@ impl MapModel {
             block_of,
             block_runs,
             run_start,
+            run_of,
         }))
     }
 
@@ -177,7 +185,12 @@ impl MapModel {
     fn sub_cell(&self, x: f64, y: f64) -> Option<(f64, f64, f64)> {
         let m = &self.map;
         let step = m.resolution() / SUB as f64;
-        let (fc, fr) = ((x - m.origin()[0]) / step, (y - m.origin()[1]) / step);
+        // SUB is a power of two: scaling by it is exact, so this is
+        // (x - ox) / step bit for bit.
+        let (fc, fr) = (
+            m.in_cells(x - m.origin()[0]) * SUB as f64,
+            m.in_cells(y - m.origin()[1]) * SUB as f64,
+        );
         let (cols, rows) = (m.cols() * SUB, m.rows() * SUB);
         // Truncation is floor for the non-negative values that pass (NaN fails).
         if !(fc >= 0.0 && fr >= 0.0 && (fc as usize) < cols && (fr as usize) < rows) {
@@ -269,8 +282,8 @@ fn disc_hits(m: &Map, x: f64, y: f64, radius: f64) -> bool {
     // The cells footprint_cells would visit (the disc lies on the map, so
     // its box needs no clipping), blocked ones first since most are free.
     let res = m.resolution();
-    let (c0, c1) = (((x - radius - ox) / res) as usize, ((x + radius - ox) / res) as usize);
-    let (r0, r1) = (((y - radius - oy) / res) as usize, ((y + radius - oy) / res) as usize);
+    let (c0, c1) = (m.in_cells(x - radius - ox) as usize, m.in_cells(x + radius - ox) as usize);
+    let (r0, r1) = (m.in_cells(y - radius - oy) as usize, m.in_cells(y + radius - oy) as usize);
     let (c1, r1) = (c1.min(m.cols() - 1), r1.min(m.rows() - 1));
     let r2 = radius * radius;
     (r0..=r1).any(|r| {

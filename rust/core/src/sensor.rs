@@ -452,7 +452,7 @@ pub fn footprint_cells(map: &Map, x: f64, y: f64, radius: f64, mut f: impl FnMut
     // Cell span of the disc's bounding box, clipped to the map; truncation
     // is floor once the lower ends are clipped at zero.
     let span = |lo: f64, hi: f64, n: usize| -> Option<(usize, usize)> {
-        let (a, b) = (lo / res, hi / res);
+        let (a, b) = (map.in_cells(lo), map.in_cells(hi));
         if b < 0.0 || a >= n as f64 || a.is_nan() || b.is_nan() {
             return None;
         }
