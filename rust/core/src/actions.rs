@@ -126,19 +126,38 @@ pub fn motion_table(cfg: &Config) -> MotionTable {
     MotionTable::new(&commands, &cfg.robot, cfg.dt, cfg.substeps)
 }
 
+/// A robot's start state with what placing table trajectories from it
+/// needs, worked out once for all its candidates.
+pub struct Start {
+    pub state: State,
+    frame: Frame,
+    /// The motion table row of its velocity, if it has one.
+    row: Option<usize>,
+}
+
+impl Start {
+    pub fn new(motions: &MotionTable, state: &State) -> Start {
+        Start {
+            state: *state,
+            frame: Frame::new(state),
+            row: motions.row_of(state),
+        }
+    }
+}
+
 /// Writes candidate `cand`'s sub-step states from `start` into `traj`.
 pub fn trajectory(
     motions: &MotionTable,
     cfg: &Config,
-    start: &State,
+    start: &Start,
     cand: usize,
     traj: &mut Vec<State>,
 ) {
-    match motions.row_of(start) {
-        Some(row) => motions.trajectory(&Frame::new(start), row, cand, traj),
+    match start.row {
+        Some(row) => motions.trajectory(&start.frame, row, cand, traj),
         None => {
             let (v, w) = command(cand, cfg);
-            simulate(start, v, w, &cfg.robot, cfg.dt, cfg.substeps, traj);
+            simulate(&start.state, v, w, &cfg.robot, cfg.dt, cfg.substeps, traj);
         }
     }
 }
@@ -146,7 +165,7 @@ pub fn trajectory(
 /// A robot's candidates that the acceleration limits let it reach, with
 /// their end poses and costs.
 pub struct Moves {
-    start: State,
+    start: Start,
     cands: [u8; N_CANDIDATES],
     len: usize,
     ends: [State; N_CANDIDATES],
@@ -165,10 +184,10 @@ impl Moves {
 pub fn moves(ctx: &Context, i: usize, traj: &mut Vec<State>) -> Moves {
     let cfg = ctx.cfg;
     let start = ctx.robots[i];
-    let frame = Frame::new(&start);
-    let row = ctx.motions.row_of(&start);
+    let placed = Start::new(ctx.motions, &start);
+    let (frame, row) = (placed.frame, placed.row);
     let mut out = Moves {
-        start,
+        start: placed,
         cands: [0; N_CANDIDATES],
         len: 0,
         ends: [start; N_CANDIDATES],
@@ -224,10 +243,10 @@ pub fn sees_nothing(moves: &Moves, scores: &[f32; N_CANDIDATES]) -> bool {
 /// divided by the cost: guidance is a heading, not a harvest, and standing
 /// still would win). None where the robot is off the field.
 pub fn guided_scores(ctx: &Context, moves: &Moves, guide: &Guide) -> Option<[f32; N_CANDIDATES]> {
-    let goal = waypoint(ctx, guide, &moves.start)?;
+    let goal = waypoint(ctx, guide, &moves.start.state)?;
     let mut scores = [0f32; N_CANDIDATES];
     for cand in moves.iter() {
-        scores[cand] = progress(ctx, goal, &moves.start, &moves.ends[cand]) as f32;
+        scores[cand] = progress(ctx, goal, &moves.start.state, &moves.ends[cand]) as f32;
     }
     Some(scores)
 }
@@ -242,19 +261,26 @@ pub fn check(
     traj: &mut Vec<State>,
 ) -> Ranking {
     let (cfg, model) = (ctx.cfg, ctx.model);
-    let start = moves.start;
+    let start = moves.start.state;
     let mut ranking = Ranking {
         order: [0; N_CANDIDATES],
         n_feasible: 0,
         feasible: 0,
         scores: *scores,
     };
-    let mut order = moves.cands;
-    order[..moves.len].sort_by(|&a, &b| {
-        scores[b as usize]
-            .total_cmp(&scores[a as usize])
-            .then(a.cmp(&b))
-    });
+    // Best score first, ties by index: one integer key per candidate, the
+    // score's total order (as f32::total_cmp) negated above the index.
+    let mut keys = [0u64; N_CANDIDATES];
+    for (key, &c) in keys.iter_mut().zip(&moves.cands[..moves.len]) {
+        let bits = scores[c as usize].to_bits();
+        let ordered = if bits >> 31 == 1 { !bits } else { bits | 1 << 31 };
+        *key = (u64::from(!ordered) << 8) | u64::from(c);
+    }
+    keys[..moves.len].sort_unstable();
+    let mut order = [0u8; N_CANDIDATES];
+    for (o, k) in order.iter_mut().zip(&keys[..moves.len]) {
+        *o = *k as u8;
+    }
     // No sub-step gets farther from the start than the candidate's path
     // length: a start with more room than that, to obstacles or to every
     // teammate, settles the candidate without walking its sub-steps.
@@ -279,7 +305,7 @@ pub fn check(
         let blocked = if open && apart && cfg.comm.is_none() {
             false
         } else {
-            trajectory(ctx.motions, cfg, &start, cand, traj);
+            trajectory(ctx.motions, cfg, &moves.start, cand, traj);
             (!open && !model.path_clear(traj))
                 || (!apart && traj.iter().any(|s| near_teammate(ctx, i, s)))
                 || !traj.iter().all(|s| in_radio_contact(ctx, i, s))

@@ -235,15 +235,17 @@ impl Grid {
     fn distances(&self, seeds: &GridBits) -> Arc<[u16]> {
         let width = self.cols + 2;
         let mut dist = self.cells.clone();
-        let mut queue: Vec<u32> = Vec::with_capacity(self.rows * self.cols);
+        // Each cell enters the queue once, so it never outgrows the grid.
+        let mut queue = vec![0u32; self.rows * self.cols];
+        let mut tail = 0;
         seeds.for_each(|r, c| {
             let i = (r + 1) * width + c + 1;
             dist[i] = 0;
-            queue.push(i as u32);
+            queue[tail] = i as u32;
+            tail += 1;
         });
-        // The queue is a plain vector read from the front: each cell enters once.
         let mut head = 0;
-        while head < queue.len() {
+        while head < tail {
             let i = queue[head] as usize;
             head += 1;
             // Paths longer than the field can count (FAR - 2 steps) stay
@@ -255,7 +257,8 @@ impl Grid {
             for j in [i - width, i + width, i - 1, i + 1] {
                 if dist[j] == UNSEEN {
                     dist[j] = d;
-                    queue.push(j as u32);
+                    queue[tail] = j as u32;
+                    tail += 1;
                 }
             }
         }

@@ -353,7 +353,8 @@ impl World {
         let mut traj = Vec::with_capacity(s);
         let mut moving = vec![0usize; n];
         for (i, robot) in self.robots.iter().enumerate() {
-            actions::trajectory(&self.motions, &self.cfg, robot, chosen[i], &mut traj);
+            let start = actions::Start::new(&self.motions, robot);
+            actions::trajectory(&self.motions, &self.cfg, &start, chosen[i], &mut traj);
             // Ranking already checked feasible candidates against the map.
             let checked = self.rankings[i].feasible >> chosen[i] & 1 == 1;
             moving[i] = if checked {
