@@ -138,8 +138,8 @@ const LEVELS: usize = HEAT_CLIP as usize;
 /// The totals are counted a bitmap word at a time: bitmaps of "seen at
 /// least 1..=5 times" tell which cells a detection moves across a
 /// threshold, and popcounts over those words (per heatmap block run, see
-/// [`MapModel::block_runs`]) update the sums. Only the u8 counts
-/// themselves are touched cell by cell.
+/// [`MapModel::block_runs`]) update the sums. The u8 counts themselves
+/// are added to eight at a time.
 #[derive(Clone, Debug)]
 pub struct Coverage {
     k: u8,
@@ -156,7 +156,7 @@ pub struct Coverage {
     block_sum: Vec<u32>,
     /// Per heatmap block: number of coverable cells.
     block_cells: Arc<Vec<u32>>,
-    /// Per heatmap block: its value (see [`Coverage::heat`]).
+    /// Per heatmap block: its value (see [`Coverage::heatmap`]).
     heat: Vec<f32>,
 }
 
@@ -292,6 +292,71 @@ mod tests {
         assert!(cov.get(0, 0) && cov.get(7, 6));
         assert!(!cov.get(3, 9) && !cov.get(4, 10), "sealed room");
         assert!(!cov.get(3, 7), "walls are never coverable");
+    }
+
+    /// The totals recomputed from the counts alone, as the contract
+    /// defines them: (covered, seen at least once, heatmap).
+    fn reference(model: &MapModel, cov: &Coverage) -> (u32, u32, Vec<f32>) {
+        let (counts, k) = (cov.counts(), cov.k());
+        let cols = model.map.cols();
+        let (mut covered, mut seen) = (0, 0);
+        let mut sum = vec![0u32; HEATMAP * HEATMAP];
+        let mut cells = vec![0u32; HEATMAP * HEATMAP];
+        cov.coverable().for_each(|r, c| {
+            let (n, b) = (counts[r * cols + c], model.block_of[r * cols + c] as usize);
+            covered += (n >= k) as u32;
+            seen += (n >= 1) as u32;
+            sum[b] += n.min(HEAT_CLIP) as u32;
+            cells[b] += 1;
+        });
+        let heat = sum
+            .iter()
+            .zip(&cells)
+            .map(|(&s, &n)| if n == 0 { 1.0 } else { s as f32 / (HEAT_CLIP as f32 * n as f32) })
+            .collect();
+        (covered, seen, heat)
+    }
+
+    #[test]
+    fn word_totals_match_the_counts() {
+        // 70 columns: two words per row, the second one partial.
+        let (rows, cols) = (9, 70);
+        let model = MapModel::new(
+            Map::new(rows, cols, vec![FREE; rows * cols], 0.5, [0.0; 3]).unwrap(),
+            &Config::default(),
+        )
+        .unwrap();
+        let mut rng = crate::rng::Rng::new(7);
+        let mut coverable = GridBits::new(rows, cols);
+        for i in 0..rows * cols {
+            if rng.below(4) != 0 {
+                coverable.set(i / cols, i % cols);
+            }
+        }
+        let coverable = Arc::new(coverable);
+        // k below, at and above the levels kept as bitmaps.
+        for k in [1, 2, 6, 7, 9] {
+            let mut cov = Coverage::new(&model, coverable.clone(), k);
+            for _ in 0..40 {
+                let mut seen = GridBits::new(rows, cols);
+                for i in 0..rows * cols {
+                    if rng.below(3) == 0 {
+                        seen.set(i / cols, i % cols);
+                    }
+                }
+                cov.add(&model, &seen);
+                let (covered, once, heat) = reference(&model, &cov);
+                assert_eq!((cov.n_covered(), cov.n_seen), (covered, once), "k = {k}");
+                assert_eq!(cov.heatmap(), &heat[..], "k = {k}");
+                let mut uncovered = (*coverable).clone();
+                cov.coverable().for_each(|r, c| {
+                    if cov.counts()[r * cols + c] >= k {
+                        uncovered.clear(r, c);
+                    }
+                });
+                assert_eq!(cov.uncovered(), &uncovered, "k = {k}");
+            }
+        }
     }
 
     #[test]
