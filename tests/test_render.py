@@ -65,6 +65,9 @@ def test_matplotlib_animation_of_a_run(tmp_path):
     assert main(["render", str(out), "--style", "matplotlib"]) == 0
     frames = iio.imread(out / "animation.gif", index=None)
     assert frames.shape[0] == 7 and frames.shape[-1] in (3, 4)
+    assert not np.array_equal(frames[0], frames[-1]), "the frames follow the run"
+    meta = iio.immeta(out / "animation.gif")
+    assert meta["duration"] == 200 and meta["loop"] == 0, "5 frames/s, looping"
 
 
 def test_demo_end_to_end(tmp_path, capsys):
