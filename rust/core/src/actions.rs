@@ -31,7 +31,7 @@ use crate::config::{ActionSet, Config, SensorKind};
 use crate::coverage::Coverage;
 use crate::kinematics::{reachable, simulate, Frame, MotionTable, State};
 use crate::model::MapModel;
-use crate::sensor::{count_in_view, footprint_cells, heading_bin};
+use crate::sensor::{footprint_cells, heading_bin, InSight, HEADING_BINS};
 
 pub const N_CANDIDATES: usize = 15;
 /// The candidate that stands still.
@@ -194,6 +194,7 @@ pub fn moves(ctx: &Context, i: usize, traj: &mut Vec<State>) -> Moves {
         costs: [0.0; N_CANDIDATES],
         lengths: [0.0; N_CANDIDATES],
     };
+    let (full_length, full_turn) = (cfg.robot.v_max * cfg.dt, cfg.robot.omega_max * cfg.dt);
     for cand in 0..N_CANDIDATES {
         let (v, w) = command(cand, cfg);
         if !reachable(&start, v, w, &cfg.robot, cfg.dt) {
@@ -210,9 +211,8 @@ pub fn moves(ctx: &Context, i: usize, traj: &mut Vec<State>) -> Moves {
             }
         };
         let turn = (end.theta - start.theta).abs();
-        out.costs[cand] = 1.0
-            + cfg.cost_length * length / (cfg.robot.v_max * cfg.dt)
-            + cfg.cost_turn * turn / (cfg.robot.omega_max * cfg.dt);
+        out.costs[cand] =
+            1.0 + cfg.cost_length * length / full_length + cfg.cost_turn * turn / full_turn;
         out.ends[cand] = end;
         out.lengths[cand] = length;
         out.cands[out.len] = cand as u8;
@@ -223,13 +223,10 @@ pub fn moves(ctx: &Context, i: usize, traj: &mut Vec<State>) -> Moves {
 
 /// Coverage scores: not-yet-covered cells seen from the end pose per cost.
 pub fn coverage_scores(ctx: &Context, moves: &Moves) -> [f32; N_CANDIDATES] {
-    let mut views = Views {
-        seen: [((0, 0), 0, 0.0); N_CANDIDATES],
-        len: 0,
-    };
+    let gains = gains(ctx, moves);
     let mut scores = [0f32; N_CANDIDATES];
     for cand in moves.iter() {
-        scores[cand] = (gain(ctx, &moves.ends[cand], &mut views) / moves.costs[cand]) as f32;
+        scores[cand] = (gains[cand] as f64 / moves.costs[cand]) as f32;
     }
     scores
 }
@@ -270,16 +267,14 @@ pub fn check(
     };
     // Best score first, ties by index: one integer key per candidate, the
     // score's total order (as f32::total_cmp) negated above the index.
-    let mut keys = [0u64; N_CANDIDATES];
-    for (key, &c) in keys.iter_mut().zip(&moves.cands[..moves.len]) {
-        let bits = scores[c as usize].to_bits();
+    // Candidates are taken smallest key first until the set is full, which
+    // seldom takes more than a few of them.
+    const TAKEN: u64 = u64::MAX;
+    let mut keys = [TAKEN; N_CANDIDATES];
+    for c in moves.iter() {
+        let bits = scores[c].to_bits();
         let ordered = if bits >> 31 == 1 { !bits } else { bits | 1 << 31 };
-        *key = (u64::from(!ordered) << 8) | u64::from(c);
-    }
-    keys[..moves.len].sort_unstable();
-    let mut order = [0u8; N_CANDIDATES];
-    for (o, k) in order.iter_mut().zip(&keys[..moves.len]) {
-        *o = *k as u8;
+        keys[c] = (u64::from(!ordered) << 8) | c as u64;
     }
     // No sub-step gets farther from the start than the candidate's path
     // length: a start with more room than that, to obstacles or to every
@@ -295,11 +290,13 @@ pub fn check(
         - 2.0 * model.radius;
     let wanted = cfg.action_set.size();
     let mut n = 0;
-    for &cand in &order[..moves.len] {
-        if n == wanted {
+    while n < wanted {
+        let key = keys.iter().copied().min().unwrap_or(TAKEN);
+        if key == TAKEN {
             break;
         }
-        let cand = cand as usize;
+        let cand = key as u8 as usize;
+        keys[cand] = TAKEN;
         let reach = moves.lengths[cand] + 1e-9;
         let (open, apart) = (room >= reach, gap >= reach);
         let blocked = if open && apart && cfg.comm.is_none() {
@@ -422,44 +419,60 @@ fn near_teammate(ctx: &Context, i: usize, s: &State) -> bool {
         .any(|(j, m)| j != i && (m.x - s.x).powi(2) + (m.y - s.y).powi(2) < min_d2)
 }
 
-/// Views counted so far: (cell, heading bin, gain).
-struct Views {
-    seen: [((usize, usize), usize, f64); N_CANDIDATES],
-    len: usize,
-}
-
-/// Not-yet-covered cells visible from pose `end`. Candidates often end in
-/// the same cell and heading bin, so views already counted are looked up
-/// in `views`.
-fn gain(ctx: &Context, end: &State, views: &mut Views) -> f64 {
+/// Not-yet-covered cells visible from each move's end pose. Candidates
+/// often end in the same cell (turning in place always does), so what a
+/// cell sees is gathered once and then counted per heading bin.
+fn gains(ctx: &Context, moves: &Moves) -> [u32; N_CANDIDATES] {
     let model = ctx.model;
     let map = &model.map;
     let uncovered = ctx.coverage.uncovered();
-    match (ctx.cfg.sensor, &model.visibility) {
-        (SensorKind::Lidar, Some(vis)) => {
-            let Some((r, c)) = map.cell_of(end.x, end.y) else {
-                return 0.0;
-            };
-            let bin = heading_bin(end.theta);
-            let counted = &views.seen[..views.len];
-            if let Some(&(_, _, g)) = counted.iter().find(|v| v.0 == (r, c) && v.1 == bin) {
-                return g;
-            }
-            let g = vis.window(map.cols(), r, c).map_or(0.0, |w| {
-                count_in_view(&model.geometry, w, bin, r, c, uncovered) as f64
-            });
-            views.seen[views.len] = ((r, c), bin, g);
-            views.len += 1;
-            g
-        }
+    let mut gains = [0u32; N_CANDIDATES];
+    let vis = match (ctx.cfg.sensor, &model.visibility) {
+        (SensorKind::Lidar, Some(vis)) => vis,
         _ => {
-            let mut n = 0;
-            footprint_cells(map, end.x, end.y, model.radius, |r, c| {
-                n += uncovered.get(r, c) as u32
-            });
-            n as f64
+            for cand in moves.iter() {
+                let end = &moves.ends[cand];
+                footprint_cells(map, end.x, end.y, model.radius, |r, c| {
+                    gains[cand] += uncovered.get(r, c) as u32
+                });
+            }
+            return gains;
+        }
+    };
+    // Each end's cell as a flat index, grouped by bitmasks of candidates.
+    const OFF_MAP: u32 = u32::MAX;
+    let cols = map.cols();
+    let mut cells = [OFF_MAP; N_CANDIDATES];
+    let mut todo = 0u16;
+    for cand in moves.iter() {
+        let end = &moves.ends[cand];
+        if let Some((r, c)) = map.cell_of(end.x, end.y) {
+            cells[cand] = (r * cols + c) as u32;
+        }
+        todo |= 1 << cand;
+    }
+    while todo != 0 {
+        let cell = cells[todo.trailing_zeros() as usize];
+        let mut same =
+            (0..N_CANDIDATES).fold(0u16, |m, i| m | u16::from(cells[i] == cell) << i) & todo;
+        todo &= !same;
+        if cell == OFF_MAP {
+            continue;
+        }
+        let (r, c) = (cell as usize / cols, cell as usize % cols);
+        let Some(window) = vis.window(cols, r, c) else {
+            continue;
+        };
+        let sight = InSight::new(&model.geometry, window, r, c, uncovered);
+        let mut by_bin = [None; HEADING_BINS];
+        while same != 0 {
+            let cand = same.trailing_zeros() as usize;
+            same &= same - 1;
+            let bin = heading_bin(moves.ends[cand].theta);
+            gains[cand] = *by_bin[bin].get_or_insert_with(|| sight.count(&model.geometry, bin));
         }
     }
+    gains
 }
 
 #[cfg(test)]

@@ -77,9 +77,14 @@ const BYTES: [u64; 256] = {
     t
 };
 
+/// Zero bytes kept after the last cell's count, so that every group of
+/// eight counts an increment touches is there in full.
+const PAD: usize = 7;
+
 /// Adds 1, saturating, to `counts[base + i]` for every bit i of `bits`,
 /// eight counts at a time: a u64 of the counts gains the bit pattern's
-/// bytes wherever a byte is below 255.
+/// bytes wherever a byte is below 255. `counts` has [`PAD`] bytes after
+/// the last bit's count.
 fn increment(counts: &mut [u8], base: usize, bits: u64) {
     const LOW7: u64 = 0x7f7f_7f7f_7f7f_7f7f;
     let mut rest = bits;
@@ -88,36 +93,26 @@ fn increment(counts: &mut [u8], base: usize, bits: u64) {
         let byte = (rest >> (8 * g)) as u8;
         rest &= !(0xff << (8 * g));
         let at = base + 8 * g;
-        match counts.get_mut(at..at + 8) {
-            Some(chunk) => {
-                let x = u64::from_le_bytes(chunk.try_into().expect("eight bytes"));
-                // High bit of each byte of x that is not 255.
-                let room = (((!x & LOW7) + LOW7) | !x) & !LOW7;
-                let add = BYTES[byte as usize] & (room >> 7);
-                chunk.copy_from_slice(&(x + add).to_le_bytes());
-            }
-            // The grid's last cells: fewer than eight left.
-            None => {
-                for i in 0..8 {
-                    if byte >> i & 1 == 1 {
-                        counts[at + i] = counts[at + i].saturating_add(1);
-                    }
-                }
-            }
-        }
+        let chunk: &mut [u8; 8] = (&mut counts[at..at + 8]).try_into().expect("eight bytes");
+        let x = u64::from_le_bytes(*chunk);
+        // High bit of each byte of x that is not 255.
+        let room = (((!x & LOW7) + LOW7) | !x) & !LOW7;
+        let add = BYTES[byte as usize] & (room >> 7);
+        *chunk = (x + add).to_le_bytes();
     }
 }
 
 /// Of `hits` (uncovered cells of one word, just counted), those whose
-/// count reached k; `old` are the word's levels before the count.
-fn crossing(k: u8, counts: &[u8], hits: u64, old: &[u64; LEVELS], base: usize) -> u64 {
+/// count reached k; `near_k` is the word's old level min(k - 1, LEVELS)
+/// (for k > 1).
+fn crossing(k: u8, counts: &[u8], hits: u64, near_k: u64, base: usize) -> u64 {
     match k as usize {
         1 => hits,
         // Uncovered means count < k, so count >= k - 1 means k - 1.
-        k if k <= LEVELS + 1 => hits & old[k - 2],
+        k if k <= LEVELS + 1 => hits & near_k,
         _ => {
             let mut out = 0;
-            let mut rest = hits & old[LEVELS - 1];
+            let mut rest = hits & near_k;
             while rest != 0 {
                 let b = rest.trailing_zeros();
                 out |= ((counts[base + b as usize] == k) as u64) << b;
@@ -143,6 +138,7 @@ const LEVELS: usize = HEAT_CLIP as usize;
 #[derive(Clone, Debug)]
 pub struct Coverage {
     k: u8,
+    /// Per cell, then [`PAD`] zeros.
     counts: Vec<u8>,
     coverable: Arc<GridBits>,
     /// Coverable cells with count < k.
@@ -167,7 +163,7 @@ impl Coverage {
         coverable.for_each(|r, c| block_cells[model.block_of[r * cols + c] as usize] += 1);
         Coverage {
             k,
-            counts: vec![0; model.map.cells()],
+            counts: vec![0; model.map.cells() + PAD],
             n_coverable: coverable.count() as u32,
             uncovered: (*coverable).clone(),
             at_least: vec![[0; LEVELS]; coverable.words().len()],
@@ -184,6 +180,8 @@ impl Coverage {
     pub fn add(&mut self, model: &MapModel, seen: &GridBits) {
         let cols = model.map.cols();
         let wpr = seen.words_per_row();
+        // The level whose old word [`crossing`] needs (any, for k = 1).
+        let before_k = (self.k as usize).clamp(2, LEVELS + 1) - 2;
         let coverable = self.coverable.words();
         let words = seen.words().iter().zip(coverable).zip(&mut self.at_least);
         for (w, ((&bits, &cov), levels)) in words.enumerate() {
@@ -195,16 +193,17 @@ impl Coverage {
                 _ => (w / wpr) * cols + (w % wpr) * 64,
             };
             increment(&mut self.counts, base, bits);
-            let old = *levels;
-            levels[0] |= bits;
-            for j in 1..LEVELS {
-                levels[j] |= bits & old[j - 1];
+            let (once, clipped, near_k) = (levels[0], levels[LEVELS - 1], levels[before_k]);
+            // Top level down, so each level meets the old one below it.
+            for j in (1..LEVELS).rev() {
+                levels[j] |= bits & levels[j - 1];
             }
+            levels[0] |= bits;
             let hits = bits & cov;
-            self.n_seen += (hits & !old[0]).count_ones();
+            self.n_seen += (hits & !once).count_ones();
             // Blocks gain where counts were below the clip: run by run,
             // from the lowest such cell's run.
-            let mut warm = hits & !old[LEVELS - 1];
+            let mut warm = hits & !clipped;
             let runs = &model.block_runs[model.run_start[w] as usize..];
             while warm != 0 {
                 let run = model.run_of[base + warm.trailing_zeros() as usize];
@@ -216,7 +215,7 @@ impl Coverage {
                 warm &= !mask;
             }
             let uncovered = &mut self.uncovered.words_mut()[w];
-            let newly_covered = crossing(self.k, &self.counts, *uncovered & hits, &old, base);
+            let newly_covered = crossing(self.k, &self.counts, *uncovered & hits, near_k, base);
             self.n_covered += newly_covered.count_ones();
             *uncovered &= !newly_covered;
         }
@@ -227,7 +226,7 @@ impl Coverage {
     }
 
     pub fn counts(&self) -> &[u8] {
-        &self.counts
+        &self.counts[..self.counts.len() - PAD]
     }
 
     pub fn coverable(&self) -> &GridBits {
@@ -361,13 +360,13 @@ mod tests {
 
     #[test]
     fn increments_saturate_and_stay_in_their_cells() {
-        let mut counts = vec![0u8; 21];
+        let mut counts = vec![0u8; 21 + PAD];
         counts[3] = 254;
         counts[4] = 255;
         let bits = [0, 1, 3, 4, 16, 20].iter().fold(0u64, |b, i| b | 1 << i);
         increment(&mut counts, 0, bits);
         increment(&mut counts, 0, bits);
-        let mut want = vec![0u8; 21];
+        let mut want = vec![0u8; 21 + PAD];
         for i in [0, 1, 16, 20] {
             want[i] = 2;
         }

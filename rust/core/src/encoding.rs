@@ -9,7 +9,9 @@
 //! An agent's observation puts its own pose block first and the others
 //! after in index order; the state keeps robot 0 first.
 
+use std::cell::RefCell;
 use std::f64::consts::PI;
+use std::ops::Range;
 
 use crate::bits::GridBits;
 use crate::model::HEATMAP;
@@ -53,161 +55,222 @@ pub fn components(world: &World) -> &[Component] {
 
 /// [`components`] of any bitmap over `map`.
 pub fn components_of(map: &crate::map::Map, bits: &GridBits) -> Vec<Component> {
-    let res = map.resolution();
-    let min_cells = MIN_COMPONENT_AREA / (res * res);
-    let runs = row_runs(bits);
-    // Union-find over runs; runs are in row-major order.
-    let mut parent: Vec<u32> = (0..runs.len() as u32).collect();
-    fn root(parent: &mut [u32], mut i: u32) -> u32 {
-        while parent[i as usize] != i {
-            parent[i as usize] = parent[parent[i as usize] as usize];
-            i = parent[i as usize];
-        }
-        i
-    }
+    SCRATCH.with_borrow_mut(|(runs, sums)| label(map, bits, runs, sums))
+}
+
+thread_local! {
+    /// Runs and sums of [`label`], kept to save their allocation and
+    /// growth: components are labelled on most steps.
+    static SCRATCH: RefCell<(Vec<Run>, Vec<Sums>)> = const { RefCell::new((Vec::new(), Vec::new())) };
+}
+
+fn label(
+    map: &crate::map::Map,
+    bits: &GridBits,
+    runs: &mut Vec<Run>,
+    sums: &mut Vec<Sums>,
+) -> Vec<Component> {
+    runs.clear();
+    sums.clear();
+    // The runs of the row before.
     let mut below = 0..0;
-    let mut start = 0;
-    while start < runs.len() {
-        let row = runs[start].0;
-        let end = start + runs[start..].iter().take_while(|r| r.0 == row).count();
-        if below.end > below.start && runs[below.start].0 + 1 == row {
-            let mut j = below.start;
-            for i in start..end {
-                let (_, a, b) = runs[i];
-                while j < below.end && runs[j].2 < a {
-                    j += 1;
-                }
-                let mut k = j;
-                while k < below.end && runs[k].1 <= b {
-                    let (ri, rk) = (root(&mut parent, i as u32), root(&mut parent, k as u32));
-                    // The earlier run stays the root, so a root is its
-                    // component's first run.
-                    let (lo, hi) = (ri.min(rk), ri.max(rk));
-                    parent[hi as usize] = lo;
-                    k += 1;
-                }
+    for (r, row) in bits.words().chunks_exact(bits.words_per_row()).enumerate() {
+        if row.iter().all(|&w| w == 0) {
+            below = 0..0;
+            continue;
+        }
+        let start = runs.len();
+        row_runs(row, r as u32, runs);
+        join(runs, below, start);
+        below = start..runs.len();
+    }
+    // Union-find over runs, which are in row-major order: a root is its
+    // component's first run and every parent comes before its child, so
+    // one pass in run order finds each run's component, the runs before
+    // it already holding their components' indices in `parent`.
+    let res = map.resolution();
+    for i in 0..runs.len() {
+        let p = runs[i].parent as usize;
+        let id = if p == i {
+            sums.push(Sums::new(&runs[i]));
+            sums.len() - 1
+        } else {
+            runs[p].parent as usize
+        };
+        runs[i].parent = id as u32;
+        sums[id].add(&runs[i], res);
+    }
+    let min_cells = MIN_COMPONENT_AREA / (res * res);
+    let mut found: Vec<Component> = sums
+        .iter()
+        .filter(|s| s.cells as f64 > min_cells)
+        .map(|s| s.component(map))
+        .collect();
+    // Components are in row-major order of first cells; a stable sort
+    // keeps that order among equal sizes.
+    found.sort_by_key(|c| std::cmp::Reverse(c.cells));
+    found
+}
+
+/// Consecutive set bits of one row: columns `a..=b` of row `row`, with
+/// the run's union-find parent.
+#[derive(Clone, Copy, Debug)]
+struct Run {
+    row: u32,
+    a: u32,
+    b: u32,
+    parent: u32,
+}
+
+/// Appends the runs of one bitmap row, left to right, each its own root.
+fn row_runs(row: &[u64], r: u32, runs: &mut Vec<Run>) {
+    let mut push = |a: u32, b: u32| {
+        let parent = runs.len() as u32;
+        runs.push(Run {
+            row: r,
+            a,
+            b,
+            parent,
+        });
+    };
+    // Start of a run that reached the end of the previous word.
+    let mut open: Option<u32> = None;
+    for (w, &word) in row.iter().enumerate() {
+        let at = 64 * w as u32;
+        if word & 1 == 0 {
+            if let Some(a) = open.take() {
+                push(a, at - 1);
             }
         }
-        below = start..end;
-        start = end;
+        let mut x = word;
+        while x != 0 {
+            // Adding the lowest set bit carries through the lowest run.
+            let t = x.wrapping_add(x & x.wrapping_neg());
+            let run = x & !t;
+            x &= t;
+            let a = open.take().unwrap_or(at + run.trailing_zeros());
+            if run >> 63 == 1 {
+                open = Some(a);
+            } else {
+                push(a, at + 63 - run.leading_zeros());
+            }
+        }
     }
-    #[derive(Clone, Copy)]
-    struct Sums {
-        n: f64,
-        sx: f64,
-        sy: f64,
-        sxx: f64,
-        syy: f64,
-        sxy: f64,
-        bbox: (usize, usize, usize, usize),
+    // Bits past the last column are zero, so a run still open ends there.
+    if let Some(a) = open {
+        push(a, 64 * row.len() as u32 - 1);
     }
-    let mut sums: Vec<Option<Sums>> = vec![None; runs.len()];
-    for (i, &(r, a, b)) in runs.iter().enumerate() {
-        let g = root(&mut parent, i as u32) as usize;
-        let (af, bf) = (a as f64, b as f64);
+}
+
+/// Joins each run from `start` on (one row) with the runs of `below`
+/// (the row before) that share a column with it.
+fn join(runs: &mut [Run], below: Range<usize>, start: usize) {
+    let mut j = below.start;
+    for i in start..runs.len() {
+        let Run { a, b, .. } = runs[i];
+        while j < below.end && runs[j].b < a {
+            j += 1;
+        }
+        // The last run joined may reach under the next run too, so `j`
+        // stays on it.
+        let mut k = j;
+        while k < below.end && runs[k].a <= b {
+            let (ri, rk) = (root(runs, i as u32), root(runs, k as u32));
+            // The earlier run stays the root, so a root is its
+            // component's first run.
+            runs[ri.max(rk) as usize].parent = ri.min(rk);
+            k += 1;
+        }
+    }
+}
+
+fn root(runs: &mut [Run], mut i: u32) -> u32 {
+    while runs[i as usize].parent != i {
+        runs[i as usize].parent = runs[runs[i as usize].parent as usize].parent;
+        i = runs[i as usize].parent;
+    }
+    i
+}
+
+/// Cell count, moment sums (world metres from the map origin) and
+/// bounding box (row0, col0, row1, col1) of one component, added to run
+/// by run in row-major order.
+struct Sums {
+    cells: u32,
+    sx: f64,
+    sy: f64,
+    sxx: f64,
+    syy: f64,
+    sxy: f64,
+    bbox: [u32; 4],
+}
+
+impl Sums {
+    fn new(first: &Run) -> Sums {
+        Sums {
+            cells: 0,
+            sx: 0.0,
+            sy: 0.0,
+            sxx: 0.0,
+            syy: 0.0,
+            sxy: 0.0,
+            bbox: [first.row, first.a, first.row, first.b],
+        }
+    }
+
+    /// Adds a run's cells, its column sums in closed form.
+    fn add(&mut self, run: &Run, res: f64) {
+        let (af, bf) = (run.a as f64, run.b as f64);
         let len = bf - af + 1.0;
         let sum_c = len * (af + bf) / 2.0;
         let sum_c2 =
             (bf * (bf + 1.0) * (2.0 * bf + 1.0) - (af - 1.0) * af * (2.0 * af - 1.0)) / 6.0;
         let sx = res * (sum_c + 0.5 * len);
         let sxx = res * res * (sum_c2 + sum_c + 0.25 * len);
-        let y = (r as f64 + 0.5) * res;
-        let s = sums[g].get_or_insert(Sums {
-            n: 0.0,
-            sx: 0.0,
-            sy: 0.0,
-            sxx: 0.0,
-            syy: 0.0,
-            sxy: 0.0,
-            bbox: (r, a, r, b),
-        });
-        s.n += len;
-        s.sx += sx;
-        s.sy += len * y;
-        s.sxx += sxx;
-        s.syy += len * y * y;
-        s.sxy += y * sx;
-        s.bbox = (
-            s.bbox.0.min(r),
-            s.bbox.1.min(a),
-            s.bbox.2.max(r),
-            s.bbox.3.max(b),
-        );
+        let y = (run.row as f64 + 0.5) * res;
+        self.cells += run.b - run.a + 1;
+        self.sx += sx;
+        self.sy += len * y;
+        self.sxx += sxx;
+        self.syy += len * y * y;
+        self.sxy += y * sx;
+        // Rows only grow: the first run has the first row, this one the last.
+        self.bbox[1] = self.bbox[1].min(run.a);
+        self.bbox[2] = run.row;
+        self.bbox[3] = self.bbox[3].max(run.b);
     }
-    let mut found: Vec<Component> = sums
-        .into_iter()
-        .flatten()
-        .filter(|s| s.n > min_cells)
-        .map(|s| {
-            let (mx, my) = (s.sx / s.n, s.sy / s.n);
-            let (vxx, vyy, vxy) = (
-                s.sxx / s.n - mx * mx,
-                s.syy / s.n - my * my,
-                s.sxy / s.n - mx * my,
-            );
-            // Major axis of the 2x2 covariance, in closed form.
-            let angle = (0.5 * (2.0 * vxy).atan2(vxx - vyy)).rem_euclid(PI);
-            Component {
-                cells: s.n as u32,
-                cx: map.origin()[0] + mx,
-                cy: map.origin()[1] + my,
-                angle: if angle >= PI { 0.0 } else { angle },
-                bbox: s.bbox,
-            }
-        })
-        .collect();
-    // Roots are first runs, so the list is in row-major order of first
-    // cells; a stable sort keeps that order among equal sizes.
-    found.sort_by_key(|c| std::cmp::Reverse(c.cells));
-    found
-}
 
-/// Runs of consecutive set bits per row: (row, first col, last col).
-fn row_runs(bits: &GridBits) -> Vec<(usize, usize, usize)> {
-    let mut runs = Vec::new();
-    for r in 0..bits.rows() {
-        let row = bits.row(r);
-        let mut open: Option<usize> = None;
-        for (w, &x) in row.iter().enumerate() {
-            let mut at = 0u32;
-            while at < 64 {
-                let shifted = x >> at;
-                if open.is_none() {
-                    if shifted == 0 {
-                        break;
-                    }
-                    at += shifted.trailing_zeros();
-                    open = Some(w * 64 + at as usize);
-                } else {
-                    let ones = (!shifted).trailing_zeros().min(64 - at);
-                    at += ones;
-                    if at < 64 {
-                        runs.push((
-                            r,
-                            open.take().expect("a run is open"),
-                            w * 64 + at as usize - 1,
-                        ));
-                    }
-                }
-            }
-        }
-        if let Some(a) = open {
-            runs.push((r, a, bits.cols() - 1));
+    fn component(&self, map: &crate::map::Map) -> Component {
+        let n = self.cells as f64;
+        let (mx, my) = (self.sx / n, self.sy / n);
+        let (vxx, vyy, vxy) = (
+            self.sxx / n - mx * mx,
+            self.syy / n - my * my,
+            self.sxy / n - mx * my,
+        );
+        // Major axis of the 2x2 covariance, in closed form. Half the
+        // atan2 lies in [-pi/2, pi/2], where its rem_euclid(pi) is itself
+        // or itself plus pi.
+        let half = 0.5 * (2.0 * vxy).atan2(vxx - vyy);
+        let angle = if half < 0.0 { half + PI } else { half };
+        Component {
+            cells: self.cells,
+            cx: map.origin()[0] + mx,
+            cy: map.origin()[1] + my,
+            angle: if angle >= PI { 0.0 } else { angle },
+            bbox: self.bbox.map(|v| v as usize).into(),
         }
     }
-    runs
 }
 
 /// The parts every agent's observation shares.
-struct Shared {
-    heat: [f32; HEAT_LEN],
+struct Shared<'a> {
+    heat: &'a [f32],
     comps: [f32; MAX_COMPONENTS * COMPONENT_LEN],
 }
 
-fn shared(world: &World) -> Shared {
-    let cov = world.coverage();
-    let mut heat = [0f32; HEAT_LEN];
-    heat.copy_from_slice(cov.heatmap());
+fn shared(world: &World) -> Shared<'_> {
+    let heat = world.coverage().heatmap();
     let map = &world.model().map;
     let (ox, oy) = (map.origin()[0], map.origin()[1]);
     let mut comps = [0f32; MAX_COMPONENTS * COMPONENT_LEN];
@@ -250,7 +313,7 @@ pub fn state(world: &World, out: &mut [f32]) {
 
 fn write(world: &World, sh: &Shared, ego: usize, out: &mut [f32]) {
     let n = world.n_robots();
-    out[..HEAT_LEN].copy_from_slice(&sh.heat);
+    out[..HEAT_LEN].copy_from_slice(sh.heat);
     let order = (ego < n)
         .then_some(ego)
         .into_iter()
@@ -303,6 +366,35 @@ mod tests {
         }
         out.sort_by(|a, b| b.0.cmp(&a.0));
         out
+    }
+
+    #[test]
+    fn row_runs_cross_words_and_reach_the_last_column() {
+        let check = |row: &[u64], want: &[(u32, u32)]| {
+            // One run of an earlier row already there.
+            let first = Run {
+                row: 0,
+                a: 0,
+                b: 0,
+                parent: 0,
+            };
+            let mut runs = vec![first];
+            row_runs(row, 3, &mut runs);
+            let got: Vec<_> = runs[1..].iter().map(|r| (r.a, r.b)).collect();
+            assert_eq!(got, want, "{row:x?}");
+            for (i, r) in runs.iter().enumerate().skip(1) {
+                assert_eq!((r.row, r.parent as usize), (3, i));
+            }
+        };
+        let top = 1u64 << 63;
+        check(&[u64::MAX, u64::MAX], &[(0, 127)]);
+        check(&[u64::MAX, 0], &[(0, 63)]);
+        check(&[top, 1], &[(63, 64)]);
+        check(&[0, 1], &[(64, 64)]);
+        check(
+            &[top | 0b101, top | 0b10],
+            &[(0, 0), (2, 2), (63, 63), (65, 65), (127, 127)],
+        );
     }
 
     #[test]

@@ -180,9 +180,10 @@ impl MapModel {
         self.centre_clearance[r * self.map.cols() + c] as f64
     }
 
-    /// The sub-cell holding (x, y): its clearance and centre.
+    /// The sub-cell holding (x, y): its clearance and the squared distance
+    /// from (x, y) to its centre.
     #[inline]
-    fn sub_cell(&self, x: f64, y: f64) -> Option<(f64, f64, f64)> {
+    fn sub_cell(&self, x: f64, y: f64) -> Option<(f64, f64)> {
         let m = &self.map;
         let step = m.resolution() / SUB as f64;
         // SUB is a power of two: scaling by it is exact, so this is
@@ -192,16 +193,19 @@ impl MapModel {
             m.in_cells(y - m.origin()[1]) * SUB as f64,
         );
         let (cols, rows) = (m.cols() * SUB, m.rows() * SUB);
-        // Truncation is floor for the non-negative values that pass (NaN fails).
-        if !(fc >= 0.0 && fr >= 0.0 && (fc as usize) < cols && (fr as usize) < rows) {
+        // Truncation is floor for the non-negative values that pass (NaN
+        // fails); casting through u32 is cheaper than to usize and, as the
+        // sub-grid is far narrower than 2^32, rejects the same values.
+        let (c, r) = (fc as u32 as usize, fr as u32 as usize);
+        if !(fc >= 0.0 && fr >= 0.0 && c < cols && r < rows) {
             return None;
         }
-        let (c, r) = (fc as usize, fr as usize);
         let centre = (
             m.origin()[0] + (c as f64 + 0.5) * step,
             m.origin()[1] + (r as f64 + 0.5) * step,
         );
-        Some((self.clearance[r * cols + c] as f64, centre.0, centre.1))
+        let d2 = (x - centre.0).powi(2) + (y - centre.1).powi(2);
+        Some((self.clearance[r * cols + c] as f64, d2))
     }
 
     /// A cell a robot can stand in with room to turn and move on: its
@@ -215,7 +219,7 @@ impl MapModel {
     /// or map edge (negative off the map).
     pub fn point_clearance(&self, x: f64, y: f64) -> f64 {
         match self.sub_cell(x, y) {
-            Some((clear, cx, cy)) => clear - ((x - cx).powi(2) + (y - cy).powi(2)).sqrt(),
+            Some((clear, d2)) => clear - d2.sqrt(),
             None => -1.0,
         }
     }
@@ -223,13 +227,18 @@ impl MapModel {
     /// True when the robot disc at (x, y) overlaps the map edge or a
     /// blocked cell (touching is allowed).
     pub fn collides(&self, x: f64, y: f64) -> bool {
-        let Some((clear, cx, cy)) = self.sub_cell(x, y) else {
-            return true;
-        };
+        match self.sub_cell(x, y) {
+            Some(sub) => self.collides_in(sub, x, y),
+            None => true,
+        }
+    }
+
+    /// [`MapModel::collides`] for a point on the map, given its sub-cell's
+    /// clearance and squared distance to that sub-cell's centre.
+    fn collides_in(&self, (clear, d2): (f64, f64), x: f64, y: f64) -> bool {
         // The sub-cell centre's clearance, give or take the point's distance
         // to that centre, bounds the point's from both sides, which settles
         // most points without the exact test (1e-6 covers the f32 rounding).
-        let d2 = (x - cx).powi(2) + (y - cy).powi(2);
         let slack = clear - self.radius - 1e-6;
         if slack > 0.0 && d2 <= slack * slack {
             return false;
@@ -248,10 +257,14 @@ impl MapModel {
         let mut i = 0;
         while i < path.len() {
             let p = &path[i];
-            let room = self.point_clearance(p.x, p.y) - self.radius - 1e-6;
+            // Off the map collides.
+            let Some(sub) = self.sub_cell(p.x, p.y) else {
+                return false;
+            };
+            let room = sub.0 - sub.1.sqrt() - self.radius - 1e-6;
             i += 1;
             if room <= 0.0 {
-                if self.collides(p.x, p.y) {
+                if self.collides_in(sub, p.x, p.y) {
                     return false;
                 }
                 // Turning in place repeats a position: it is clear again.

@@ -59,7 +59,9 @@ pub fn wrap_pi(a: f64) -> f64 {
 #[inline]
 pub fn heading_bin(theta: f64) -> usize {
     let t = rem_turn(theta) / (2.0 * PI);
-    ((t * HEADING_BINS as f64) as usize).min(HEADING_BINS - 1)
+    // t lies in [0, 1] (or is NaN, which casts to 0): the cast through u32
+    // gives the same floor as one to usize, in fewer instructions.
+    ((t * HEADING_BINS as f64) as u32 as usize).min(HEADING_BINS - 1)
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -91,6 +93,9 @@ pub struct Geometry {
     /// Per heading bin: offsets within the field of view of the bin's
     /// centre heading, as a window (side rows x words).
     bin_masks: Vec<u64>,
+    /// Per heading bin: the window rows [first, last) holding offsets
+    /// outside that field of view (the rest of the window is all in view).
+    blind_rows: Vec<(usize, usize)>,
     /// `prefix[k]`: how many offsets lie below the k-th of `PREFIX_BINS`
     /// equal angle steps from -pi; `prefix_masks[k]` those offsets as a
     /// window. A wedge is then two masks and two short partial runs.
@@ -99,6 +104,35 @@ pub struct Geometry {
 }
 
 const PREFIX_BINS: usize = 256;
+
+/// A blind wedge: the offsets of the whole prefix steps inside it are the
+/// XOR of prefix masks `masks` (and, for a wedge across pi, of the mask
+/// of all offsets); the offset runs `partial` at its ends lie in steps it
+/// only partly covers.
+struct Wedge {
+    wraps: bool,
+    masks: (usize, usize),
+    partial: [(usize, usize); 2],
+}
+
+/// The prefix step holding angle `a`, give or take one for rounding,
+/// clamped to the table (NaN gives 0).
+fn step_of(a: f64) -> usize {
+    (((a + PI) * (PREFIX_BINS as f64 / (2.0 * PI))) as u32 as usize).min(PREFIX_BINS)
+}
+
+/// `slice.partition_point(pred)`, walked to from `guess`: from a close
+/// guess a few steps replace a binary search.
+fn partition_near<T>(slice: &[T], guess: usize, pred: impl Fn(&T) -> bool) -> usize {
+    let mut i = guess.min(slice.len());
+    while i > 0 && !pred(&slice[i - 1]) {
+        i -= 1;
+    }
+    while i < slice.len() && pred(&slice[i]) {
+        i += 1;
+    }
+    i
+}
 
 /// Cells that the segment from the centre of cell (0, 0) to the centre of
 /// cell (dr, dc) enters, without its two end cells, in walking order.
@@ -195,6 +229,7 @@ impl Geometry {
             line_start,
             line_cells,
             bin_masks: vec![0; HEADING_BINS * side * words],
+            blind_rows: vec![(0, 0); HEADING_BINS],
             prefix_masks: vec![0; (PREFIX_BINS + 1) * side * words],
             prefix,
         };
@@ -211,12 +246,17 @@ impl Geometry {
             let heading = (b as f64 + 0.5) * 2.0 * PI / HEADING_BINS as f64;
             let mut mask = vec![0u64; side * words];
             geo.set_bit(&mut mask, 0, 0);
+            let (mut first, mut last) = (side, 0);
             for o in &geo.offsets {
                 if wrap_pi(o.angle - heading).abs() <= half_fov {
                     geo.set_bit(&mut mask, o.dr, o.dc);
+                } else {
+                    let row = (o.dr as isize + radius as isize) as usize;
+                    (first, last) = (first.min(row), last.max(row + 1));
                 }
             }
             geo.bin_masks[b * side * words..(b + 1) * side * words].copy_from_slice(&mask);
+            geo.blind_rows[b] = (first, last.max(first));
         }
         geo
     }
@@ -242,54 +282,89 @@ impl Geometry {
         &self.line_cells[self.line_start[j] as usize..self.line_start[j + 1] as usize]
     }
 
-    /// Clears from `window` the offsets outside every field of view whose
-    /// heading lies in [lo, hi] (radians, hi >= lo): the blind wedge is
-    /// the open interval (hi + h, lo - h + 2 pi).
-    pub fn clear_blind(&self, window: &mut [u64], lo: f64, hi: f64) {
-        let blind = 2.0 * PI - 2.0 * self.half_fov - (hi - lo);
-        if blind <= 0.0 {
+    /// Writes into `out` the offsets of `window` inside some field of view
+    /// whose heading lies in [lo, hi] (radians, hi >= lo): `window` less
+    /// the blind wedge, the open interval (hi + h, lo - h + 2 pi), in one
+    /// pass over the window.
+    pub fn clear_blind(&self, window: &[u64], lo: f64, hi: f64, out: &mut [u64]) {
+        let Some(wedge) = self.wedge(lo, hi) else {
+            out.copy_from_slice(window);
             return;
-        }
-        let start = wrap_pi(hi + self.half_fov);
-        let end = start + blind;
-        if end > PI {
-            self.clear_run(window, start, PI + 1.0);
-            self.clear_run(window, -PI - 1.0, end - 2.0 * PI);
+        };
+        let (a, b) = (
+            self.prefix_mask(wedge.masks.0),
+            self.prefix_mask(wedge.masks.1),
+        );
+        let rows = out.iter_mut().zip(window).zip(a.iter().zip(b));
+        if wedge.wraps {
+            let all = self.prefix_mask(PREFIX_BINS);
+            for (((o, w), (a, b)), all) in rows.zip(all) {
+                *o = w & !(a ^ b ^ all);
+            }
         } else {
-            self.clear_run(window, start, end);
+            for ((o, w), (a, b)) in rows {
+                *o = w & !(a ^ b);
+            }
+        }
+        for &(i0, i1) in &wedge.partial {
+            for o in &self.offsets[i0..i1] {
+                out[o.word as usize] &= !(1u64 << o.bit);
+            }
         }
     }
 
-    /// Clears the offsets with angle in the open interval (lo, hi).
-    fn clear_run(&self, window: &mut [u64], lo: f64, hi: f64) {
-        let i0 = self.offsets.partition_point(|o| o.angle <= lo);
-        let i1 = self.offsets.partition_point(|o| o.angle < hi);
+    /// The blind wedge of headings [lo, hi] (see `clear_blind`), or None
+    /// when it holds no offset.
+    fn wedge(&self, lo: f64, hi: f64) -> Option<Wedge> {
+        let blind = 2.0 * PI - 2.0 * self.half_fov - (hi - lo);
+        if blind <= 0.0 {
+            return None;
+        }
+        let start = wrap_pi(hi + self.half_fov);
+        let end = start + blind;
+        let offsets = &self.offsets;
+        // The offsets with angle in (start, end), found near the prefix step
+        // each angle falls in; a wedge past pi is the run from start up and
+        // the run from -pi to end - 2 pi.
+        let wraps = end > PI;
+        let hi_angle = if wraps { end - 2.0 * PI } else { end };
+        let i0 = partition_near(offsets, self.prefix[step_of(start)], |o| o.angle <= start);
+        let i1 = partition_near(offsets, self.prefix[step_of(hi_angle)], |o| {
+            o.angle < hi_angle
+        });
+        // Whole prefix steps: k0 is the first step boundary at or after i0,
+        // k1 the last at or before i1.
+        let k0 = partition_near(&self.prefix, step_of(start), |&p| p < i0);
+        let k1 = partition_near(&self.prefix, step_of(hi_angle) + 1, |&p| p <= i1) - 1;
+        if wraps {
+            // Steps [k0, all) and [0, k1), disjoint: their masks XOR.
+            return Some(Wedge {
+                wraps,
+                masks: (k0, k1),
+                partial: [(i0, self.prefix[k0]), (self.prefix[k1], i1)],
+            });
+        }
         if i1 <= i0 {
-            return;
+            return None;
         }
-        // Whole prefix steps inside [i0, i1): k0 is the first step boundary
-        // at or after i0, k1 the last at or before i1.
-        let k0 = self.prefix.partition_point(|&p| p < i0);
-        let k1 = self.prefix.partition_point(|&p| p <= i1) - 1;
-        let clear_one = |window: &mut [u64], run: &[Offset]| {
-            for o in run {
-                window[o.word as usize] &= !(1u64 << o.bit);
+        Some(if k0 >= k1 {
+            Wedge {
+                wraps,
+                masks: (0, 0),
+                partial: [(i0, i1), (0, 0)],
             }
-        };
-        if k0 >= k1 {
-            clear_one(window, &self.offsets[i0..i1]);
-            return;
-        }
+        } else {
+            Wedge {
+                wraps,
+                masks: (k1, k0),
+                partial: [(i0, self.prefix[k0]), (self.prefix[k1], i1)],
+            }
+        })
+    }
+
+    fn prefix_mask(&self, k: usize) -> &[u64] {
         let n = self.window_len();
-        let (upper, lower) = (
-            &self.prefix_masks[k1 * n..][..n],
-            &self.prefix_masks[k0 * n..][..n],
-        );
-        for ((w, u), l) in window.iter_mut().zip(upper).zip(lower) {
-            *w &= !(u & !l);
-        }
-        clear_one(window, &self.offsets[i0..self.prefix[k0]]);
-        clear_one(window, &self.offsets[self.prefix[k1]..i1]);
+        &self.prefix_masks[k * n..][..n]
     }
 
     fn bin_mask(&self, bin: usize) -> &[u64] {
@@ -392,9 +467,112 @@ pub fn or_window(geo: &Geometry, window: &[u64], r: usize, c: usize, out: &mut G
     }
 }
 
+/// The cells of a bitmap inside one cell's line-of-sight window, gathered
+/// once so that the views of several headings from that cell (candidates
+/// turning in place end in one cell) each take a short count.
+// Built on the stack once per cell and never moved: boxing the packed
+// rows would only add an allocation.
+#[allow(clippy::large_enum_variant)]
+pub enum InSight<'a> {
+    /// One word per row on both sides, the common case of maps up to 64
+    /// cells wide with windows up to 63 cells: the cells, row-aligned with
+    /// the window (rows off the map stay empty), and their number.
+    Packed {
+        rows: [u64; 64],
+        first: usize,
+        last: usize,
+        total: u32,
+    },
+    /// Otherwise every count walks the window and the bitmap.
+    Wide {
+        window: &'a [u64],
+        r: usize,
+        c: usize,
+        weights: &'a GridBits,
+    },
+}
+
+impl<'a> InSight<'a> {
+    /// The cells of `weights` inside `window` (centred on (r, c)).
+    pub fn new(
+        geo: &Geometry,
+        window: &'a [u64],
+        r: usize,
+        c: usize,
+        weights: &'a GridBits,
+    ) -> InSight<'a> {
+        if geo.words != 1 || weights.words_per_row() != 1 {
+            return InSight::Wide {
+                window,
+                r,
+                c,
+                weights,
+            };
+        }
+        let rad = geo.radius as isize;
+        let col0 = c as isize - rad;
+        // Only the window rows that lie on the map.
+        let first = (rad - r as isize).max(0) as usize;
+        let last = (weights.rows() as isize - r as isize + rad).min(geo.side as isize) as usize;
+        let on_map = &weights.words()[(r as isize - rad + first as isize) as usize..];
+        let mut rows = [0u64; 64];
+        let mut total = 0;
+        for ((out, w), g) in rows[first..last]
+            .iter_mut()
+            .zip(&window[first..last])
+            .zip(on_map)
+        {
+            let aligned = if col0 >= 0 { g >> col0 } else { g << -col0 };
+            *out = w & aligned;
+            total += out.count_ones();
+        }
+        InSight::Packed {
+            rows,
+            first,
+            last,
+            total,
+        }
+    }
+
+    /// How many of the cells lie in the field of view of heading bin `bin`.
+    pub fn count(&self, geo: &Geometry, bin: usize) -> u32 {
+        match self {
+            // All but those in the bin's blind rows that its mask leaves out.
+            InSight::Packed {
+                rows,
+                first,
+                last,
+                total,
+            } => {
+                if *total == 0 {
+                    return 0;
+                }
+                let (lo, hi) = geo.blind_rows[bin];
+                let (lo, hi) = (lo.max(*first), hi.min(*last));
+                if lo >= hi {
+                    return *total;
+                }
+                let mask = &geo.bin_mask(bin)[lo..hi];
+                let blind: u32 = rows[lo..hi]
+                    .iter()
+                    .zip(mask)
+                    .map(|(v, m)| (v & !m).count_ones())
+                    .sum();
+                total - blind
+            }
+            &InSight::Wide {
+                window,
+                r,
+                c,
+                weights,
+            } => count_in_view(geo, window, bin, r, c, weights),
+        }
+    }
+}
+
 /// Number of cells of `weights` inside `window` (centred on (r, c)) and
 /// inside the field-of-view mask of heading bin `bin`.
-pub fn count_in_view(
+fn count_in_view(
     geo: &Geometry,
     window: &[u64],
     bin: usize,
@@ -410,16 +588,6 @@ pub fn count_in_view(
     let last = (weights.rows() as isize - r as isize + rad).min(geo.side as isize) as usize;
     let ww = geo.words;
     let mut n = 0;
-    if ww == 1 && weights.words_per_row() == 1 {
-        // One word per row on both sides: the common case of maps up to
-        // 64 cells wide with windows up to 63 cells.
-        let rows = &weights.words()[(r as isize - rad + first as isize) as usize..];
-        for ((w, m), g) in window[first..last].iter().zip(&mask[first..last]).zip(rows) {
-            let aligned = if col0 >= 0 { g >> col0 } else { g << -col0 };
-            n += (w & m & aligned).count_ones();
-        }
-        return n;
-    }
     for i in first..last {
         let row = weights.row((r as isize - rad + i as isize) as usize);
         for w in 0..ww {
@@ -448,15 +616,36 @@ pub fn any_in_window(geo: &Geometry, window: &[u64], r: usize, c: usize, bits: &
 /// Calls `f(r, c)` for every cell whose area the disc of `radius` at
 /// (x, y) overlaps (distance from the centre to the cell below `radius`).
 pub fn footprint_cells(map: &Map, x: f64, y: f64, radius: f64, mut f: impl FnMut(usize, usize)) {
+    footprint_rows(map, x, y, radius, |r, c0, c1| {
+        for c in c0..=c1 {
+            f(r, c)
+        }
+    });
+}
+
+/// The cells of [`footprint_cells`], in the same order, a row at a time:
+/// calls `f(r, c0, c1)` for every row the disc overlaps, with the columns
+/// c0..=c1 it overlaps there. A cell's distance to the centre falls and
+/// then rises along a row, so those columns are one run.
+pub fn footprint_rows(
+    map: &Map,
+    x: f64,
+    y: f64,
+    radius: f64,
+    mut f: impl FnMut(usize, usize, usize),
+) {
     let (ox, oy, res) = (map.origin()[0], map.origin()[1], map.resolution());
     // Cell span of the disc's bounding box, clipped to the map; truncation
-    // is floor once the lower ends are clipped at zero.
+    // is floor once the lower ends are clipped at zero. Casts through u32
+    // (maps are far narrower than 2^32 cells) are cheaper than to usize
+    // and, saturating, clip the same.
     let span = |lo: f64, hi: f64, n: usize| -> Option<(usize, usize)> {
         let (a, b) = (map.in_cells(lo), map.in_cells(hi));
-        if b < 0.0 || a >= n as f64 || a.is_nan() || b.is_nan() {
+        // NaN fails both tests.
+        if !(b >= 0.0 && a < n as f64) {
             return None;
         }
-        Some((a.max(0.0) as usize, (b as usize).min(n - 1)))
+        Some((a.max(0.0) as u32 as usize, (b as u32 as usize).min(n - 1)))
     };
     let Some((c0, c1)) = span(x - radius - ox, x + radius - ox, map.cols()) else {
         return;
@@ -465,15 +654,20 @@ pub fn footprint_cells(map: &Map, x: f64, y: f64, radius: f64, mut f: impl FnMut
         return;
     };
     let r2 = radius * radius;
-    for r in r0..=r1 {
+    for r in r0..r1 + 1 {
         let cy0 = oy + r as f64 * res;
         let dy = (cy0 - y).max(0.0).max(y - (cy0 + res));
-        for c in c0..=c1 {
+        let (mut first, mut last) = (usize::MAX, 0);
+        for c in c0..c1 + 1 {
             let cx0 = ox + c as f64 * res;
             let dx = (cx0 - x).max(0.0).max(x - (cx0 + res));
             if dx * dx + dy * dy < r2 {
-                f(r, c);
+                first = first.min(c);
+                last = c;
             }
+        }
+        if first <= last {
+            f(r, first, last);
         }
     }
 }
@@ -579,8 +773,8 @@ mod tests {
         hi: f64,
     ) -> Vec<(usize, usize)> {
         let vis = Visibility::build(map, geo);
-        let mut w = vis.window(map.cols(), r, c).unwrap().to_vec();
-        geo.clear_blind(&mut w, lo, hi);
+        let mut w = vec![0; geo.window_len()];
+        geo.clear_blind(vis.window(map.cols(), r, c).unwrap(), lo, hi, &mut w);
         let mut out = GridBits::new(map.rows(), map.cols());
         or_window(geo, &w, r, c, &mut out);
         let mut v = vec![];
@@ -640,5 +834,167 @@ mod tests {
         cells.clear();
         footprint_cells(&map, 1.5, 1.5, 0.25, |r, c| cells.push((r, c)));
         assert_eq!(cells, vec![(1, 1)]);
+    }
+
+    #[test]
+    fn partition_near_is_partition_point() {
+        let mut rng = crate::rng::Rng::new(3);
+        for _ in 0..200 {
+            let mut v: Vec<u32> = (0..rng.below(40)).map(|_| rng.below(30) as u32).collect();
+            v.sort();
+            for _ in 0..10 {
+                let (t, guess) = (rng.below(32) as u32, rng.below(v.len() + 3));
+                assert_eq!(
+                    partition_near(&v, guess, |&x| x < t),
+                    v.partition_point(|&x| x < t)
+                );
+            }
+        }
+    }
+
+    /// Every cell of the window: the disc and the centre.
+    fn full_window(geo: &Geometry) -> Vec<u64> {
+        let mut w = vec![0; geo.window_len()];
+        geo.set_bit(&mut w, 0, 0);
+        for o in &geo.offsets {
+            geo.set_bit(&mut w, o.dr, o.dc);
+        }
+        w
+    }
+
+    #[test]
+    fn clear_blind_removes_exactly_the_open_wedge() {
+        let mut rng = crate::rng::Rng::new(7);
+        for (range, fov) in [
+            (10.0, 270.0),
+            (20.0, 270.0),
+            (4.2, 120.0),
+            (40.0, 200.0),
+            (3.0, 360.0),
+        ] {
+            let geo = Geometry::new(range, fov);
+            let full = full_window(&geo);
+            let mut out = vec![0; geo.window_len()];
+            for k in 0..400 {
+                // Random sweeps, some landing on offset angles and on pi.
+                let lo = match k % 4 {
+                    0 => geo.offsets[rng.below(geo.offsets.len())].angle - geo.half_fov,
+                    1 => PI - geo.half_fov,
+                    _ => rng.uniform(-PI, PI),
+                };
+                let hi = lo
+                    + if k % 3 == 0 {
+                        0.0
+                    } else {
+                        rng.uniform(0.0, 1.5)
+                    };
+                geo.clear_blind(&full, lo, hi, &mut out);
+                let blind = 2.0 * PI - 2.0 * geo.half_fov - (hi - lo);
+                let start = wrap_pi(hi + geo.half_fov);
+                let end = start + blind;
+                let mut want = full.clone();
+                for o in &geo.offsets {
+                    let hidden = blind > 0.0
+                        && if end > PI {
+                            o.angle > start || o.angle < end - 2.0 * PI
+                        } else {
+                            o.angle > start && o.angle < end
+                        };
+                    if hidden {
+                        want[o.word as usize] &= !(1u64 << o.bit);
+                    }
+                }
+                assert_eq!(out, want, "range {range}, fov {fov}, [{lo}, {hi}]");
+            }
+        }
+    }
+
+    #[test]
+    fn in_sight_counts_match_a_cell_by_cell_count() {
+        let mut rng = crate::rng::Rng::new(9);
+        // Packed (one word a row both sides) and wide (two-word windows or rows).
+        for (range, rows, cols) in [
+            (10.0, 40, 40),
+            (20.0, 30, 64),
+            (10.0, 40, 100),
+            (40.0, 50, 50),
+        ] {
+            let geo = Geometry::new(range, 270.0);
+            let mut weights = GridBits::new(rows, cols);
+            for r in 0..rows {
+                for c in 0..cols {
+                    if rng.below(3) == 0 {
+                        weights.set(r, c);
+                    }
+                }
+            }
+            for _ in 0..30 {
+                let (r, c) = (rng.below(rows), rng.below(cols));
+                let mut window = vec![0; geo.window_len()];
+                let kept: Vec<(i16, i16)> = std::iter::once((0, 0))
+                    .chain(geo.offsets.iter().map(|o| (o.dr, o.dc)))
+                    .filter(|_| rng.below(4) != 0)
+                    .collect();
+                for &(dr, dc) in &kept {
+                    geo.set_bit(&mut window, dr, dc);
+                }
+                let sight = InSight::new(&geo, &window, r, c, &weights);
+                for bin in 0..HEADING_BINS {
+                    let heading = (bin as f64 + 0.5) * 2.0 * PI / HEADING_BINS as f64;
+                    let want = kept
+                        .iter()
+                        .filter(|&&(dr, dc)| {
+                            let (tr, tc) = (r as isize + dr as isize, c as isize + dc as isize);
+                            let in_view = (dr, dc) == (0, 0)
+                                || wrap_pi((dr as f64).atan2(dc as f64) - heading).abs()
+                                    <= geo.half_fov;
+                            in_view
+                                && (0..rows as isize).contains(&tr)
+                                && (0..cols as isize).contains(&tc)
+                                && weights.get(tr as usize, tc as usize)
+                        })
+                        .count() as u32;
+                    assert_eq!(
+                        sight.count(&geo, bin),
+                        want,
+                        "range {range}, cell ({r}, {c}), bin {bin}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn footprint_rows_match_a_cell_by_cell_test() {
+        let mut rng = crate::rng::Rng::new(13);
+        for (res, origin) in [
+            (0.5, [0.0, 0.0, 0.0]),
+            (0.3, [-1.1, 0.7, 0.0]),
+            (0.05, [2.0, -3.0, 0.0]),
+        ] {
+            let map = Map::new(12, 15, vec![FREE; 180], res, origin).unwrap();
+            let (w, h) = (map.width(), map.height());
+            for _ in 0..300 {
+                let x = origin[0] + rng.uniform(-0.2 * w, 1.2 * w);
+                let y = origin[1] + rng.uniform(-0.2 * h, 1.2 * h);
+                let radius = rng.uniform(0.01, 1.5 * res);
+                let mut got = vec![];
+                footprint_rows(&map, x, y, radius, |r, c0, c1| {
+                    got.extend((c0..=c1).map(|c| (r, c)))
+                });
+                let mut want = vec![];
+                for r in 0..map.rows() {
+                    for c in 0..map.cols() {
+                        let (cx0, cy0) = (origin[0] + c as f64 * res, origin[1] + r as f64 * res);
+                        let dx = (cx0 - x).max(0.0).max(x - (cx0 + res));
+                        let dy = (cy0 - y).max(0.0).max(y - (cy0 + res));
+                        if dx * dx + dy * dy < radius * radius {
+                            want.push((r, c));
+                        }
+                    }
+                }
+                assert_eq!(got, want, "({x}, {y}), radius {radius}, resolution {res}");
+            }
+        }
     }
 }

@@ -20,7 +20,7 @@ use crate::guide::Fields;
 use crate::kinematics::{settle, MotionTable, State};
 use crate::metrics::Metrics;
 use crate::model::MapModel;
-use crate::sensor::{any_in_window, footprint_cells, or_window};
+use crate::sensor::{any_in_window, footprint_cells, footprint_rows, or_window};
 
 /// Largest team a world holds (masks of one u64).
 pub const MAX_ROBOTS: usize = 64;
@@ -500,27 +500,32 @@ impl World {
                 // overlaps the one before (always, unless the field of view
                 // is narrower than a sub-step's turn).
                 let chain = 2.0 * model.geometry.half_fov;
+                let cell_at = |j: usize| map.cell_of(poses[j].x, poses[j].y);
                 let mut i = 0;
+                let mut cell = poses.first().and_then(|p| map.cell_of(p.x, p.y));
                 while i < poses.len() {
-                    let cell = map.cell_of(poses[i].x, poses[i].y);
                     let (mut a, mut b) = (poses[i].theta, poses[i].theta);
                     let mut j = i + 1;
-                    while j < poses.len()
-                        && map.cell_of(poses[j].x, poses[j].y) == cell
-                        && (poses[j].theta - poses[j - 1].theta).abs() <= chain
-                    {
-                        a = a.min(poses[j].theta);
-                        b = b.max(poses[j].theta);
-                        j += 1;
+                    // The cell of pose j, once it ends the chain.
+                    let mut next = None;
+                    while j < poses.len() {
+                        let here = cell_at(j);
+                        if here == cell && (poses[j].theta - poses[j - 1].theta).abs() <= chain {
+                            a = a.min(poses[j].theta);
+                            b = b.max(poses[j].theta);
+                            j += 1;
+                        } else {
+                            next = here;
+                            break;
+                        }
                     }
                     if let Some((r, c)) = cell {
                         if let Some(w) = vis.window(map.cols(), r, c) {
-                            window.copy_from_slice(w);
-                            model.geometry.clear_blind(window, a, b);
+                            model.geometry.clear_blind(w, a, b, window);
                             or_window(&model.geometry, window, r, c, seen);
                         }
                     }
-                    i = j;
+                    (i, cell) = (j, next);
                 }
             }
             _ => {
@@ -544,18 +549,25 @@ impl World {
                 continue;
             }
             last = Some((p.x, p.y));
-            footprint_cells(map, p.x, p.y, self.model.radius, |r, c| {
-                let (w, bit) = self.swept[i].word_of(r, c);
-                match words[..used].iter_mut().find(|e| e.0 == w) {
-                    Some(e) => e.1 |= bit,
-                    None => {
-                        if used == words.len() {
-                            self.shared_sweeps += mark_swept(&mut self.swept, i, &words);
-                            used = 0;
+            footprint_rows(map, p.x, p.y, self.model.radius, |r, c0, c1| {
+                // The run c0..=c1, a word at a time.
+                let mut c = c0;
+                while c <= c1 {
+                    let end = c1.min(c | 63);
+                    let w = self.swept[i].word_of(r, c).0;
+                    let bits = (u64::MAX >> (63 - (end - c))) << (c % 64);
+                    match words[..used].iter_mut().find(|e| e.0 == w) {
+                        Some(e) => e.1 |= bits,
+                        None => {
+                            if used == words.len() {
+                                self.shared_sweeps += mark_swept(&mut self.swept, i, &words);
+                                used = 0;
+                            }
+                            words[used] = (w, bits);
+                            used += 1;
                         }
-                        words[used] = (w, bit);
-                        used += 1;
                     }
+                    c = end + 1;
                 }
             });
         }

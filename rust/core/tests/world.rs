@@ -124,8 +124,11 @@ fn line_of_sight_matches_the_reference_on_a_cluttered_map() {
                     continue;
                 }
                 let heading = rng.uniform(-PI, PI);
-                let mut window = vis.window(map.cols(), r, c).unwrap().to_vec();
-                model.geometry.clear_blind(&mut window, heading, heading);
+                let full = vis.window(map.cols(), r, c).unwrap();
+                let mut window = vec![0; full.len()];
+                model
+                    .geometry
+                    .clear_blind(full, heading, heading, &mut window);
                 let mut fast = GridBits::new(map.rows(), map.cols());
                 or_window(&model.geometry, &window, r, c, &mut fast);
                 let want = reference_view(&map, r, c, heading, range, fov);
@@ -153,8 +156,9 @@ fn heading_sweeps_see_the_union_of_their_views() {
         };
         let lo = rng.uniform(-PI, PI);
         let hi = lo + rng.uniform(0.0, 1.0);
-        let mut window = vis.window(map.cols(), r, c).unwrap().to_vec();
-        model.geometry.clear_blind(&mut window, lo, hi);
+        let full = vis.window(map.cols(), r, c).unwrap();
+        let mut window = vec![0; full.len()];
+        model.geometry.clear_blind(full, lo, hi, &mut window);
         let mut swept = GridBits::new(map.rows(), map.cols());
         or_window(&model.geometry, &window, r, c, &mut swept);
         let mut union = GridBits::new(map.rows(), map.cols());
