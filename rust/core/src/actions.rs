@@ -240,10 +240,22 @@ pub fn sees_nothing(moves: &Moves, scores: &[f32; N_CANDIDATES]) -> bool {
 /// divided by the cost: guidance is a heading, not a harvest, and standing
 /// still would win). None where the robot is off the field.
 pub fn guided_scores(ctx: &Context, moves: &Moves, guide: &Guide) -> Option<[f32; N_CANDIDATES]> {
-    let goal = waypoint(ctx, guide, &moves.start.state)?;
+    let start = &moves.start.state;
+    let goal = waypoint(ctx, guide, start)?;
+    let from_start = distance(goal, start);
     let mut scores = [0f32; N_CANDIDATES];
+    // Turns in place end where the candidate before them did: they share
+    // its distance and bearing to the goal.
+    let mut last: Option<(u64, u64, (f64, f64))> = None;
     for cand in moves.iter() {
-        scores[cand] = progress(ctx, goal, &moves.start.state, &moves.ends[cand]) as f32;
+        let end = &moves.ends[cand];
+        let at = (end.x.to_bits(), end.y.to_bits());
+        let to_goal = match last {
+            Some((x, y, seen)) if (x, y) == at => seen,
+            _ => approach(goal, end),
+        };
+        last = Some((at.0, at.1, to_goal));
+        scores[cand] = progress(ctx, from_start, to_goal, end.theta) as f32;
     }
     Some(scores)
 }
@@ -330,10 +342,10 @@ const LOOKAHEAD: usize = 4;
 /// heads for the nearest still uncovered cell of its target itself.
 pub fn waypoint(ctx: &Context, guide: &Guide, start: &State) -> Option<(f64, f64)> {
     let map = &ctx.model.map;
-    let (rows, cols) = (map.rows() as i64, map.cols() as i64);
+    let (rows, cols) = (map.rows(), map.cols());
     let field = guide.field;
     let (mut r, mut c) = map.cell_of(start.x, start.y)?;
-    match crate::guide::steps_near(field, r * map.cols() + c, map.cols()) {
+    match crate::guide::steps_near(field, r * cols + c, cols) {
         crate::guide::FAR => return None,
         0 => {
             let uncovered = ctx.coverage.uncovered();
@@ -352,10 +364,10 @@ pub fn waypoint(ctx: &Context, guide: &Guide, start: &State) -> Option<(f64, f64
         _ => {}
     }
     for _ in 0..LOOKAHEAD {
-        let here = field[r * map.cols() + c];
+        let here = field[r * cols + c];
         let mut best = (here, r, c);
         for (dr, dc) in [
-            (-1i64, 0i64),
+            (-1isize, 0isize),
             (1, 0),
             (0, -1),
             (0, 1),
@@ -364,11 +376,12 @@ pub fn waypoint(ctx: &Context, guide: &Guide, start: &State) -> Option<(f64, f64
             (1, -1),
             (1, 1),
         ] {
-            let (nr, nc) = (r as i64 + dr, c as i64 + dc);
-            if nr >= 0 && nc >= 0 && nr < rows && nc < cols {
-                let d = field[(nr * cols + nc) as usize];
+            // Off the map's first row or column wraps past the last.
+            let (nr, nc) = (r.wrapping_add_signed(dr), c.wrapping_add_signed(dc));
+            if nr < rows && nc < cols {
+                let d = field[nr * cols + nc];
                 if d < best.0 {
-                    best = (d, nr as usize, nc as usize);
+                    best = (d, nr, nc);
                 }
             }
         }
@@ -380,13 +393,24 @@ pub fn waypoint(ctx: &Context, guide: &Guide, start: &State) -> Option<(f64, f64
     Some(map.centre(r, c))
 }
 
-/// How much a move from `start` to `end` closes on the waypoint (metres)
-/// plus a quarter of how well it ends facing it, shifted to be positive.
-fn progress(ctx: &Context, goal: (f64, f64), start: &State, end: &State) -> f64 {
-    let dist = |s: &State| ((goal.0 - s.x).powi(2) + (goal.1 - s.y).powi(2)).sqrt();
-    let facing = (goal.1 - end.y).atan2(goal.0 - end.x) - end.theta;
+/// The distance from `s` to the waypoint `goal`.
+fn distance(goal: (f64, f64), s: &State) -> f64 {
+    ((goal.0 - s.x).powi(2) + (goal.1 - s.y).powi(2)).sqrt()
+}
+
+/// The distance and bearing from `s` to the waypoint `goal`.
+fn approach(goal: (f64, f64), s: &State) -> (f64, f64) {
+    (distance(goal, s), (goal.1 - s.y).atan2(goal.0 - s.x))
+}
+
+/// How much a move closes on the waypoint (metres), from `start_dist` to
+/// the distance of its end (`to_goal`, with the bearing from there), plus a
+/// quarter of how well it ends facing it (heading `theta`), shifted to be
+/// positive.
+fn progress(ctx: &Context, start_dist: f64, to_goal: (f64, f64), theta: f64) -> f64 {
+    let facing = to_goal.1 - theta;
     let shift = ctx.cfg.robot.v_max * ctx.cfg.dt + 0.25;
-    dist(start) - dist(end) + 0.25 * facing.cos() + shift
+    start_dist - to_goal.0 + 0.25 * facing.cos() + shift
 }
 
 /// Metres driven from `start` through the states of `traj`.

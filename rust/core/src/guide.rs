@@ -48,10 +48,7 @@ impl Fields {
 
     /// True while component `k` still has an uncovered cell.
     pub fn alive(&self, k: usize, uncovered: &GridBits) -> bool {
-        let cols = uncovered.cols();
-        self.cells[k]
-            .iter()
-            .any(|&i| uncovered.get(i as usize / cols, i as usize % cols))
+        self.cells[k].iter().any(|&i| holds(uncovered, i))
     }
 
     /// The cells of component `k`, row-major indices.
@@ -66,15 +63,11 @@ impl Fields {
         uncovered: &GridBits,
         targets: usize,
     ) -> Arc<Fields> {
-        let cols = model.map.cols();
         let mut comps = components(uncovered);
         comps.sort_by_key(|c| std::cmp::Reverse(c.len()));
         comps.truncate(targets);
         let grid = Arc::new(Grid::new(reach));
-        let cells: Vec<Arc<[u32]>> = comps
-            .iter()
-            .map(|c| c.iter().map(|&(r, col)| (r * cols + col) as u32).collect())
-            .collect();
+        let cells: Vec<Arc<[u32]>> = comps.into_iter().map(Arc::from).collect();
         let fields = cells
             .iter()
             .map(|c| field_to(model, reach, &grid, c))
@@ -97,18 +90,15 @@ impl Fields {
         reach: &GridBits,
         uncovered: &GridBits,
     ) -> Arc<Fields> {
-        let cols = model.map.cols();
         let mut out = Fields {
             uncovered: uncovered.clone(),
             cells: self.cells.clone(),
             fields: self.fields.clone(),
             grid: self.grid.clone(),
         };
-        out.cells[k] = self.cells[k]
-            .iter()
-            .copied()
-            .filter(|&i| uncovered.get(i as usize / cols, i as usize % cols))
-            .collect();
+        let mut kept = Vec::with_capacity(self.cells[k].len());
+        kept.extend(self.cells[k].iter().filter(|&&i| holds(uncovered, i)));
+        out.cells[k] = kept.into();
         out.fields[k] = field_to(model, reach, &self.grid, &out.cells[k]);
         Arc::new(out)
     }
@@ -137,7 +127,7 @@ impl Fields {
     /// the robots' cell indices; None for a robot no live target can be
     /// reached from.
     pub fn assign(&self, cells: &[usize], alive: &[bool]) -> Vec<Option<usize>> {
-        let mut pairs: Vec<(u16, usize, usize)> = Vec::new();
+        let mut pairs: Vec<(u16, usize, usize)> = Vec::with_capacity(cells.len() * self.len());
         for (i, &cell) in cells.iter().enumerate() {
             for (k, f) in self.fields.iter().enumerate() {
                 let d = steps_near(f, cell, self.uncovered.cols());
@@ -164,6 +154,13 @@ impl Fields {
     }
 }
 
+/// True when row-major cell `i` is set in `bits`.
+fn holds(bits: &GridBits, i: u32) -> bool {
+    // u32 operands keep the division narrow.
+    let cols = bits.cols() as u32;
+    bits.get((i / cols) as usize, (i % cols) as usize)
+}
+
 /// The field at `cell`, or one more than its lowest 8-neighbour where the
 /// cell itself is off the field.
 pub fn steps_near(field: &[u16], cell: usize, cols: usize) -> u16 {
@@ -171,13 +168,14 @@ pub fn steps_near(field: &[u16], cell: usize, cols: usize) -> u16 {
         return field[cell];
     }
     let rows = field.len() / cols;
-    let (r, c) = ((cell / cols) as i64, (cell % cols) as i64);
+    let (r, c) = (cell / cols, cell % cols);
     let mut best = FAR;
-    for dr in -1..=1i64 {
-        for dc in -1..=1i64 {
-            let (nr, nc) = (r + dr, c + dc);
-            if nr >= 0 && nc >= 0 && (nr as usize) < rows && (nc as usize) < cols {
-                best = best.min(field[nr as usize * cols + nc as usize]);
+    for dr in -1..=1isize {
+        for dc in -1..=1isize {
+            // Off the map's first row or column wraps past the last.
+            let (nr, nc) = (r.wrapping_add_signed(dr), c.wrapping_add_signed(dc));
+            if nr < rows && nc < cols {
+                best = best.min(field[nr * cols + nc]);
             }
         }
     }
@@ -210,14 +208,15 @@ fn field_to(model: &MapModel, reach: &GridBits, grid: &Grid, cells: &[u32]) -> A
     grid.distances(&seeds)
 }
 
-/// The grid a breadth-first search runs on: the map with a one-cell
-/// border, each cell UNSEEN where it is reachable and WALL elsewhere, so a
-/// step needs neither bounds checks nor a second lookup.
+/// The reachable cells, as a breadth-first search runs on them.
 #[derive(Debug)]
 struct Grid {
-    rows: usize,
-    cols: usize,
-    cells: Vec<u16>,
+    open: GridBits,
+    /// On maps wider than one word a row: the map with a one-cell border,
+    /// each cell UNSEEN where it is open and WALL elsewhere, so a queue
+    /// step needs neither bounds checks nor a second lookup. Empty on
+    /// narrower maps, which are searched on `open` a level at a time.
+    padded: Vec<u16>,
 }
 
 const UNSEEN: u16 = FAR;
@@ -226,17 +225,35 @@ const WALL: u16 = FAR - 1;
 impl Grid {
     fn new(open: &GridBits) -> Grid {
         let (rows, cols) = (open.rows(), open.cols());
-        let mut cells = vec![WALL; (rows + 2) * (cols + 2)];
-        open.for_each(|r, c| cells[(r + 1) * (cols + 2) + c + 1] = UNSEEN);
-        Grid { rows, cols, cells }
+        let mut padded = Vec::new();
+        if open.words_per_row() > 1 {
+            padded = vec![WALL; (rows + 2) * (cols + 2)];
+            open.for_each(|r, c| padded[(r + 1) * (cols + 2) + c + 1] = UNSEEN);
+        }
+        Grid {
+            open: open.clone(),
+            padded,
+        }
     }
 
-    /// Breadth-first steps from `seeds` (all open), FAR where unreached.
+    /// Breadth-first steps from `seeds` (all open), FAR where unreached;
+    /// paths longer than a field can count (FAR - 2 steps) stay unreached.
     fn distances(&self, seeds: &GridBits) -> Arc<[u16]> {
-        let width = self.cols + 2;
-        let mut dist = self.cells.clone();
+        if self.padded.is_empty() {
+            distances_by_rows(&self.open, seeds)
+        } else {
+            self.distances_by_cells(seeds)
+        }
+    }
+
+    /// [`Grid::distances`] cell by cell, with a queue: on wide maps a
+    /// level's rows are many words, most of them with no frontier cell.
+    fn distances_by_cells(&self, seeds: &GridBits) -> Arc<[u16]> {
+        let (rows, cols) = (self.open.rows(), self.open.cols());
+        let width = cols + 2;
+        let mut dist = self.padded.clone();
         // Each cell enters the queue once, so it never outgrows the grid.
-        let mut queue = vec![0u32; self.rows * self.cols];
+        let mut queue = vec![0u32; rows * cols];
         let mut tail = 0;
         seeds.for_each(|r, c| {
             let i = (r + 1) * width + c + 1;
@@ -248,8 +265,6 @@ impl Grid {
         while head < tail {
             let i = queue[head] as usize;
             head += 1;
-            // Paths longer than the field can count (FAR - 2 steps) stay
-            // unreached.
             let d = dist[i] + 1;
             if d >= WALL {
                 continue;
@@ -262,36 +277,101 @@ impl Grid {
                 }
             }
         }
-        (0..self.rows)
-            .flat_map(|r| &dist[(r + 1) * width + 1..][..self.cols])
+        (0..rows)
+            .flat_map(|r| &dist[(r + 1) * width + 1..][..cols])
             .map(|&d| if d == WALL { FAR } else { d })
             .collect()
     }
 }
 
-/// 4-connected components of a bitmap, each in discovery order.
-fn components(bits: &GridBits) -> Vec<Vec<(usize, usize)>> {
+/// [`Grid::distances`] on a map whose rows fit one word, a whole level at
+/// a time: the next level is the frontier shifted one cell each way,
+/// within the open cells not reached yet. A cell costs the write of its
+/// distance and a level a few operations per row the frontier spans,
+/// where a queue would pay for every cell's four neighbours.
+fn distances_by_rows(open: &GridBits, seeds: &GridBits) -> Arc<[u16]> {
+    let (rows, cols) = (open.rows(), open.cols());
+    let mut out: Arc<[u16]> = std::iter::repeat_n(FAR, rows * cols).collect();
+    let dist = Arc::get_mut(&mut out).expect("a new Arc is not shared");
+    let mark = |dist: &mut [u16], r: usize, mut bits: u64, d: u16| {
+        while bits != 0 {
+            dist[r * cols + bits.trailing_zeros() as usize] = d;
+            bits &= bits - 1;
+        }
+    };
+    // A zero row past the last one stands for the map edge below.
+    let mut front = seeds.words().to_vec();
+    front.push(0);
+    let mut unreached: Vec<u64> = open
+        .words()
+        .iter()
+        .zip(seeds.words())
+        .map(|(o, s)| o & !s)
+        .collect();
+    // The frontier lies in rows lo..hi.
+    let (mut lo, mut hi) = (rows, 0);
+    for (r, &bits) in front[..rows].iter().enumerate() {
+        if bits != 0 {
+            mark(dist, r, bits, 0);
+            (lo, hi) = (lo.min(r), r + 1);
+        }
+    }
+    for d in 1..FAR - 1 {
+        if lo >= hi {
+            break;
+        }
+        let first = lo.saturating_sub(1);
+        let span = first..(hi + 1).min(rows);
+        (lo, hi) = (rows, 0);
+        // The frontier is updated in place, top row first: the old
+        // frontier of the row above is kept aside.
+        let front = &mut front[first..=span.end];
+        let mut above = 0;
+        for (j, left) in unreached[span].iter_mut().enumerate() {
+            let here = front[j];
+            let new = (above | front[j + 1] | here << 1 | here >> 1) & *left;
+            above = here;
+            front[j] = new;
+            if new != 0 {
+                *left ^= new;
+                mark(dist, first + j, new, d);
+                (lo, hi) = (lo.min(first + j), first + j + 1);
+            }
+        }
+    }
+    out
+}
+
+/// 4-connected components of a bitmap as row-major cell indices, each in
+/// discovery order.
+fn components(bits: &GridBits) -> Vec<Vec<u32>> {
     let (rows, cols) = (bits.rows(), bits.cols());
     let mut left = bits.clone();
+    // Clears cell (r, c) of `left`; true when it was set.
+    let mut take = |r: usize, c: usize| {
+        let (w, bit) = left.word_of(r, c);
+        let word = &mut left.words_mut()[w];
+        let was = *word & bit != 0;
+        *word &= !bit;
+        was
+    };
     let mut out = Vec::new();
     let mut stack = Vec::new();
     bits.for_each(|r0, c0| {
-        if !left.get(r0, c0) {
+        if !take(r0, c0) {
             return;
         }
-        left.clear(r0, c0);
         stack.push((r0, c0));
         let mut cells = Vec::new();
         while let Some((r, c)) = stack.pop() {
-            cells.push((r, c));
+            cells.push((r * cols + c) as u32);
             for (nr, nc) in [
                 (r.wrapping_sub(1), c),
                 (r + 1, c),
                 (r, c.wrapping_sub(1)),
                 (r, c + 1),
             ] {
-                if nr < rows && nc < cols && left.get(nr, nc) {
-                    left.clear(nr, nc);
+                if nr < rows && nc < cols && take(nr, nc) {
                     stack.push((nr, nc));
                 }
             }
@@ -306,6 +386,61 @@ mod tests {
     use super::*;
     use crate::config::Config;
     use crate::map::{Map, FREE, OCCUPIED};
+    use crate::rng::Rng;
+
+    /// Breadth-first steps cell by cell, with a queue.
+    fn reference_distances(open: &GridBits, seeds: &GridBits) -> Vec<u16> {
+        let (rows, cols) = (open.rows(), open.cols());
+        let mut dist = vec![FAR; rows * cols];
+        let mut queue = std::collections::VecDeque::new();
+        seeds.for_each(|r, c| {
+            dist[r * cols + c] = 0;
+            queue.push_back((r, c));
+        });
+        while let Some((r, c)) = queue.pop_front() {
+            let d = dist[r * cols + c] + 1;
+            for (nr, nc) in [
+                (r.wrapping_sub(1), c),
+                (r + 1, c),
+                (r, c.wrapping_sub(1)),
+                (r, c + 1),
+            ] {
+                if nr < rows && nc < cols && open.get(nr, nc) && dist[nr * cols + nc] == FAR {
+                    dist[nr * cols + nc] = d;
+                    queue.push_back((nr, nc));
+                }
+            }
+        }
+        dist
+    }
+
+    #[test]
+    fn distances_agree_with_a_queue_search() {
+        let mut rng = Rng::new(7);
+        // One word per row, a full word, and rows spanning two and three words.
+        for (rows, cols) in [(1, 1), (40, 40), (23, 64), (17, 65), (12, 130)] {
+            for density in [0.0, 0.3, 0.45] {
+                let mut open = GridBits::new(rows, cols);
+                let mut seeds = GridBits::new(rows, cols);
+                for r in 0..rows {
+                    for c in 0..cols {
+                        if rng.next_f64() >= density {
+                            open.set(r, c);
+                            if rng.below(40) == 0 {
+                                seeds.set(r, c);
+                            }
+                        }
+                    }
+                }
+                let want = reference_distances(&open, &seeds);
+                assert_eq!(
+                    *Grid::new(&open).distances(&seeds),
+                    *want,
+                    "{rows} x {cols} at {density}"
+                );
+            }
+        }
+    }
 
     #[test]
     fn fields_lead_around_walls_and_targets_are_shared_out() {
