@@ -153,9 +153,12 @@ impl Map {
     pub fn cell_of(&self, x: f64, y: f64) -> Option<(usize, usize)> {
         let c = self.in_cells(x - self.origin[0]);
         let r = self.in_cells(y - self.origin[1]);
-        // Truncation is floor for the non-negative values that pass (NaN fails).
-        if c >= 0.0 && r >= 0.0 && (c as usize) < self.cols && (r as usize) < self.rows {
-            Some((r as usize, c as usize))
+        // Truncation is floor for the non-negative values that pass (NaN
+        // fails). Through u32, which saturates above any grid side
+        // (MAX_CELLS), the casts take half the instructions of usize's.
+        let (ci, ri) = (c as u32 as usize, r as u32 as usize);
+        if c >= 0.0 && r >= 0.0 && ci < self.cols && ri < self.rows {
+            Some((ri, ci))
         } else {
             None
         }
