@@ -195,9 +195,15 @@ pub fn moves(ctx: &Context, i: usize, traj: &mut Vec<State>) -> Moves {
         lengths: [0.0; N_CANDIDATES],
     };
     let (full_length, full_turn) = (cfg.robot.v_max * cfg.dt, cfg.robot.omega_max * cfg.dt);
+    // A table row knows which commands its velocity can reach.
+    let reach = row.map(|r| ctx.motions.reachable_from(r));
     for cand in 0..N_CANDIDATES {
         let (v, w) = command(cand, cfg);
-        if !reachable(&start, v, w, &cfg.robot, cfg.dt) {
+        let ok = match reach {
+            Some(bits) => bits >> cand & 1 == 1,
+            None => reachable(&start, v, w, &cfg.robot, cfg.dt),
+        };
+        if !ok {
             continue;
         }
         let (end, length) = match row {

@@ -217,6 +217,9 @@ pub struct MotionTable {
     poses: Vec<[f64; 5]>,
     /// [from][cand]: path length, metres.
     lengths: Vec<f64>,
+    /// [from]: bit cand set when the limits let a robot at that velocity
+    /// reach candidate cand's command ([`reachable`]).
+    reachable: Vec<u64>,
 }
 
 impl MotionTable {
@@ -225,12 +228,21 @@ impl MotionTable {
         let mut poses = Vec::with_capacity(n * n * substeps);
         let mut lengths = Vec::with_capacity(n * n);
         let mut traj = Vec::with_capacity(substeps);
+        debug_assert!(n <= 64, "reachable sets are u64 bit masks");
+        let mut reach = Vec::with_capacity(n);
         for &(v0, w0) in commands {
             let start = State {
                 v: v0,
                 omega: w0,
                 ..State::at_rest(0.0, 0.0, 0.0)
             };
+            reach.push(
+                commands
+                    .iter()
+                    .enumerate()
+                    .filter(|&(_, &(v, w))| reachable(&start, v, w, p, dt))
+                    .fold(0u64, |m, (c, _)| m | 1 << c),
+            );
             for &(v, w) in commands {
                 simulate(&start, v, w, p, dt, substeps, &mut traj);
                 let mut length = 0.0;
@@ -248,7 +260,13 @@ impl MotionTable {
             substeps,
             poses,
             lengths,
+            reachable: reach,
         }
+    }
+
+    /// The candidates reachable from row `from`, as bits.
+    pub fn reachable_from(&self, from: usize) -> u64 {
+        self.reachable[from]
     }
 
     /// The row of a robot's current velocity, if it has one.
