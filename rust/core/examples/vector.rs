@@ -70,8 +70,19 @@ fn main() {
             .chain(masks.iter().map(|&m| m as u64))
             .fold(sum, |h, x| (h ^ x).wrapping_mul(0x100000001b3));
     }
+    // What the outputs leave out: the sweeps behind overlap_max.
+    let mut sweeps = 0u64;
+    for i in 0..envs {
+        let w = v.env(i).world();
+        sweeps = w
+            .swept()
+            .iter()
+            .map(|s| s.count() as u64)
+            .chain([w.shared_sweeps() as u64])
+            .fold(sweeps, |h, x| (h ^ x).wrapping_mul(0x100000001b3));
+    }
     println!(
-        "{envs} envs, {threads} threads: {:.0} env-steps/s (checksum {sum:016x})",
+        "{envs} envs, {threads} threads: {:.0} env-steps/s (checksum {sum:016x}, sweeps {sweeps:016x})",
         (envs * steps) as f64 / secs
     );
 }

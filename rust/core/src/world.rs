@@ -225,7 +225,7 @@ impl World {
             seen.clear_all();
             world.sense(&[s], &mut seen, &mut window);
             world.coverage.add(&world.model, &seen);
-            world.sweep(i, &[s]);
+            world.sweep(i, None, &[s]);
         }
         world.finish_step();
         world.rank_all();
@@ -397,7 +397,7 @@ impl World {
             let poses: &[State] = if path.is_empty() { &stay } else { path };
             self.sense(poses, &mut seen, &mut window);
             self.coverage.add(&self.model, &seen);
-            self.sweep(i, poses);
+            self.sweep(i, Some((start.x, start.y)), poses);
             self.path_length[i] += actions::path_length(&start, poses);
             self.robots[i] = end;
         }
@@ -536,13 +536,15 @@ impl World {
         }
     }
 
-    fn sweep(&mut self, i: usize, poses: &[State]) {
+    /// Marks the cells robot i's disc covers at `poses`; a pose at `from`
+    /// (where the robot stood, already swept) adds nothing.
+    fn sweep(&mut self, i: usize, from: Option<(f64, f64)>, poses: &[State]) {
         let map = &self.model.map;
         // The footprint gathered as bitmap words, (word index, bits): one
         // step covers a few rows, so a handful of words.
         let mut words: [(usize, u64); 16] = [(0, 0); 16];
         let mut used = 0;
-        let mut last = None;
+        let mut last = from;
         for p in poses {
             // Turning in place sweeps nothing new.
             if last == Some((p.x, p.y)) {
