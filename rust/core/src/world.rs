@@ -136,7 +136,19 @@ pub fn check_starts(model: &MapModel, starts: &[[f64; 3]]) -> Result<()> {
 #[derive(Clone, Debug, Default)]
 pub struct EpisodeCache {
     motions: Option<(Config, Arc<MotionTable>)>,
-    region: Option<(Arc<MapModel>, Arc<GridBits>, Arc<GridBits>)>,
+    region: Option<Region>,
+}
+
+/// A reachable region with its coverable cells.
+#[derive(Clone, Debug)]
+struct Region {
+    model: Arc<MapModel>,
+    reach: Arc<GridBits>,
+    coverable: Arc<GridBits>,
+    /// True when `reach` is one component of navigable cells (no start
+    /// cell outside it stood on a cell that is not navigable): then any
+    /// starts on its cells reach exactly it, with no search.
+    component: bool,
 }
 
 impl EpisodeCache {
@@ -153,17 +165,35 @@ impl EpisodeCache {
         }
     }
 
-    /// The reachable and coverable cells of a start region.
-    fn region(&mut self, model: &Arc<MapModel>, reach: GridBits) -> (Arc<GridBits>, Arc<GridBits>) {
-        match &self.region {
-            Some((m, r, cov)) if Arc::ptr_eq(m, model) && **r == reach => (r.clone(), cov.clone()),
-            _ => {
-                let cov = Arc::new(coverage::coverable(model, &reach));
-                let reach = Arc::new(reach);
-                self.region = Some((model.clone(), reach.clone(), cov.clone()));
-                (reach, cov)
+    /// The reachable and coverable cells from start cells `starts`.
+    fn region(
+        &mut self,
+        model: &Arc<MapModel>,
+        starts: &[(usize, usize)],
+    ) -> (Arc<GridBits>, Arc<GridBits>) {
+        let navigable = starts.iter().all(|&(r, c)| model.navigable(r, c));
+        if let Some(region) = &self.region {
+            let inside = starts.iter().all(|&(r, c)| region.reach.get(r, c));
+            if Arc::ptr_eq(&region.model, model) && region.component && navigable && inside {
+                return (region.reach.clone(), region.coverable.clone());
             }
         }
+        let reach = coverage::reachable(model, starts);
+        if let Some(region) = &self.region {
+            if Arc::ptr_eq(&region.model, model) && *region.reach == reach {
+                return (region.reach.clone(), region.coverable.clone());
+            }
+        }
+        let component = navigable && coverage::reachable(model, &starts[..1]) == reach;
+        let region = Region {
+            model: model.clone(),
+            coverable: Arc::new(coverage::coverable(model, &reach)),
+            reach: Arc::new(reach),
+            component,
+        };
+        let out = (region.reach.clone(), region.coverable.clone());
+        self.region = Some(region);
+        out
     }
 }
 
@@ -196,7 +226,7 @@ impl World {
             .iter()
             .map(|s| map.cell_of(s.x, s.y).expect("checked above"))
             .collect();
-        let (reach, coverable) = cache.region(&model, coverage::reachable(&model, &start_cells));
+        let (reach, coverable) = cache.region(&model, &start_cells);
         let cover = Coverage::new(&model, coverable, cfg.k);
         let n = robots.len();
         let mut world = World {
