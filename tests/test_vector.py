@@ -55,13 +55,15 @@ def test_autoreset_next_step():
 
 def test_same_results_for_any_thread_count():
     def run(threads):
-        v = robocover.VectorEnv(6, seed=3, threads=threads)
+        # Short episodes, so that the 20 steps include next-step resets.
+        v = robocover.VectorEnv(6, seed=3, threads=threads, max_cycles=8)
         out = [v.reset(seed=3)[0].copy()]
         rng = np.random.default_rng(1)
         for _ in range(20):
             acts = (rng.random((6, 3)) * v.action_masks().sum(-1)).astype(np.int64)
-            obs, rew, *_ = v.step(acts)
-            out += [obs.copy(), rew.copy()]
+            obs, rew, term, trunc = v.step(acts)[:4]
+            out += [obs.copy(), rew.copy(), trunc.copy()]
+        assert any(t.any() for t in out[3::3]), "episodes ended within the run"
         return out
 
     a, b = run(1), run(2)

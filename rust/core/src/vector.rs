@@ -35,6 +35,20 @@ pub struct VectorEnv {
     envs: Vec<Env>,
     pending_reset: Vec<bool>,
     seeds: Vec<u64>,
+    parallel: bool,
+}
+
+/// Runs `f` on every item, over the current rayon pool or in order here.
+fn for_each<T: Send>(
+    parallel: bool,
+    items: impl Iterator<Item = T>,
+    f: impl Fn(T) -> Result<()> + Sync + Send,
+) -> Result<()> {
+    if parallel {
+        items.collect::<Vec<T>>().into_par_iter().try_for_each(f)
+    } else {
+        items.map(f).collect()
+    }
 }
 
 impl VectorEnv {
@@ -53,7 +67,16 @@ impl VectorEnv {
             pending_reset: vec![false; num_envs],
             envs,
             seeds,
+            parallel: true,
         })
+    }
+
+    /// Whether steps and resets run over the current rayon pool (the
+    /// default) or in the calling thread, which saves the hand-over to a
+    /// pool thread: worth it with one thread, where it costs more than a
+    /// small batch's step.
+    pub fn set_parallel(&mut self, parallel: bool) {
+        self.parallel = parallel;
     }
 
     pub fn num_envs(&self) -> usize {
@@ -91,17 +114,18 @@ impl VectorEnv {
         }
         let (ol, ml) = self.sizes();
         let reseed = seed.is_some();
-        self.envs
-            .par_iter_mut()
-            .zip(self.seeds.par_iter())
-            .zip(obs.par_chunks_mut(ol))
-            .zip(masks.par_chunks_mut(ml))
-            .try_for_each(|(((env, &s), o), m)| {
-                env.reset(reseed.then_some(s))?;
-                encoding::observations(env.world(), o);
-                env.world().masks(m);
-                Ok(())
-            })?;
+        let items = self
+            .envs
+            .iter_mut()
+            .zip(&self.seeds)
+            .zip(obs.chunks_mut(ol))
+            .zip(masks.chunks_mut(ml));
+        for_each(self.parallel, items, |(((env, &s), o), m)| {
+            env.reset(reseed.then_some(s))?;
+            encoding::observations(env.world(), o);
+            env.world().masks(m);
+            Ok(())
+        })?;
         self.pending_reset.fill(false);
         Ok(())
     }
@@ -131,32 +155,33 @@ impl VectorEnv {
             )));
         }
         let (ol, ml) = self.sizes();
-        self.envs
-            .par_iter_mut()
-            .zip(self.pending_reset.par_iter_mut())
-            .zip(actions.par_chunks(n))
-            .zip(out.obs.par_chunks_mut(ol))
-            .zip(out.masks.par_chunks_mut(ml))
-            .zip(out.rewards.par_chunks_mut(n))
-            .zip(out.terminated.par_chunks_mut(n))
-            .zip(out.truncated.par_chunks_mut(n))
-            .try_for_each(|(((((((env, pending), acts), o), m), r), te), tr)| {
-                let (reward, term, trunc) = if *pending {
-                    env.reset(None)?;
-                    *pending = false;
-                    (0.0, false, false)
-                } else {
-                    let info = env.world_mut().step(acts)?;
-                    *pending = info.terminated || info.truncated;
-                    (info.reward as f32, info.terminated, info.truncated)
-                };
-                encoding::observations(env.world(), o);
-                env.world().masks(m);
-                r.fill(reward);
-                te.fill(term);
-                tr.fill(trunc);
-                Ok(())
-            })
+        let items = self
+            .envs
+            .iter_mut()
+            .zip(self.pending_reset.iter_mut())
+            .zip(actions.chunks(n))
+            .zip(out.obs.chunks_mut(ol))
+            .zip(out.masks.chunks_mut(ml))
+            .zip(out.rewards.chunks_mut(n))
+            .zip(out.terminated.chunks_mut(n))
+            .zip(out.truncated.chunks_mut(n));
+        for_each(self.parallel, items, |(((((((env, pending), acts), o), m), r), te), tr)| {
+            let (reward, term, trunc) = if *pending {
+                env.reset(None)?;
+                *pending = false;
+                (0.0, false, false)
+            } else {
+                let info = env.world_mut().step(acts)?;
+                *pending = info.terminated || info.truncated;
+                (info.reward as f32, info.terminated, info.truncated)
+            };
+            encoding::observations(env.world(), o);
+            env.world().masks(m);
+            r.fill(reward);
+            te.fill(term);
+            tr.fill(trunc);
+            Ok(())
+        })
     }
 
     /// Resets the envs whose episode ended at the last step now (rather than
@@ -166,20 +191,21 @@ impl VectorEnv {
     pub fn reset_finished(&mut self, obs: &mut [f32], masks: &mut [i8]) -> Result<Vec<bool>> {
         let (ol, ml) = self.sizes();
         let was = self.pending_reset.clone();
-        self.envs
-            .par_iter_mut()
-            .zip(self.pending_reset.par_iter_mut())
-            .zip(obs.par_chunks_mut(ol))
-            .zip(masks.par_chunks_mut(ml))
-            .try_for_each(|(((env, pending), o), m)| {
-                if *pending {
-                    env.reset(None)?;
-                    *pending = false;
-                    encoding::observations(env.world(), o);
-                    env.world().masks(m);
-                }
-                Ok::<(), Error>(())
-            })?;
+        let items = self
+            .envs
+            .iter_mut()
+            .zip(self.pending_reset.iter_mut())
+            .zip(obs.chunks_mut(ol))
+            .zip(masks.chunks_mut(ml));
+        for_each(self.parallel, items, |(((env, pending), o), m)| {
+            if *pending {
+                env.reset(None)?;
+                *pending = false;
+                encoding::observations(env.world(), o);
+                env.world().masks(m);
+            }
+            Ok(())
+        })?;
         Ok(was)
     }
 

@@ -43,6 +43,17 @@ pub struct CoreVectorEnv {
     actions: Vec<usize>,
 }
 
+/// Runs `f` inside `pool` when it has threads to share the work, and in the
+/// calling thread otherwise (the env then steps sequentially, see
+/// `VectorEnv::set_parallel`), which saves handing each call to a pool thread.
+fn run<R: Send>(pool: &rayon::ThreadPool, f: impl FnOnce() -> R + Send) -> R {
+    if pool.current_num_threads() > 1 {
+        pool.install(f)
+    } else {
+        f()
+    }
+}
+
 #[pymethods]
 impl CoreVectorEnv {
     #[new]
@@ -62,9 +73,10 @@ impl CoreVectorEnv {
         let (cfg, max_cycles) = config::parse(py, config)?;
         let spec = env_spec(scenario, map, n_robots, starts, max_cycles);
         let pool = thread_pool(py, threads)?;
-        let inner = py
+        let mut inner = py
             .detach(|| pool.install(|| VectorEnv::new(spec, cfg, num_envs, seed)))
             .or_raise(py)?;
+        inner.set_parallel(threads > 1);
         let (e, n, l, a) = (
             inner.num_envs(),
             inner.n_robots(),
@@ -101,7 +113,7 @@ impl CoreVectorEnv {
             let (mut o, mut m) = (writable(py, &obs)?, writable(py, &masks)?);
             let (os, ms) = (o.as_slice_mut()?, m.as_slice_mut()?);
             let (inner, pool) = (&mut self.inner, &self.pool);
-            py.detach(|| pool.install(|| inner.reset(seed, os, ms)))
+            py.detach(|| run(pool, || inner.reset(seed, os, ms)))
                 .or_raise(py)?;
         }
         Ok((obs, masks))
@@ -170,7 +182,7 @@ impl CoreVectorEnv {
                 truncated: tr.as_slice_mut()?,
             };
             let (inner, pool, acts) = (&mut self.inner, &self.pool, &self.actions);
-            py.detach(|| pool.install(|| inner.step(acts, out)))
+            py.detach(|| run(pool, || inner.step(acts, out)))
                 .or_raise(py)?;
         }
         Ok((obs, masks, rew, term, trunc))
@@ -187,7 +199,7 @@ impl CoreVectorEnv {
         let (os, ms) = (o.as_slice_mut()?, m.as_slice_mut()?);
         let (inner, pool) = (&mut self.inner, &self.pool);
         let was = py
-            .detach(|| pool.install(|| inner.reset_finished(os, ms)))
+            .detach(|| run(pool, || inner.reset_finished(os, ms)))
             .or_raise(py)?;
         Ok(PyArray1::from_vec(py, was))
     }
