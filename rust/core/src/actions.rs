@@ -291,7 +291,11 @@ pub fn check(
     let mut keys = [TAKEN; N_CANDIDATES];
     for c in moves.iter() {
         let bits = scores[c].to_bits();
-        let ordered = if bits >> 31 == 1 { !bits } else { bits | 1 << 31 };
+        let ordered = if bits >> 31 == 1 {
+            !bits
+        } else {
+            bits | 1 << 31
+        };
         keys[c] = (u64::from(!ordered) << 8) | c as u64;
     }
     // No sub-step gets farther from the start than the candidate's path

@@ -171,7 +171,10 @@ impl Coverage {
             n_covered: 0,
             n_seen: 0,
             block_sum: vec![0; HEATMAP * HEATMAP],
-            heat: block_cells.iter().map(|&n| if n == 0 { 1.0 } else { 0.0 }).collect(),
+            heat: block_cells
+                .iter()
+                .map(|&n| if n == 0 { 1.0 } else { 0.0 })
+                .collect(),
             block_cells: Arc::new(block_cells),
         }
     }
@@ -311,7 +314,13 @@ mod tests {
         let heat = sum
             .iter()
             .zip(&cells)
-            .map(|(&s, &n)| if n == 0 { 1.0 } else { s as f32 / (HEAT_CLIP as f32 * n as f32) })
+            .map(|(&s, &n)| {
+                if n == 0 {
+                    1.0
+                } else {
+                    s as f32 / (HEAT_CLIP as f32 * n as f32)
+                }
+            })
             .collect();
         (covered, seen, heat)
     }

@@ -295,8 +295,14 @@ fn disc_hits(m: &Map, x: f64, y: f64, radius: f64) -> bool {
     // The cells footprint_cells would visit (the disc lies on the map, so
     // its box needs no clipping), blocked ones first since most are free.
     let res = m.resolution();
-    let (c0, c1) = (m.in_cells(x - radius - ox) as usize, m.in_cells(x + radius - ox) as usize);
-    let (r0, r1) = (m.in_cells(y - radius - oy) as usize, m.in_cells(y + radius - oy) as usize);
+    let (c0, c1) = (
+        m.in_cells(x - radius - ox) as usize,
+        m.in_cells(x + radius - ox) as usize,
+    );
+    let (r0, r1) = (
+        m.in_cells(y - radius - oy) as usize,
+        m.in_cells(y + radius - oy) as usize,
+    );
     let (c1, r1) = (c1.min(m.cols() - 1), r1.min(m.rows() - 1));
     let r2 = radius * radius;
     (r0..=r1).any(|r| {
@@ -352,8 +358,7 @@ fn clearance_at(m: &Map, r: usize, c: usize, x: f64, y: f64, cap: f64) -> f64 {
     for dr in -reach..=reach {
         for dc in -reach..=reach {
             let (rr, cc) = (r as isize + dr, c as isize + dc);
-            if rr < 0 || cc < 0 || rr >= rows || cc >= cols || !m.blocks(rr as usize, cc as usize)
-            {
+            if rr < 0 || cc < 0 || rr >= rows || cc >= cols || !m.blocks(rr as usize, cc as usize) {
                 continue;
             }
             let (x0, y0) = (ox + cc as f64 * res, oy + rr as f64 * res);

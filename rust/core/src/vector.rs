@@ -41,13 +41,13 @@ pub struct VectorEnv {
 /// Runs `f` on every item, over the current rayon pool or in order here.
 fn for_each<T: Send>(
     parallel: bool,
-    items: impl Iterator<Item = T>,
+    mut items: impl Iterator<Item = T>,
     f: impl Fn(T) -> Result<()> + Sync + Send,
 ) -> Result<()> {
     if parallel {
         items.collect::<Vec<T>>().into_par_iter().try_for_each(f)
     } else {
-        items.map(f).collect()
+        items.try_for_each(f)
     }
 }
 
@@ -165,23 +165,27 @@ impl VectorEnv {
             .zip(out.rewards.chunks_mut(n))
             .zip(out.terminated.chunks_mut(n))
             .zip(out.truncated.chunks_mut(n));
-        for_each(self.parallel, items, |(((((((env, pending), acts), o), m), r), te), tr)| {
-            let (reward, term, trunc) = if *pending {
-                env.reset(None)?;
-                *pending = false;
-                (0.0, false, false)
-            } else {
-                let info = env.world_mut().step(acts)?;
-                *pending = info.terminated || info.truncated;
-                (info.reward as f32, info.terminated, info.truncated)
-            };
-            encoding::observations(env.world(), o);
-            env.world().masks(m);
-            r.fill(reward);
-            te.fill(term);
-            tr.fill(trunc);
-            Ok(())
-        })
+        for_each(
+            self.parallel,
+            items,
+            |(((((((env, pending), acts), o), m), r), te), tr)| {
+                let (reward, term, trunc) = if *pending {
+                    env.reset(None)?;
+                    *pending = false;
+                    (0.0, false, false)
+                } else {
+                    let info = env.world_mut().step(acts)?;
+                    *pending = info.terminated || info.truncated;
+                    (info.reward as f32, info.terminated, info.truncated)
+                };
+                encoding::observations(env.world(), o);
+                env.world().masks(m);
+                r.fill(reward);
+                te.fill(term);
+                tr.fill(trunc);
+                Ok(())
+            },
+        )
     }
 
     /// Resets the envs whose episode ended at the last step now (rather than
