@@ -53,10 +53,12 @@ def test_autoreset_next_step():
     assert v.metrics(0)["steps"] == 0
 
 
-def test_same_results_for_any_thread_count():
+@pytest.mark.parametrize("scenario", ["warehouse", "random"])
+def test_same_results_for_any_thread_count(scenario):
     def run(threads):
-        # Short episodes, so that the 20 steps include next-step resets.
-        v = robocover.VectorEnv(6, seed=3, threads=threads, max_cycles=8)
+        # Short episodes, so that the 20 steps include next-step resets
+        # (which build new maps in the random scenario).
+        v = robocover.VectorEnv(6, scenario=scenario, seed=3, threads=threads, max_cycles=8)
         out = [v.reset(seed=3)[0].copy()]
         rng = np.random.default_rng(1)
         for _ in range(20):

@@ -319,8 +319,9 @@ pub fn check(
         }
         let cand = key as u8 as usize;
         keys[cand] = TAKEN;
-        let reach = moves.lengths[cand] + 1e-9;
-        let (open, apart) = (room >= reach, gap >= reach);
+        // The clearance table is f32: 1e-6 covers its rounding.
+        let length = moves.lengths[cand];
+        let (open, apart) = (room >= length + 1e-6, gap >= length + 1e-9);
         let blocked = if open && apart && cfg.comm.is_none() {
             false
         } else {

@@ -137,6 +137,12 @@ impl Env {
         &mut self.world
     }
 
+    /// True when every reset builds a new map (a procedural scenario), on
+    /// the current rayon pool.
+    pub fn builds_maps(&self) -> bool {
+        self.scenario.is_some_and(|s| s.procedural)
+    }
+
     pub fn n_robots(&self) -> usize {
         self.n_robots
     }

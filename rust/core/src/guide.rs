@@ -237,7 +237,7 @@ impl Grid {
     }
 
     /// Breadth-first steps from `seeds` (all open), FAR where unreached;
-    /// paths longer than a field can count (FAR - 2 steps) stay unreached.
+    /// paths longer than a field can count (FAR - 1 steps) stay unreached.
     fn distances(&self, seeds: &GridBits) -> Arc<[u16]> {
         if self.padded.is_empty() {
             distances_by_rows(&self.open, seeds)
@@ -265,8 +265,10 @@ impl Grid {
         while head < tail {
             let i = queue[head] as usize;
             head += 1;
+            // A cell FAR - 1 steps away is not expanded, so that value can
+            // mark walls as well.
             let d = dist[i] + 1;
-            if d >= WALL {
+            if d == FAR {
                 continue;
             }
             for j in [i - width, i + width, i - 1, i + 1] {
@@ -278,8 +280,11 @@ impl Grid {
             }
         }
         (0..rows)
-            .flat_map(|r| &dist[(r + 1) * width + 1..][..cols])
-            .map(|&d| if d == WALL { FAR } else { d })
+            .flat_map(|r| (0..cols).map(move |c| (r, c)))
+            .map(|(r, c)| match self.open.get(r, c) {
+                true => dist[(r + 1) * width + c + 1],
+                false => FAR,
+            })
             .collect()
     }
 }
@@ -316,7 +321,7 @@ fn distances_by_rows(open: &GridBits, seeds: &GridBits) -> Arc<[u16]> {
             (lo, hi) = (lo.min(r), r + 1);
         }
     }
-    for d in 1..FAR - 1 {
+    for d in 1..FAR {
         if lo >= hi {
             break;
         }
@@ -399,6 +404,9 @@ mod tests {
         });
         while let Some((r, c)) = queue.pop_front() {
             let d = dist[r * cols + c] + 1;
+            if d == FAR {
+                continue;
+            }
             for (nr, nc) in [
                 (r.wrapping_sub(1), c),
                 (r + 1, c),
@@ -439,6 +447,22 @@ mod tests {
                     "{rows} x {cols} at {density}"
                 );
             }
+        }
+    }
+
+    #[test]
+    fn distances_stop_at_the_longest_countable_path() {
+        // Corridors one cell longer than a field counts, searched both ways:
+        // down a column (rows of one word) and along a row (many words).
+        let n = FAR as usize + 2;
+        for (rows, cols) in [(n, 1), (1, n)] {
+            let mut open = GridBits::new(rows, cols);
+            (0..n).for_each(|i| open.set(i % rows, i % cols));
+            let mut seeds = GridBits::new(rows, cols);
+            seeds.set(0, 0);
+            let got = Grid::new(&open).distances(&seeds);
+            assert_eq!(*got, *reference_distances(&open, &seeds));
+            assert_eq!((got[n - 3], got[n - 2]), (FAR - 1, FAR), "{rows} x {cols}");
         }
     }
 

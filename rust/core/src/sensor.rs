@@ -98,7 +98,8 @@ pub struct Geometry {
     blind_rows: Vec<(usize, usize)>,
     /// `prefix[k]`: how many offsets lie below the k-th of `PREFIX_BINS`
     /// equal angle steps from -pi; `prefix_masks[k]` those offsets as a
-    /// window. A wedge is then two masks and two short partial runs.
+    /// window. A wedge is then two masks (three across pi) and two short
+    /// partial runs.
     prefix: Vec<usize>,
     prefix_masks: Vec<u64>,
 }
@@ -447,7 +448,7 @@ pub fn or_window(geo: &Geometry, window: &[u64], r: usize, c: usize, out: &mut G
     let first = (rad - r as isize).max(0) as usize;
     let last = (out.rows() as isize - r as isize + rad).min(geo.side as isize) as usize;
     if geo.words == 1 && out.words_per_row() == 1 {
-        // One word per row on both sides (as in count_in_view).
+        // One word per row on both sides (as in InSight::Packed).
         let top = (r as isize - rad + first as isize) as usize;
         let rows = &mut out.words_mut()[top..];
         for (w, g) in window[first..last].iter().zip(rows) {
@@ -494,6 +495,9 @@ pub enum InSight<'a> {
 
 impl<'a> InSight<'a> {
     /// The cells of `weights` inside `window` (centred on (r, c)).
+    /// `window` holds only offsets within range and the centre, as every
+    /// visibility window does: a view's count is then the window's total
+    /// less its blind rows.
     pub fn new(
         geo: &Geometry,
         window: &'a [u64],

@@ -79,6 +79,11 @@ impl VectorEnv {
         self.parallel = parallel;
     }
 
+    /// True when resets build new maps (see [`Env::builds_maps`]).
+    pub fn builds_maps(&self) -> bool {
+        self.envs[0].builds_maps()
+    }
+
     pub fn num_envs(&self) -> usize {
         self.envs.len()
     }

@@ -145,9 +145,9 @@ struct Region {
     model: Arc<MapModel>,
     reach: Arc<GridBits>,
     coverable: Arc<GridBits>,
-    /// True when `reach` is one component of navigable cells (no start
-    /// cell outside it stood on a cell that is not navigable): then any
-    /// starts on its cells reach exactly it, with no search.
+    /// True when every start was navigable and all of them lay in one
+    /// 4-connected component, which `reach` then is: any navigable starts
+    /// inside it reach exactly it, with no search.
     component: bool,
 }
 
@@ -178,13 +178,18 @@ impl EpisodeCache {
                 return (region.reach.clone(), region.coverable.clone());
             }
         }
-        let reach = coverage::reachable(model, starts);
+        // Navigable starts inside the first one's component reach just it.
+        let first = coverage::reachable(model, &starts[..1]);
+        let component = navigable && starts.iter().all(|&(r, c)| first.get(r, c));
+        let reach = match component {
+            true => first,
+            false => coverage::reachable(model, starts),
+        };
         if let Some(region) = &self.region {
             if Arc::ptr_eq(&region.model, model) && *region.reach == reach {
                 return (region.reach.clone(), region.coverable.clone());
             }
         }
-        let component = navigable && coverage::reachable(model, &starts[..1]) == reach;
         let region = Region {
             model: model.clone(),
             coverable: Arc::new(coverage::coverable(model, &reach)),

@@ -39,18 +39,19 @@ fn writable<'a, 'py, T: numpy::Element, D: numpy::ndarray::Dimension>(
 pub struct CoreVectorEnv {
     inner: VectorEnv,
     pool: rayon::ThreadPool,
+    /// Calls run in the calling thread rather than on `pool`.
+    direct: bool,
     buffers: Buffers,
     actions: Vec<usize>,
 }
 
-/// Runs `f` inside `pool` when it has threads to share the work, and in the
-/// calling thread otherwise (the env then steps sequentially, see
-/// `VectorEnv::set_parallel`), which saves handing each call to a pool thread.
-fn run<R: Send>(pool: &rayon::ThreadPool, f: impl FnOnce() -> R + Send) -> R {
-    if pool.current_num_threads() > 1 {
-        pool.install(f)
-    } else {
+/// Runs `f` in the calling thread when `direct`, which saves handing each
+/// call to a pool thread, and inside `pool` otherwise.
+fn run<R: Send>(pool: &rayon::ThreadPool, direct: bool, f: impl FnOnce() -> R + Send) -> R {
+    if direct {
         f()
+    } else {
+        pool.install(f)
     }
 }
 
@@ -76,7 +77,10 @@ impl CoreVectorEnv {
         let mut inner = py
             .detach(|| pool.install(|| VectorEnv::new(spec, cfg, num_envs, seed)))
             .or_raise(py)?;
+        // One thread steps the envs in order in the calling thread, unless
+        // resets build maps, whose tables are built on the pool.
         inner.set_parallel(threads > 1);
+        let direct = threads == 1 && !inner.builds_maps();
         let (e, n, l, a) = (
             inner.num_envs(),
             inner.n_robots(),
@@ -94,6 +98,7 @@ impl CoreVectorEnv {
             actions: Vec::with_capacity(e * n),
             inner,
             pool,
+            direct,
             buffers,
         })
     }
@@ -112,8 +117,8 @@ impl CoreVectorEnv {
         {
             let (mut o, mut m) = (writable(py, &obs)?, writable(py, &masks)?);
             let (os, ms) = (o.as_slice_mut()?, m.as_slice_mut()?);
-            let (inner, pool) = (&mut self.inner, &self.pool);
-            py.detach(|| run(pool, || inner.reset(seed, os, ms)))
+            let (inner, pool, direct) = (&mut self.inner, &self.pool, self.direct);
+            py.detach(|| run(pool, direct, || inner.reset(seed, os, ms)))
                 .or_raise(py)?;
         }
         Ok((obs, masks))
@@ -182,7 +187,8 @@ impl CoreVectorEnv {
                 truncated: tr.as_slice_mut()?,
             };
             let (inner, pool, acts) = (&mut self.inner, &self.pool, &self.actions);
-            py.detach(|| run(pool, || inner.step(acts, out)))
+            let direct = self.direct;
+            py.detach(|| run(pool, direct, || inner.step(acts, out)))
                 .or_raise(py)?;
         }
         Ok((obs, masks, rew, term, trunc))
@@ -197,9 +203,9 @@ impl CoreVectorEnv {
         );
         let (mut o, mut m) = (writable(py, &obs)?, writable(py, &masks)?);
         let (os, ms) = (o.as_slice_mut()?, m.as_slice_mut()?);
-        let (inner, pool) = (&mut self.inner, &self.pool);
+        let (inner, pool, direct) = (&mut self.inner, &self.pool, self.direct);
         let was = py
-            .detach(|| run(pool, || inner.reset_finished(os, ms)))
+            .detach(|| run(pool, direct, || inner.reset_finished(os, ms)))
             .or_raise(py)?;
         Ok(PyArray1::from_vec(py, was))
     }
