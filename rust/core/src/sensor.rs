@@ -262,6 +262,16 @@ impl Geometry {
         geo
     }
 
+    /// The window rows [first, last) that lie on a map of `rows` rows when
+    /// the window is centred on row `r`.
+    #[inline]
+    pub fn rows_on_map(&self, r: usize, rows: usize) -> (usize, usize) {
+        let rad = self.radius as isize;
+        let first = (rad - r as isize).max(0) as usize;
+        let last = (rows as isize - r as isize + rad).min(self.side as isize) as usize;
+        (first, last)
+    }
+
     pub fn window_len(&self) -> usize {
         self.side * self.words
     }
@@ -444,9 +454,7 @@ fn line_of_sight(map: &Map, geo: &Geometry, r: usize, c: usize, window: &mut [u6
 pub fn or_window(geo: &Geometry, window: &[u64], r: usize, c: usize, out: &mut GridBits) {
     let rad = geo.radius as isize;
     let col0 = c as isize - rad;
-    // Only the window rows that lie on the map.
-    let first = (rad - r as isize).max(0) as usize;
-    let last = (out.rows() as isize - r as isize + rad).min(geo.side as isize) as usize;
+    let (first, last) = geo.rows_on_map(r, out.rows());
     if geo.words == 1 && out.words_per_row() == 1 {
         // One word per row on both sides (as in InSight::Packed).
         let top = (r as isize - rad + first as isize) as usize;
@@ -515,9 +523,7 @@ impl<'a> InSight<'a> {
         }
         let rad = geo.radius as isize;
         let col0 = c as isize - rad;
-        // Only the window rows that lie on the map.
-        let first = (rad - r as isize).max(0) as usize;
-        let last = (weights.rows() as isize - r as isize + rad).min(geo.side as isize) as usize;
+        let (first, last) = geo.rows_on_map(r, weights.rows());
         let on_map = &weights.words()[(r as isize - rad + first as isize) as usize..];
         let mut rows = [0u64; 64];
         let mut total = 0;
@@ -587,9 +593,7 @@ fn count_in_view(
     let rad = geo.radius as isize;
     let col0 = c as isize - rad;
     let mask = geo.bin_mask(bin);
-    // Only the window rows that lie on the map.
-    let first = (rad - r as isize).max(0) as usize;
-    let last = (weights.rows() as isize - r as isize + rad).min(geo.side as isize) as usize;
+    let (first, last) = geo.rows_on_map(r, weights.rows());
     let ww = geo.words;
     let mut n = 0;
     for i in first..last {
@@ -609,8 +613,7 @@ fn count_in_view(
 pub fn any_in_window(geo: &Geometry, window: &[u64], r: usize, c: usize, bits: &GridBits) -> bool {
     let rad = geo.radius as isize;
     let col0 = c as isize - rad;
-    let first = (rad - r as isize).max(0) as usize;
-    let last = (bits.rows() as isize - r as isize + rad).min(geo.side as isize) as usize;
+    let (first, last) = geo.rows_on_map(r, bits.rows());
     (first..last).any(|i| {
         let row = bits.row((r as isize - rad + i as isize) as usize);
         (0..geo.words).any(|w| window[i * geo.words + w] & read64(row, col0 + 64 * w as isize) != 0)
