@@ -68,10 +68,7 @@ impl Fields {
         comps.truncate(targets);
         let grid = Arc::new(Grid::new(reach));
         let cells: Vec<Arc<[u32]>> = comps.into_iter().map(Arc::from).collect();
-        let fields = cells
-            .iter()
-            .map(|c| field_to(model, reach, &grid, c))
-            .collect();
+        let fields = cells.iter().map(|c| field_to(model, &grid, c)).collect();
         Arc::new(Fields {
             uncovered: uncovered.clone(),
             cells,
@@ -83,13 +80,7 @@ impl Fields {
     /// These fields with component `k` cut down to its cells still
     /// uncovered and its field computed anew (a robot arrived where the old
     /// one ended and saw nothing).
-    pub fn refresh(
-        &self,
-        k: usize,
-        model: &MapModel,
-        reach: &GridBits,
-        uncovered: &GridBits,
-    ) -> Arc<Fields> {
+    pub fn refresh(&self, k: usize, model: &MapModel, uncovered: &GridBits) -> Arc<Fields> {
         let mut out = Fields {
             uncovered: uncovered.clone(),
             cells: self.cells.clone(),
@@ -99,7 +90,7 @@ impl Fields {
         let mut kept = Vec::with_capacity(self.cells[k].len());
         kept.extend(self.cells[k].iter().filter(|&&i| holds(uncovered, i)));
         out.cells[k] = kept.into();
-        out.fields[k] = field_to(model, reach, &self.grid, &out.cells[k]);
+        out.fields[k] = field_to(model, &self.grid, &out.cells[k]);
         Arc::new(out)
     }
 
@@ -183,7 +174,7 @@ pub fn steps_near(field: &[u16], cell: usize, cols: usize) -> u16 {
 }
 
 /// Steps over reachable cells to the nearest cell that sees one of `cells`.
-fn field_to(model: &MapModel, reach: &GridBits, grid: &Grid, cells: &[u32]) -> Arc<[u16]> {
+fn field_to(model: &MapModel, grid: &Grid, cells: &[u32]) -> Arc<[u16]> {
     let (rows, cols) = (model.map.rows(), model.map.cols());
     let mut seeds = GridBits::new(rows, cols);
     // Line of sight to a spread of the component's cells is enough to lead
@@ -204,7 +195,7 @@ fn field_to(model: &MapModel, reach: &GridBits, grid: &Grid, cells: &[u32]) -> A
             }
         }
     }
-    seeds.and_assign(reach);
+    seeds.and_assign(&grid.open);
     grid.distances(&seeds)
 }
 

@@ -740,7 +740,7 @@ impl World {
         for &i in idle {
             if let Some(k) = assigned[i] {
                 if fields.steps_from(k, cells[i], map.cols()) == 0 && !sees_some(cells[i]) {
-                    fields = fields.refresh(k, model, reach, uncovered);
+                    fields = fields.refresh(k, model, uncovered);
                 }
             }
         }
