@@ -292,29 +292,11 @@ fn disc_hits(m: &Map, x: f64, y: f64, radius: f64) -> bool {
     {
         return true;
     }
-    // The cells footprint_cells would visit (the disc lies on the map, so
-    // its box needs no clipping), blocked ones first since most are free.
-    let res = m.resolution();
-    let (c0, c1) = (
-        m.in_cells(x - radius - ox) as usize,
-        m.in_cells(x + radius - ox) as usize,
-    );
-    let (r0, r1) = (
-        m.in_cells(y - radius - oy) as usize,
-        m.in_cells(y + radius - oy) as usize,
-    );
-    let (c1, r1) = (c1.min(m.cols() - 1), r1.min(m.rows() - 1));
-    let r2 = radius * radius;
-    (r0..=r1).any(|r| {
-        (c0..=c1).any(|c| {
-            m.blocks(r, c) && {
-                let (cx0, cy0) = (ox + c as f64 * res, oy + r as f64 * res);
-                let dx = (cx0 - x).max(0.0).max(x - (cx0 + res));
-                let dy = (cy0 - y).max(0.0).max(y - (cy0 + res));
-                dx * dx + dy * dy < r2
-            }
-        })
-    })
+    let mut hit = false;
+    crate::sensor::footprint_rows(m, x, y, radius, |r, c0, c1| {
+        hit |= (c0..=c1).any(|c| m.blocks(r, c))
+    });
+    hit
 }
 
 /// Clearance of each sub-cell centre, capped at `cap`.
