@@ -13,10 +13,7 @@ use robocover_core::rng::Rng;
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 fn random_actions(env: &Env, rng: &mut Rng, out: &mut Vec<usize>) {
-    out.clear();
-    for r in env.world().rankings() {
-        out.push(rng.below((r.n_feasible as usize).clamp(1, 3)));
-    }
+    env.world().random_actions(rng, out);
 }
 
 fn bench_step(c: &mut Criterion) {

@@ -30,10 +30,7 @@ fn main() {
             episodes += 1;
             env.reset(Some(episodes)).expect("reset");
         }
-        actions.clear();
-        for r in env.world().rankings() {
-            actions.push(rng.below((r.n_feasible as usize).clamp(1, 3)));
-        }
+        env.world().random_actions(&mut rng, &mut actions);
         env.world_mut().step(&actions).expect("legal actions");
     }
     let secs = t.elapsed().as_secs_f64();

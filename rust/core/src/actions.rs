@@ -31,6 +31,7 @@ use crate::config::{ActionSet, Config, SensorKind};
 use crate::coverage::Coverage;
 use crate::kinematics::{reachable, simulate, Frame, MotionTable, State};
 use crate::model::MapModel;
+use crate::rng::Rng;
 use crate::sensor::{footprint_cells, heading_bin, InSight, HEADING_BINS};
 
 pub const N_CANDIDATES: usize = 15;
@@ -93,6 +94,46 @@ impl Ranking {
             ActionSet::Top3 => None,
             ActionSet::Raw if action == HOLD || self.feasible >> action & 1 == 1 => Some(action),
             ActionSet::Raw => None,
+        }
+    }
+
+    /// How many ranked actions there are to choose from: the feasible ones
+    /// (at most three in `Top3`), or one (hold) when none is.
+    pub fn n_ranked(&self, set: ActionSet) -> usize {
+        let n = (self.n_feasible as usize).max(1);
+        match set {
+            ActionSet::Top3 => n.min(3),
+            ActionSet::Raw => n,
+        }
+    }
+
+    /// The action, in `set`'s numbering, of the `k`-th best feasible
+    /// candidate (`k < n_ranked(set)`); hold when nothing is feasible.
+    pub fn action_at(&self, set: ActionSet, k: usize) -> usize {
+        match set {
+            ActionSet::Top3 => k,
+            ActionSet::Raw if k < self.n_feasible as usize => self.order[k] as usize,
+            ActionSet::Raw => HOLD,
+        }
+    }
+
+    /// The most useful legal action: what the greedy policy plays.
+    pub fn best(&self, set: ActionSet) -> usize {
+        self.action_at(set, 0)
+    }
+
+    /// A legal action drawn uniformly from the mask.
+    pub fn random_legal(&self, set: ActionSet, rng: &mut Rng) -> usize {
+        match set {
+            ActionSet::Top3 => rng.below(self.n_ranked(set)),
+            ActionSet::Raw => {
+                let legal = self.feasible | 1 << HOLD;
+                let j = rng.below(legal.count_ones() as usize);
+                (0..N_CANDIDATES)
+                    .filter(|&a| legal >> a & 1 == 1)
+                    .nth(j)
+                    .unwrap_or(HOLD)
+            }
         }
     }
 

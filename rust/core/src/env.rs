@@ -129,6 +129,24 @@ impl Env {
         Ok(())
     }
 
+    /// Steps random legal actions `steps` times (episodes reset as they
+    /// end) and returns steps per second: the engine's own rate.
+    pub fn random_play_rate(&mut self, steps: usize, seed: u64) -> Result<f64> {
+        let mut rng = Rng::new(seed ^ 0x5eed);
+        let mut actions = Vec::with_capacity(self.world.n_robots());
+        let mut episode = seed;
+        let t = std::time::Instant::now();
+        for _ in 0..steps {
+            if self.world.done() {
+                episode += 1;
+                self.reset(Some(episode))?;
+            }
+            self.world.random_actions(&mut rng, &mut actions);
+            self.world.step(&actions)?;
+        }
+        Ok(steps as f64 / t.elapsed().as_secs_f64())
+    }
+
     pub fn world(&self) -> &World {
         &self.world
     }

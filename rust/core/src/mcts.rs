@@ -35,8 +35,6 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use crate::actions::HOLD;
-use crate::config::ActionSet;
 use crate::encoding::components;
 use crate::error::{Error, Result};
 use crate::rng::Rng;
@@ -595,19 +593,19 @@ fn rollout(start: &World, cfg: &MctsConfig, rng: &mut Rng) -> Result<(f64, Optio
     if cfg.depth == 0 || start.done() {
         return Ok((0.0, None));
     }
-    let raw = start.config().action_set == ActionSet::Raw;
+    let set = start.config().action_set;
     let mut world = start.clone();
     let (mut total, mut weight) = (0.0, cfg.discount);
     let mut actions = Vec::with_capacity(world.n_robots());
     for t in 0..cfg.depth {
         actions.clear();
         for r in world.rankings() {
-            let n = (r.n_feasible as usize).min(3);
-            if n == 0 {
-                // Only hold is left: action 0 of Top3, candidate 7 of Raw.
-                actions.push(if raw { HOLD } else { 0 });
+            if r.n_feasible == 0 {
+                actions.push(r.best(set));
                 continue;
             }
+            // The rollout draws among the three best, in proportion to score.
+            let n = r.n_ranked(set).min(3);
             let scores: Vec<f64> = (0..n)
                 .map(|k| r.scores[r.order[k] as usize] as f64 + 1e-3)
                 .collect();
@@ -620,7 +618,7 @@ fn rollout(start: &World, cfg: &MctsConfig, rng: &mut Rng) -> Result<(f64, Optio
                 }
                 pick -= s;
             }
-            actions.push(if raw { r.order[k] as usize } else { k });
+            actions.push(r.action_at(set, k));
         }
         let before = world.cpr();
         if t + 1 == cfg.depth {
@@ -732,15 +730,7 @@ impl Planner {
 /// Each robot's best-ranked action, unsearched.
 fn cleanup(world: &World, start: Instant) -> Decision {
     Decision {
-        actions: world
-            .rankings()
-            .iter()
-            .map(|r| match world.config().action_set {
-                ActionSet::Top3 => 0,
-                ActionSet::Raw if r.n_feasible > 0 => r.order[0] as usize,
-                ActionSet::Raw => HOLD,
-            })
-            .collect(),
+        actions: world.best_actions(),
         iterations: 0,
         nodes: 0,
         max_depth: 0,

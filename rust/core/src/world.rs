@@ -20,10 +20,21 @@ use crate::guide::Fields;
 use crate::kinematics::{settle, MotionTable, State};
 use crate::metrics::Metrics;
 use crate::model::MapModel;
-use crate::sensor::{any_in_window, footprint_cells, footprint_rows, or_window};
+use crate::rng::Rng;
+use crate::sensor::{any_in_window, footprint_cells, footprint_rows, or_window, wrap_pi};
 
 /// Largest team a world holds (masks of one u64).
 pub const MAX_ROBOTS: usize = 64;
+/// What [`World::preview`] returns: per robot, its state `[x, y, theta,
+/// v, omega]` after every sub-step of `steps` steps (headings unwrapped
+/// across steps) and the `[v, omega]` reached at the end of each step.
+#[derive(Clone, Debug)]
+pub struct Preview {
+    pub steps: usize,
+    pub states: Vec<Vec<[f64; 5]>>,
+    pub commands: Vec<Vec<[f64; 2]>>,
+}
+
 
 /// What one step did.
 #[derive(Clone, Debug, PartialEq)]
@@ -318,6 +329,19 @@ impl World {
         Ok(())
     }
 
+    /// Each robot's most useful legal action: what the greedy policy plays.
+    pub fn best_actions(&self) -> Vec<usize> {
+        let set = self.cfg.action_set;
+        self.rankings.iter().map(|r| r.best(set)).collect()
+    }
+
+    /// One legal action per robot, each drawn uniformly from its mask.
+    pub fn random_actions(&self, rng: &mut Rng, out: &mut Vec<usize>) {
+        let set = self.cfg.action_set;
+        out.clear();
+        out.extend(self.rankings.iter().map(|r| r.random_legal(set, rng)));
+    }
+
     /// Action masks of every robot, row-major (n_robots x action space).
     pub fn masks(&self, out: &mut [i8]) {
         let a = self.cfg.action_set.size();
@@ -338,6 +362,37 @@ impl World {
     pub fn step_traced(&mut self, actions: &[usize], trace: &mut Vec<State>) -> Result<StepInfo> {
         trace.clear();
         self.step_inner(actions, true, Some(trace))
+    }
+
+    /// Plays `line` (joint actions) on a copy of the world, stopping early
+    /// when the episode ends, and returns what each robot would do.
+    pub fn preview(&self, line: &[Vec<usize>]) -> Result<Preview> {
+        let mut world = self.clone();
+        let (n, s) = (self.n_robots(), self.cfg.substeps);
+        let mut out = Preview {
+            steps: 0,
+            states: vec![Vec::new(); n],
+            commands: vec![Vec::new(); n],
+        };
+        let mut theta: Vec<f64> = self.robots.iter().map(|r| r.theta).collect();
+        let mut trace = Vec::new();
+        for joint in line {
+            if world.done() {
+                break;
+            }
+            world.step_traced(joint, &mut trace)?;
+            out.steps += 1;
+            for (i, path) in trace.chunks_exact(s).enumerate() {
+                // Headings are carried on unwrapped, so plans turn smoothly
+                // through +-pi.
+                let offset = theta[i] - wrap_pi(theta[i]);
+                out.states[i].extend(path.iter().map(|st| [st.x, st.y, st.theta + offset, st.v, st.omega]));
+                let last = &path[s - 1];
+                theta[i] = last.theta + offset;
+                out.commands[i].push([last.v, last.omega]);
+            }
+        }
+        Ok(out)
     }
 
     /// [`World::step`] for a world that is only looked at afterwards (the

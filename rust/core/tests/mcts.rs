@@ -251,12 +251,8 @@ fn planning_beats_random_actions() {
         let mut e = env("warehouse", 3, seed);
         let mut rng = Rng::new(seed);
         for _ in 0..steps {
-            let acts: Vec<usize> = e
-                .world()
-                .rankings()
-                .iter()
-                .map(|r| rng.below((r.n_feasible as usize).clamp(1, 3)))
-                .collect();
+            let mut acts = vec![];
+            e.world().random_actions(&mut rng, &mut acts);
             e.world_mut().step(&acts).unwrap();
         }
         random += e.world().cpr();

@@ -207,11 +207,8 @@ fn a_step_adds_at_most_one_per_robot_and_cpr_tracks_counts() {
     let k = w.config().k;
     for _ in 0..40 {
         let before = w.coverage().counts().to_vec();
-        let acts: Vec<usize> = w
-            .rankings()
-            .iter()
-            .map(|r| rng.below((r.n_feasible as usize).clamp(1, 3)))
-            .collect();
+        let mut acts = vec![];
+        w.random_actions(&mut rng, &mut acts);
         let info = w.step(&acts).unwrap();
         let after = w.coverage().counts();
         assert!(before
@@ -424,12 +421,8 @@ fn same_seed_same_episode_and_truncation() {
         let mut rng = Rng::new(9);
         let mut trace = vec![];
         loop {
-            let acts: Vec<usize> = env
-                .world()
-                .rankings()
-                .iter()
-                .map(|r| rng.below((r.n_feasible as usize).clamp(1, 3)))
-                .collect();
+            let mut acts = vec![];
+            env.world().random_actions(&mut rng, &mut acts);
             let info = env.world_mut().step(&acts).unwrap();
             trace.push((env.world().robots().to_vec(), info.clone()));
             if info.terminated || info.truncated {

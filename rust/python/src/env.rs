@@ -224,42 +224,26 @@ impl CoreEnv {
         Bound<'py, numpy::PyArray3<f64>>,
         Bound<'py, numpy::PyArray3<f64>>,
     )> {
-        let mut world = self.env.world().clone();
-        let n = world.n_robots();
-        let s = world.config().substeps;
-        let mut states: Vec<Vec<f64>> = vec![Vec::new(); n];
-        let mut commands: Vec<Vec<f64>> = vec![Vec::new(); n];
-        let mut trace = Vec::new();
-        let mut theta: Vec<f64> = world.robots().iter().map(|r| r.theta).collect();
-        let mut steps = 0;
-        for joint in &line {
-            if world.done() {
-                break;
-            }
-            let acts: Vec<usize> = joint
-                .iter()
-                .map(|&a| {
-                    usize::try_from(a).map_err(|_| Error::Action(format!("action {a} is negative")))
-                })
-                .collect::<Result<_, _>>()
-                .or_raise(py)?;
-            world.step_traced(&acts, &mut trace).or_raise(py)?;
-            steps += 1;
-            for i in 0..n {
-                let path = &trace[i * s..(i + 1) * s];
-                // Headings are carried on unwrapped across steps.
-                let offset = theta[i] - robocover_core::sensor::wrap_pi(theta[i]);
-                for st in path {
-                    states[i].extend_from_slice(&[st.x, st.y, st.theta + offset, st.v, st.omega]);
-                }
-                let last = &path[s - 1];
-                theta[i] = last.theta + offset;
-                commands[i].extend_from_slice(&[last.v, last.omega]);
-            }
-        }
+        let line: Vec<Vec<usize>> = line
+            .iter()
+            .map(|joint| {
+                joint
+                    .iter()
+                    .map(|&a| {
+                        usize::try_from(a)
+                            .map_err(|_| Error::Action(format!("action {a} is negative")))
+                    })
+                    .collect()
+            })
+            .collect::<Result<_, _>>()
+            .or_raise(py)?;
+        let p = self.env.world().preview(&line).or_raise(py)?;
+        let (n, s) = (p.states.len(), self.env.world().config().substeps);
+        let states: Vec<f64> = p.states.concat().concat();
+        let commands: Vec<f64> = p.commands.concat().concat();
         Ok((
-            numpy::PyArray1::from_vec(py, states.concat()).reshape([n, steps * s, 5])?,
-            numpy::PyArray1::from_vec(py, commands.concat()).reshape([n, steps, 2])?,
+            numpy::PyArray1::from_vec(py, states).reshape([n, p.steps * s, 5])?,
+            numpy::PyArray1::from_vec(py, commands).reshape([n, p.steps, 2])?,
         ))
     }
 

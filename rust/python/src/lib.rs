@@ -39,28 +39,7 @@ fn bench_world_steps(
         ..EnvSpec::default()
     };
     let mut env = Env::new(spec, robocover_core::Config::default(), seed).or_raise(py)?;
-    py.detach(|| {
-        let mut rng = robocover_core::rng::Rng::new(seed ^ 0x5eed);
-        let mut actions = Vec::with_capacity(n_robots);
-        let mut episode = seed;
-        let t = std::time::Instant::now();
-        for _ in 0..steps {
-            if env.world().done() {
-                episode += 1;
-                env.reset(Some(episode))?;
-            }
-            actions.clear();
-            actions.extend(
-                env.world()
-                    .rankings()
-                    .iter()
-                    .map(|r| rng.below((r.n_feasible as usize).clamp(1, 3))),
-            );
-            env.world_mut().step(&actions)?;
-        }
-        Ok(steps as f64 / t.elapsed().as_secs_f64())
-    })
-    .or_raise(py)
+    py.detach(|| env.random_play_rate(steps, seed)).or_raise(py)
 }
 
 #[pymodule]
