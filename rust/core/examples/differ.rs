@@ -3,9 +3,10 @@
 //! k = 1, 7 and 9. Run it before and after an optimisation
 //! (`cargo run --release --example differ`): no line may change.
 use robocover_core::config::{Config, SensorKind};
-use robocover_core::encoding;
-use robocover_core::env::{Env, EnvSpec};
-use robocover_core::map::{Map, FREE, OCCUPIED};
+use robocover_core::obs::encoding;
+use robocover_core::obs::metrics::Metrics;
+use robocover_core::episode::env::{Env, EnvSpec};
+use robocover_core::grid::map::{Map, FREE, OCCUPIED};
 use robocover_core::rng::Rng;
 
 fn run(label: &str, spec: EnvSpec, cfg: Config, steps: usize) {
@@ -40,7 +41,7 @@ fn run(label: &str, spec: EnvSpec, cfg: Config, steps: usize) {
             w.swept().iter().for_each(|s| mix(s.count() as u64));
             mix(w.shared_sweeps() as u64);
             w.coverage().counts().iter().for_each(|&c| mix(c as u64));
-            mix(w.metrics().overlap_max.to_bits());
+            mix(Metrics::of(w).overlap_max.to_bits());
         }
     }
     println!("{label:<28} {h:016x}");

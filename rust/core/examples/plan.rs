@@ -5,8 +5,9 @@
 use std::time::Instant;
 
 use robocover_core::config::Config;
-use robocover_core::env::{Env, EnvSpec};
+use robocover_core::episode::env::{Env, EnvSpec};
 use robocover_core::mcts::{search, MctsConfig};
+use robocover_core::obs::metrics::Metrics;
 
 // The allocator the Python extension ships with.
 #[global_allocator]
@@ -47,7 +48,7 @@ fn main() {
     }
     ms.sort_by(f64::total_cmp);
     let pct = |p: f64| ms[((ms.len() - 1) as f64 * p).round() as usize];
-    let m = env.world().metrics();
+    let m = Metrics::of(env.world());
     println!(
         "{iterations} iterations, {threads} threads: {} decisions, p50 {:.1} ms, p99 {:.1} ms; cpr {:.3} after {} steps, overlap_max {:.3}",
         ms.len(),

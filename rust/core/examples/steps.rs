@@ -4,7 +4,7 @@
 use std::time::Instant;
 
 use robocover_core::config::Config;
-use robocover_core::env::{Env, EnvSpec};
+use robocover_core::episode::env::{Env, EnvSpec};
 use robocover_core::rng::Rng;
 
 // The allocator the Python extension ships with.

@@ -11,6 +11,11 @@ pub enum SensorKind {
     Footprint,
 }
 
+/// How many candidate trajectories a robot has each step.
+pub const N_CANDIDATES: usize = 15;
+/// The candidate that stands still, always legal in the raw action set.
+pub const HOLD: usize = 7;
+
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ActionSet {
     /// The three best-scored feasible candidates: `Discrete(3)`.
@@ -23,7 +28,7 @@ impl ActionSet {
     pub fn size(self) -> usize {
         match self {
             ActionSet::Top3 => 3,
-            ActionSet::Raw => crate::actions::N_CANDIDATES,
+            ActionSet::Raw => N_CANDIDATES,
         }
     }
 }

@@ -6,37 +6,35 @@
 //! encoding and the metrics. This crate has no Python dependency, so
 //! `cargo test` runs without an interpreter.
 //!
-//! The pieces, in data-flow order:
-//! [`map`] (occupancy grid) → [`model`] (static tables shared by every
-//! clone) → [`world`] (robots, counts, one step) → [`encoding`] (the
-//! 256 + 5N + 15 observation) and [`metrics`]. [`env`] wraps a world with
-//! its scenario, seeds and resets.
+//! The source is grouped by layer, each using only the layers above it
+//! in this list (a test, `tests/layers.rs`, keeps it so):
+//!
+//! | layer | holds |
+//! |---|---|
+//! | [`error`], [`rng`], [`config`] | the error type, the seeded stream, every tunable number |
+//! | [`grid`] | occupancy maps, bit grids, map files, angles |
+//! | [`sensing`] | LiDAR line-of-sight tables, in-sight counts, the footprint disc |
+//! | [`robot`] | diff-drive kinematics, the fifteen candidates, the radio model |
+//! | [`world`] | the static map model, counts, ranking, guidance, components, the step |
+//! | [`obs`] | the 256 + 5N + 15 encoding and the metrics |
+//! | [`episode`] | scenarios, start poses, the resetting env, the batched env |
+//! | [`mcts`], [`render`] | the planner and the frames |
 
-pub mod actions;
-pub mod bits;
-pub mod comm;
 pub mod config;
-pub mod coverage;
-pub mod encoding;
-pub mod env;
+pub mod episode;
 pub mod error;
-pub mod guide;
-pub mod kinematics;
-pub mod map;
-pub mod mapio;
+pub mod grid;
 pub mod mcts;
-pub mod metrics;
-pub mod model;
+pub mod obs;
 pub mod render;
 pub mod rng;
-pub mod scenario;
-pub mod sensor;
-pub mod vector;
+pub mod robot;
+pub mod sensing;
 pub mod world;
 
 pub use config::{ActionSet, Config, SensorKind};
-pub use env::Env;
+pub use episode::env::Env;
 pub use error::{Error, Result};
-pub use map::Map;
-pub use model::MapModel;
+pub use grid::map::Map;
+pub use world::model::MapModel;
 pub use world::World;

@@ -1,7 +1,8 @@
 //! Pictures of a world: text (the `ansi` render mode) and RGB frames
 //! (`rgb_array`, and the videos).
 
-use crate::sensor::wrap_pi;
+use crate::grid::angle::wrap_pi;
+use crate::obs::metrics::Metrics;
 use crate::world::World;
 
 /// The map as text, top row = highest y: `#` occupied, `?` unknown, a
@@ -17,8 +18,8 @@ pub fn ansi(world: &World) -> String {
         .map(|i| {
             let (r, c) = (i / cols, i % cols);
             match map.value(r, c) {
-                crate::map::OCCUPIED => '#',
-                crate::map::UNKNOWN => '?',
+                crate::grid::map::OCCUPIED => '#',
+                crate::grid::map::UNKNOWN => '?',
                 _ if !coverable.get(r, c) => ' ',
                 _ => match counts[i] {
                     0 => '.',
@@ -36,7 +37,7 @@ pub fn ansi(world: &World) -> String {
             cells[r * cols + c] = ARROWS[octant as usize];
         }
     }
-    let m = world.metrics();
+    let m = Metrics::of(world);
     let mut out = format!(
         "step {}  cpr {:.1} %  (k = {})  k1 {:.1} %  contacts {}\n",
         m.steps,
@@ -120,8 +121,8 @@ impl Frame {
 /// detection count against k.
 fn cell_rgb(value: u8, coverable: bool, count: u8, k: u8) -> [u8; 3] {
     match value {
-        crate::map::OCCUPIED => OCCUPIED_RGB,
-        crate::map::UNKNOWN => UNKNOWN_RGB,
+        crate::grid::map::OCCUPIED => OCCUPIED_RGB,
+        crate::grid::map::UNKNOWN => UNKNOWN_RGB,
         _ if !coverable => OUTSIDE_RGB,
         _ if count < k => SHORT_RGB[(count > 0) as usize],
         _ => COVERED_RGB[((count - k) as usize).min(COVERED_RGB.len() - 1)],
@@ -177,7 +178,7 @@ pub fn rgb(world: &World, scale: usize) -> crate::error::Result<Frame> {
             }
         });
     }
-    for comp in crate::encoding::components(world) {
+    for comp in world.components() {
         let (r0, c0, r1, c1) = comp.bbox;
         let (x0, x1) = (c0 * s, (c1 + 1) * s - 1);
         let (y0, y1) = ((rows - 1 - r1) * s, (rows - r0) * s - 1);
@@ -233,7 +234,7 @@ pub fn rgb(world: &World, scale: usize) -> crate::error::Result<Frame> {
 mod tests {
     use super::*;
     use crate::config::Config;
-    use crate::env::{Env, EnvSpec};
+    use crate::episode::env::{Env, EnvSpec};
 
     #[test]
     fn frames_draw_walls_robots_and_counts() {

@@ -2,7 +2,7 @@
 //! reuse, the clean-up phase, and quality.
 
 use robocover_core::config::{ActionSet, Config};
-use robocover_core::env::{Env, EnvSpec};
+use robocover_core::episode::env::{Env, EnvSpec};
 use robocover_core::mcts::{search, MctsConfig, Planner, TreeMode};
 use robocover_core::rng::Rng;
 

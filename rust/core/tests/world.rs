@@ -4,16 +4,18 @@
 use std::f64::consts::PI;
 use std::sync::Arc;
 
-use robocover_core::actions::HOLD;
-use robocover_core::bits::GridBits;
+use robocover_core::config::HOLD;
+use robocover_core::grid::bits::GridBits;
 use robocover_core::config::{ActionSet, Config};
-use robocover_core::encoding::{components, obs_len, observations, state};
-use robocover_core::env::{Env, EnvSpec};
-use robocover_core::map::{Map, FREE, OCCUPIED};
-use robocover_core::model::MapModel;
+use robocover_core::obs::encoding::{obs_len, observations, state};
+use robocover_core::obs::metrics::Metrics;
+use robocover_core::episode::env::{Env, EnvSpec};
+use robocover_core::grid::map::{Map, FREE, OCCUPIED};
+use robocover_core::world::model::MapModel;
 use robocover_core::rng::Rng;
-use robocover_core::scenario;
-use robocover_core::sensor::{or_window, wrap_pi};
+use robocover_core::episode::scenario;
+use robocover_core::grid::angle::wrap_pi;
+use robocover_core::sensing::or_window;
 use robocover_core::world::World;
 
 fn warehouse() -> Arc<MapModel> {
@@ -271,7 +273,7 @@ fn components_follow_the_uncovered_cells() {
     let model = MapModel::new(text_map(&rows), &Config::default()).unwrap();
     let w = World::new(model, Arc::new(Config::default()), &[[1.25, 2.5, 0.0]]).unwrap();
     // Nothing is seen twice yet, so everything coverable is one component.
-    let comps = components(&w);
+    let comps = w.components();
     assert_eq!(comps.len(), 1);
     let c = comps[0];
     assert_eq!(c.cells, 64);
@@ -292,7 +294,7 @@ fn components_follow_the_uncovered_cells() {
         &[[0.75, 0.75, 0.0]],
     )
     .unwrap();
-    let comps = components(&w);
+    let comps = w.components();
     assert_eq!(
         comps.len(),
         0,
@@ -309,7 +311,7 @@ fn components_follow_the_uncovered_cells() {
         &[[0.75, 0.75, 0.0]],
     )
     .unwrap();
-    let comps = components(&w);
+    let comps = w.components();
     assert_eq!(comps.len(), 1);
     assert!(comps[0].angle.abs() < 1e-9);
     let column = text_map(&[
@@ -325,7 +327,7 @@ fn components_follow_the_uncovered_cells() {
         &[[0.75, 0.75, 0.0]],
     )
     .unwrap();
-    assert!((components(&w)[0].angle - PI / 2.0).abs() < 1e-9);
+    assert!((w.components()[0].angle - PI / 2.0).abs() < 1e-9);
 }
 
 #[test]
@@ -391,7 +393,7 @@ fn contacts_stop_both_robots_and_are_counted() {
     assert!(b.x - a.x >= 0.5, "stopped apart: {} {}", a.x, b.x);
     assert!((a.x - (1.5 + 0.196)).abs() < 1e-9, "{}", a.x);
     assert!(a.v == 0.0 && b.v == 0.0);
-    assert_eq!(w.metrics().contacts, 1);
+    assert_eq!(Metrics::of(&w).contacts, 1);
 }
 
 #[test]
@@ -453,7 +455,7 @@ fn full_coverage_terminates() {
         }
         assert!(steps < 50, "never covered");
     }
-    let m = w.metrics();
+    let m = Metrics::of(&w);
     assert_eq!(m.cpr, 1.0);
     assert_eq!(m.steps_to_full, Some(steps));
     assert!(w.step(&[0]).is_err(), "stepping past the end");
@@ -475,7 +477,7 @@ fn guidance_lets_the_best_candidate_finish_the_warehouse() {
                 break;
             }
         }
-        let m = env.world().metrics();
+        let m = Metrics::of(env.world());
         assert_eq!(m.cpr, 1.0, "seed {seed}: {m:?}");
         assert!(m.steps_to_full.unwrap() < 250);
     }

@@ -3,8 +3,9 @@
 use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
-use robocover_core::encoding::{self, obs_len};
-use robocover_core::env::{Env, EnvSpec};
+use robocover_core::obs::encoding::{self, obs_len};
+use robocover_core::episode::env::{Env, EnvSpec};
+use robocover_core::obs::metrics::Metrics;
 use robocover_core::{render, Error};
 
 use crate::config;
@@ -188,7 +189,7 @@ impl CoreEnv {
 
     /// Uncovered components as (cells, cx, cy, angle, (row0, col0, row1, col1)).
     fn components(&self) -> Vec<(u32, f64, f64, f64, (usize, usize, usize, usize))> {
-        encoding::components(self.env.world())
+        self.env.world().components()
             .iter()
             .map(|c| (c.cells, c.cx, c.cy, c.angle, c.bbox))
             .collect()
@@ -196,15 +197,15 @@ impl CoreEnv {
 
     /// The metrics of the episode so far.
     fn metrics<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        metrics_dict(py, &self.env.world().metrics())
+        metrics_dict(py, &Metrics::of(self.env.world()))
     }
 
     /// Candidate scores of every robot, (N, 15) float32 (0 = infeasible).
     fn candidate_scores<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f32>> {
         let rankings = self.env.world().rankings();
-        let arr = array2::<f32>(py, rankings.len(), robocover_core::actions::N_CANDIDATES);
+        let arr = array2::<f32>(py, rankings.len(), robocover_core::config::N_CANDIDATES);
         for (row, r) in slice_mut(&arr)
-            .chunks_exact_mut(robocover_core::actions::N_CANDIDATES)
+            .chunks_exact_mut(robocover_core::config::N_CANDIDATES)
             .zip(rankings)
         {
             row.copy_from_slice(&r.scores);
@@ -352,7 +353,7 @@ impl CoreEnv {
 /// Metrics as a Python dict, the same keys everywhere.
 pub fn metrics_dict<'py>(
     py: Python<'py>,
-    m: &robocover_core::metrics::Metrics,
+    m: &robocover_core::obs::metrics::Metrics,
 ) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     d.set_item("cpr", m.cpr)?;

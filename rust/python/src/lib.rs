@@ -32,7 +32,7 @@ fn bench_world_steps(
     seed: u64,
 ) -> PyResult<f64> {
     use errors::OrRaise;
-    use robocover_core::env::{Env, EnvSpec};
+    use robocover_core::episode::env::{Env, EnvSpec};
     let spec = EnvSpec {
         scenario: Some(scenario.into()),
         n_robots: Some(n_robots),
@@ -65,7 +65,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("ROBOT_COLOURS", colours)?;
     m.add(
         "MIN_COMPONENT_AREA",
-        robocover_core::encoding::MIN_COMPONENT_AREA,
+        robocover_core::world::components::MIN_COMPONENT_AREA,
     )?;
     Ok(())
 }

@@ -4,7 +4,8 @@
 use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use robocover_core::vector::{Outputs, VectorEnv};
+use robocover_core::episode::vector::{Outputs, VectorEnv};
+use robocover_core::obs::metrics::Metrics;
 use robocover_core::Error;
 
 use crate::config;
@@ -253,6 +254,6 @@ impl CoreVectorEnv {
                 )),
             ));
         }
-        crate::env::metrics_dict(py, &self.inner.env(i).world().metrics())
+        crate::env::metrics_dict(py, &Metrics::of(self.inner.env(i).world()))
     }
 }

@@ -8,9 +8,9 @@
 
 use std::sync::Arc;
 
-use crate::bits::GridBits;
-use crate::model::{MapModel, HEATMAP};
-use crate::sensor::{footprint_cells, or_window};
+use crate::grid::bits::GridBits;
+use crate::world::model::{MapModel, HEATMAP};
+use crate::sensing::{footprint_cells, or_window};
 
 /// Counts above this value do not change the heatmap.
 pub const HEAT_CLIP: u8 = 5;
@@ -269,7 +269,7 @@ impl Coverage {
 mod tests {
     use super::*;
     use crate::config::Config;
-    use crate::map::{Map, FREE, OCCUPIED};
+    use crate::grid::map::{Map, FREE, OCCUPIED};
 
     #[test]
     fn closed_room_is_not_coverable() {

@@ -26,17 +26,15 @@
 //! (omega_max dt) is at least 1, so a zero-length or zero-turn candidate
 //! never divides by zero.
 
-use crate::comm;
-use crate::config::{ActionSet, Config, SensorKind};
-use crate::coverage::Coverage;
-use crate::kinematics::{reachable, simulate, Frame, MotionTable, State};
-use crate::model::MapModel;
+use crate::robot::comm;
+use crate::config::{ActionSet, Config, SensorKind, HOLD, N_CANDIDATES};
+use crate::world::coverage::Coverage;
+use crate::robot::kinematics::{reachable, simulate, Frame, MotionTable, State};
+use crate::world::model::MapModel;
 use crate::rng::Rng;
-use crate::sensor::{footprint_cells, heading_bin, InSight, HEADING_BINS};
+use crate::grid::angle::{heading_bin, HEADING_BINS};
+use crate::sensing::{footprint_cells, InSight};
 
-pub const N_CANDIDATES: usize = 15;
-/// The candidate that stands still.
-pub const HOLD: usize = 7;
 
 const NOMINAL_V: f64 = 0.7;
 const NOMINAL_OMEGA: f64 = 0.8;
@@ -397,8 +395,8 @@ pub fn waypoint(ctx: &Context, guide: &Guide, start: &State) -> Option<(f64, f64
     let (rows, cols) = (map.rows(), map.cols());
     let field = guide.field;
     let (mut r, mut c) = map.cell_of(start.x, start.y)?;
-    match crate::guide::steps_near(field, r * cols + c, cols) {
-        crate::guide::FAR => return None,
+    match crate::world::guidance::steps_near(field, r * cols + c, cols) {
+        crate::world::guidance::FAR => return None,
         0 => {
             let uncovered = ctx.coverage.uncovered();
             let d2 = |i: u32| {

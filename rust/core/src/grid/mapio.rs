@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use yaml_rust2::{Yaml, YamlLoader};
 
 use crate::error::{Error, Result};
-use crate::map::{Map, FREE, OCCUPIED, UNKNOWN};
+use crate::grid::map::{Map, FREE, OCCUPIED, UNKNOWN};
 
 /// How pixels turn into cells; the defaults are map_server's.
 #[derive(Clone, Debug, PartialEq)]
@@ -139,7 +139,7 @@ fn decode_pgm(bytes: &[u8]) -> std::result::Result<Gray, String> {
     }
     let n = width
         .checked_mul(height)
-        .filter(|&n| n <= crate::map::MAX_CELLS)
+        .filter(|&n| n <= crate::grid::map::MAX_CELLS)
         .ok_or("PGM image is too large")?;
     let scale = |v: usize| ((v * 255 + maxval / 2) / maxval) as u8;
     let mut luma = Vec::with_capacity(n);
@@ -183,7 +183,7 @@ fn decode_png(bytes: &[u8]) -> std::result::Result<Gray, String> {
         let info = reader.info();
         (info.width as usize, info.height as usize)
     };
-    if width.saturating_mul(height) > crate::map::MAX_CELLS {
+    if width.saturating_mul(height) > crate::grid::map::MAX_CELLS {
         return Err("PNG image is too large".into());
     }
     let size = reader

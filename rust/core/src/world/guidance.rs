@@ -17,9 +17,9 @@
 
 use std::sync::Arc;
 
-use crate::bits::GridBits;
-use crate::model::MapModel;
-use crate::sensor::or_window;
+use crate::grid::bits::GridBits;
+use crate::world::model::MapModel;
+use crate::sensing::or_window;
 
 /// Cells of a component whose viewpoints seed its field, at most.
 const SEED_CELLS: usize = 48;
@@ -381,7 +381,7 @@ fn components(bits: &GridBits) -> Vec<Vec<u32>> {
 mod tests {
     use super::*;
     use crate::config::Config;
-    use crate::map::{Map, FREE, OCCUPIED};
+    use crate::grid::map::{Map, FREE, OCCUPIED};
     use crate::rng::Rng;
 
     /// Breadth-first steps cell by cell, with a queue.

@@ -35,7 +35,6 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use crate::encoding::components;
 use crate::error::{Error, Result};
 use crate::rng::Rng;
 use crate::world::World;
@@ -680,7 +679,7 @@ impl Planner {
         }
         let replan = cfg
             .replan_components
-            .is_some_and(|limit| components(world).len() > limit);
+            .is_some_and(|limit| world.components().len() > limit);
         let old = std::mem::take(&mut self.trees);
         let mut trees: Vec<Tree> = match (&self.last, cfg.reuse && !replan) {
             (Some(last), true) if old.len() == cfg.trees => old

@@ -8,20 +8,26 @@
 //! one detection to every cell it saw from any of its sub-steps, and the
 //! candidates of the next step are ranked.
 
+pub mod components;
+pub mod coverage;
+pub mod guidance;
+pub mod model;
+
 use std::sync::{Arc, OnceLock};
 
-use crate::actions::{self, Context, Ranking, HOLD};
-use crate::bits::GridBits;
+use crate::config::HOLD;
+use crate::robot::actions::{self, Context, Ranking};
+use crate::grid::bits::GridBits;
 use crate::config::{Config, SensorKind};
-use crate::coverage::{self, Coverage};
-use crate::encoding::{components_of, Component};
+use components::{components_of, Component};
+use coverage::Coverage;
 use crate::error::{Error, Result};
-use crate::guide::Fields;
-use crate::kinematics::{settle, MotionTable, State};
-use crate::metrics::Metrics;
-use crate::model::MapModel;
+use guidance::Fields;
+use crate::robot::kinematics::{settle, MotionTable, State};
+use model::MapModel;
 use crate::rng::Rng;
-use crate::sensor::{any_in_window, footprint_cells, footprint_rows, or_window, wrap_pi};
+use crate::grid::angle::wrap_pi;
+use crate::sensing::{any_in_window, footprint_cells, footprint_rows, or_window};
 
 /// Largest team a world holds (masks of one u64).
 pub const MAX_ROBOTS: usize = 64;
@@ -236,7 +242,7 @@ impl World {
         let map = &model.map;
         let robots: Vec<State> = starts
             .iter()
-            .map(|s| State::at_rest(s[0], s[1], crate::sensor::wrap_pi(s[2])))
+            .map(|s| State::at_rest(s[0], s[1], crate::grid::angle::wrap_pi(s[2])))
             .collect();
         let start_cells: Vec<_> = robots
             .iter()
@@ -314,7 +320,7 @@ impl World {
         self.coverage.cpr()
     }
 
-    /// The uncovered components (see [`crate::encoding::components`]).
+    /// The uncovered components (see [`components_of`]).
     pub fn components(&self) -> &[Component] {
         self.components
             .get_or_init(|| components_of(&self.model.map, self.coverage.uncovered()))
@@ -692,23 +698,6 @@ impl World {
             + 256 * 4
     }
 
-    /// The overlap_max metric alone: max over robot pairs of shared swept
-    /// cells over the smaller swept set.
-    pub fn overlap_max(&self) -> f64 {
-        let sizes: Vec<usize> = self.swept.iter().map(|s| s.count()).collect();
-        let mut worst: f64 = 0.0;
-        for i in 0..self.swept.len() {
-            for j in i + 1..self.swept.len() {
-                let smaller = sizes[i].min(sizes[j]);
-                if smaller > 0 {
-                    worst =
-                        worst.max(self.swept[i].count_and(&self.swept[j]) as f64 / smaller as f64);
-                }
-            }
-        }
-        worst
-    }
-
     /// Cells robots swept that a teammate had swept before them.
     pub fn shared_sweeps(&self) -> u32 {
         self.shared_sweeps
@@ -802,11 +791,7 @@ impl World {
         (fields, assigned)
     }
 
-    /// The metrics of section 8 of the design, for the episode so far.
-    pub fn metrics(&self) -> Metrics {
-        Metrics::of(self)
-    }
-
+    /// Cells each robot's disc has swept so far, robot by robot.
     pub fn swept(&self) -> &[GridBits] {
         &self.swept
     }

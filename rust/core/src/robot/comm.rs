@@ -2,7 +2,7 @@
 //! per blocked cell on the straight line between the two robots.
 
 use crate::config::CommParams;
-use crate::map::Map;
+use crate::grid::map::Map;
 
 /// Received signal strength at distance `d` metres through `walls`
 /// blocked cells, dBm.
@@ -43,7 +43,7 @@ pub fn linked(p: &CommParams, map: &Map, a: (f64, f64), b: (f64, f64)) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::map::{FREE, OCCUPIED};
+    use crate::grid::map::{FREE, OCCUPIED};
 
     #[test]
     fn walls_weaken_links() {

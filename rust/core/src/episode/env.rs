@@ -5,10 +5,10 @@ use std::sync::Arc;
 
 use crate::config::Config;
 use crate::error::{Error, Result};
-use crate::map::Map;
-use crate::model::MapModel;
+use crate::grid::map::Map;
+use crate::world::model::MapModel;
 use crate::rng::Rng;
-use crate::scenario::{self, Rect, Scenario};
+use crate::episode::scenario::{self, Rect, Scenario};
 use crate::world::{EpisodeCache, World, MAX_ROBOTS};
 
 /// Draws of a start position before giving up on a crowded zone.

@@ -12,8 +12,8 @@
 use rayon::prelude::*;
 
 use crate::config::Config;
-use crate::encoding::{self, obs_len};
-use crate::env::{Env, EnvSpec};
+use crate::obs::encoding::{self, obs_len};
+use crate::episode::env::{Env, EnvSpec};
 use crate::error::{Error, Result};
 use crate::rng::Rng;
 

@@ -2,7 +2,7 @@
 //! length each.
 
 use crate::error::{Error, Result};
-use crate::map::{Map, FREE, OCCUPIED};
+use crate::grid::map::{Map, FREE, OCCUPIED};
 use crate::rng::Rng;
 
 /// An axis-aligned rectangle in world metres.

@@ -12,7 +12,7 @@
 use nalgebra::{UnitComplex, Vector2};
 
 use crate::config::RobotParams;
-use crate::sensor::wrap_pi;
+use crate::grid::angle::wrap_pi;
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct State {

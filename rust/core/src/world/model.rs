@@ -4,11 +4,11 @@
 
 use std::sync::Arc;
 
-use crate::bits::GridBits;
+use crate::grid::bits::GridBits;
 use crate::config::{Config, SensorKind};
 use crate::error::{Error, Result};
-use crate::map::Map;
-use crate::sensor::{Geometry, Visibility};
+use crate::grid::map::Map;
+use crate::sensing::{Geometry, Visibility};
 
 /// Side of the coverage heatmap of the encoding.
 pub const HEATMAP: usize = 16;
@@ -64,7 +64,7 @@ pub struct MapModel {
 type BlockRuns = (Vec<(u64, u8)>, Vec<u32>, Vec<u8>);
 
 fn block_runs(block_of: &[u8], rows: usize, cols: usize) -> BlockRuns {
-    let wpr = crate::bits::words_for(cols);
+    let wpr = crate::grid::bits::words_for(cols);
     let mut runs: Vec<(u64, u8)> = Vec::new();
     let mut start = Vec::with_capacity(rows * wpr + 1);
     let mut run_of = vec![0u8; rows * cols];
@@ -253,7 +253,7 @@ impl MapModel {
     /// True when the robot disc stays clear at every state of `path`. A
     /// state with room to spare vouches for the states after it that lie
     /// within that room, so few states need a lookup.
-    pub fn path_clear(&self, path: &[crate::kinematics::State]) -> bool {
+    pub fn path_clear(&self, path: &[crate::robot::kinematics::State]) -> bool {
         let mut i = 0;
         while i < path.len() {
             let p = &path[i];
@@ -293,7 +293,7 @@ fn disc_hits(m: &Map, x: f64, y: f64, radius: f64) -> bool {
         return true;
     }
     let mut hit = false;
-    crate::sensor::footprint_rows(m, x, y, radius, |r, c0, c1| {
+    crate::sensing::footprint_rows(m, x, y, radius, |r, c0, c1| {
         hit |= (c0..=c1).any(|c| m.blocks(r, c))
     });
     hit
@@ -355,7 +355,7 @@ fn clearance_at(m: &Map, r: usize, c: usize, x: f64, y: f64, cap: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::map::{FREE, OCCUPIED};
+    use crate::grid::map::{FREE, OCCUPIED};
 
     fn corridor() -> Arc<MapModel> {
         // 5 rows x 6 cols at 0.5 m, a pillar at (2, 3).
@@ -393,7 +393,7 @@ mod tests {
 
     #[test]
     fn path_clear_agrees_with_every_point() {
-        use crate::kinematics::State;
+        use crate::robot::kinematics::State;
         let m = corridor();
         for y in [0.3, 0.75, 1.0, 1.25, 1.6, 2.2] {
             let path: Vec<State> = (0..30)

@@ -1,0 +1,138 @@
+//! Counting a bitmap's cells in view: the cells of one line-of-sight
+//! window gathered once, then counted per heading.
+
+use super::geometry::Geometry;
+use crate::grid::bits::{read64, GridBits};
+
+/// The cells of a bitmap inside one cell's line-of-sight window, gathered
+/// once so that the views of several headings from that cell (candidates
+/// turning in place end in one cell) each take a short count.
+// Built on the stack once per cell and never moved: boxing the packed
+// rows would only add an allocation.
+#[allow(clippy::large_enum_variant)]
+pub enum InSight<'a> {
+    /// One word per row on both sides, the common case of maps up to 64
+    /// cells wide with windows up to 63 cells: the cells, row-aligned with
+    /// the window (rows off the map stay empty), and their number.
+    Packed {
+        rows: [u64; 64],
+        first: usize,
+        last: usize,
+        total: u32,
+    },
+    /// Otherwise every count walks the window and the bitmap.
+    Wide {
+        window: &'a [u64],
+        r: usize,
+        c: usize,
+        weights: &'a GridBits,
+    },
+}
+
+impl<'a> InSight<'a> {
+    /// The cells of `weights` inside `window` (centred on (r, c)).
+    /// `window` holds only offsets within range and the centre, as every
+    /// visibility window does: a view's count is then the window's total
+    /// less its blind rows.
+    pub fn new(
+        geo: &Geometry,
+        window: &'a [u64],
+        r: usize,
+        c: usize,
+        weights: &'a GridBits,
+    ) -> InSight<'a> {
+        if geo.words != 1 || weights.words_per_row() != 1 {
+            return InSight::Wide {
+                window,
+                r,
+                c,
+                weights,
+            };
+        }
+        let rad = geo.radius as isize;
+        let col0 = c as isize - rad;
+        let (first, last) = geo.rows_on_map(r, weights.rows());
+        let on_map = &weights.words()[(r as isize - rad + first as isize) as usize..];
+        let mut rows = [0u64; 64];
+        let mut total = 0;
+        for ((out, w), g) in rows[first..last]
+            .iter_mut()
+            .zip(&window[first..last])
+            .zip(on_map)
+        {
+            let aligned = if col0 >= 0 { g >> col0 } else { g << -col0 };
+            *out = w & aligned;
+            total += out.count_ones();
+        }
+        InSight::Packed {
+            rows,
+            first,
+            last,
+            total,
+        }
+    }
+
+    /// How many of the cells lie in the field of view of heading bin `bin`.
+    pub fn count(&self, geo: &Geometry, bin: usize) -> u32 {
+        match self {
+            // All but those in the bin's blind rows that its mask leaves out.
+            InSight::Packed {
+                rows,
+                first,
+                last,
+                total,
+            } => {
+                if *total == 0 {
+                    return 0;
+                }
+                let (lo, hi) = geo.blind_rows[bin];
+                let (lo, hi) = (lo.max(*first), hi.min(*last));
+                if lo >= hi {
+                    return *total;
+                }
+                let mask = &geo.bin_mask(bin)[lo..hi];
+                let blind: u32 = rows[lo..hi]
+                    .iter()
+                    .zip(mask)
+                    .map(|(v, m)| (v & !m).count_ones())
+                    .sum();
+                total - blind
+            }
+            &InSight::Wide {
+                window,
+                r,
+                c,
+                weights,
+            } => count_in_view(geo, window, bin, r, c, weights),
+        }
+    }
+}
+
+/// Number of cells of `weights` inside `window` (centred on (r, c)) and
+/// inside the field-of-view mask of heading bin `bin`.
+fn count_in_view(
+    geo: &Geometry,
+    window: &[u64],
+    bin: usize,
+    r: usize,
+    c: usize,
+    weights: &GridBits,
+) -> u32 {
+    let rad = geo.radius as isize;
+    let col0 = c as isize - rad;
+    let mask = geo.bin_mask(bin);
+    let (first, last) = geo.rows_on_map(r, weights.rows());
+    let ww = geo.words;
+    let mut n = 0;
+    for i in first..last {
+        let row = weights.row((r as isize - rad + i as isize) as usize);
+        for w in 0..ww {
+            let k = i * ww + w;
+            let v = window[k] & mask[k];
+            if v != 0 {
+                n += (v & read64(row, col0 + 64 * w as isize)).count_ones();
+            }
+        }
+    }
+    n
+}
