@@ -4,8 +4,8 @@
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use robocover_core::config::Config;
-use robocover_core::obs::encoding::{obs_len, observations};
 use robocover_core::episode::env::{Env, EnvSpec};
+use robocover_core::obs::encoding::{obs_len, observations};
 use robocover_core::rng::Rng;
 
 // The allocator the Python extension ships with.

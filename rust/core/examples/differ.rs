@@ -3,10 +3,10 @@
 //! k = 1, 7 and 9. Run it before and after an optimisation
 //! (`cargo run --release --example differ`): no line may change.
 use robocover_core::config::{Config, SensorKind};
-use robocover_core::obs::encoding;
-use robocover_core::obs::metrics::Metrics;
 use robocover_core::episode::env::{Env, EnvSpec};
 use robocover_core::grid::map::{Map, FREE, OCCUPIED};
+use robocover_core::obs::encoding;
+use robocover_core::obs::metrics::Metrics;
 use robocover_core::rng::Rng;
 
 fn run(label: &str, spec: EnvSpec, cfg: Config, steps: usize) {

@@ -9,8 +9,8 @@ static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 use robocover_core::config::Config;
 use robocover_core::episode::env::EnvSpec;
-use robocover_core::rng::Rng;
 use robocover_core::episode::vector::{Outputs, VectorEnv};
+use robocover_core::rng::Rng;
 
 fn main() {
     let arg = |i: usize, d: usize| {

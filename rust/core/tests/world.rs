@@ -5,17 +5,17 @@ use std::f64::consts::PI;
 use std::sync::Arc;
 
 use robocover_core::config::HOLD;
-use robocover_core::grid::bits::GridBits;
 use robocover_core::config::{ActionSet, Config};
-use robocover_core::obs::encoding::{obs_len, observations, state};
-use robocover_core::obs::metrics::Metrics;
 use robocover_core::episode::env::{Env, EnvSpec};
-use robocover_core::grid::map::{Map, FREE, OCCUPIED};
-use robocover_core::world::model::MapModel;
-use robocover_core::rng::Rng;
 use robocover_core::episode::scenario;
 use robocover_core::grid::angle::wrap_pi;
+use robocover_core::grid::bits::GridBits;
+use robocover_core::grid::map::{Map, FREE, OCCUPIED};
+use robocover_core::obs::encoding::{obs_len, observations, state};
+use robocover_core::obs::metrics::Metrics;
+use robocover_core::rng::Rng;
 use robocover_core::sensing::or_window;
+use robocover_core::world::model::MapModel;
 use robocover_core::world::World;
 
 fn warehouse() -> Arc<MapModel> {

@@ -3,8 +3,8 @@
 use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
-use robocover_core::obs::encoding::{self, obs_len};
 use robocover_core::episode::env::{Env, EnvSpec};
+use robocover_core::obs::encoding::{self, obs_len};
 use robocover_core::obs::metrics::Metrics;
 use robocover_core::{render, Error};
 
@@ -189,7 +189,9 @@ impl CoreEnv {
 
     /// Uncovered components as (cells, cx, cy, angle, (row0, col0, row1, col1)).
     fn components(&self) -> Vec<(u32, f64, f64, f64, (usize, usize, usize, usize))> {
-        self.env.world().components()
+        self.env
+            .world()
+            .components()
             .iter()
             .map(|c| (c.cells, c.cx, c.cy, c.angle, c.bbox))
             .collect()

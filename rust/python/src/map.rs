@@ -5,8 +5,8 @@ use std::path::PathBuf;
 use numpy::{PyArray2, PyArrayMethods, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use robocover_core::grid::mapio::{self, ImageParams};
 use robocover_core::episode::scenario;
+use robocover_core::grid::mapio::{self, ImageParams};
 use robocover_core::Map;
 
 use crate::errors::OrRaise;

@@ -4,11 +4,11 @@
 use std::sync::Arc;
 
 use crate::config::Config;
+use crate::episode::scenario::{self, Rect, Scenario};
 use crate::error::{Error, Result};
 use crate::grid::map::Map;
-use crate::world::model::MapModel;
 use crate::rng::Rng;
-use crate::episode::scenario::{self, Rect, Scenario};
+use crate::world::model::MapModel;
 use crate::world::{EpisodeCache, World, MAX_ROBOTS};
 
 /// Draws of a start position before giving up on a crowded zone.

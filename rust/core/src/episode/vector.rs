@@ -12,9 +12,9 @@
 use rayon::prelude::*;
 
 use crate::config::Config;
-use crate::obs::encoding::{self, obs_len};
 use crate::episode::env::{Env, EnvSpec};
 use crate::error::{Error, Result};
+use crate::obs::encoding::{self, obs_len};
 use crate::rng::Rng;
 
 /// Output buffers of a batched step, env-major.

@@ -35,7 +35,10 @@ fn shared(world: &World) -> Shared<'_> {
     let map = &world.model().map;
     let (ox, oy) = (map.origin()[0], map.origin()[1]);
     let mut comps = [0f32; MAX_COMPONENTS * COMPONENT_LEN];
-    for (slot, c) in comps.chunks_exact_mut(COMPONENT_LEN).zip(world.components()) {
+    for (slot, c) in comps
+        .chunks_exact_mut(COMPONENT_LEN)
+        .zip(world.components())
+    {
         slot[0] = ((c.cx - ox) / map.width()) as f32;
         slot[1] = ((c.cy - oy) / map.height()) as f32;
         slot[2] = (c.angle / PI) as f32;

@@ -283,7 +283,7 @@ impl MotionTable {
 
     /// Writes candidate `cand`'s sub-step states from `start` (whose
     /// velocity is row `from`) into `out`.
-    pub fn trajectory(&self, start: &Frame, from: usize, cand: usize, out: &mut Vec<State>) {
+    pub fn trajectory(&self, start: &StartFrame, from: usize, cand: usize, out: &mut Vec<State>) {
         out.clear();
         let base = (from * self.commands.len() + cand) * self.substeps;
         out.extend(
@@ -294,7 +294,7 @@ impl MotionTable {
     }
 
     /// The state after the last sub-step of candidate `cand` from `start`.
-    pub fn end(&self, start: &Frame, from: usize, cand: usize) -> State {
+    pub fn end(&self, start: &StartFrame, from: usize, cand: usize) -> State {
         start.place(&self.poses[(from * self.commands.len() + cand + 1) * self.substeps - 1])
     }
 }
@@ -302,7 +302,7 @@ impl MotionTable {
 /// A start pose with its heading's sine and cosine, to place table
 /// trajectories in the world.
 #[derive(Clone, Copy, Debug)]
-pub struct Frame {
+pub struct StartFrame {
     x: f64,
     y: f64,
     theta: f64,
@@ -310,10 +310,10 @@ pub struct Frame {
     cos: f64,
 }
 
-impl Frame {
-    pub fn new(s: &State) -> Frame {
+impl StartFrame {
+    pub fn new(s: &State) -> StartFrame {
         let (sin, cos) = s.theta.sin_cos();
-        Frame {
+        StartFrame {
             x: s.x,
             y: s.y,
             theta: s.theta,

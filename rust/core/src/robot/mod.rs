@@ -1,6 +1,6 @@
 //! The robot layer: differential-drive motion, the candidate
 //! trajectories and the radio model.
 
-pub mod actions;
+pub mod candidates;
 pub mod comm;
 pub mod kinematics;

@@ -75,14 +75,7 @@ fn grid(rows: &[&str]) -> Map {
     Map::new(h, w, g, 1.0, [0.0; 3]).unwrap()
 }
 
-fn seen(
-    map: &Map,
-    geo: &Geometry,
-    r: usize,
-    c: usize,
-    lo: f64,
-    hi: f64,
-) -> Vec<(usize, usize)> {
+fn seen(map: &Map, geo: &Geometry, r: usize, c: usize, lo: f64, hi: f64) -> Vec<(usize, usize)> {
     let vis = Visibility::build(map, geo);
     let mut w = vec![0; geo.window_len()];
     geo.clear_blind(vis.window(map.cols(), r, c).unwrap(), lo, hi, &mut w);

@@ -42,12 +42,7 @@ thread_local! {
     static SCRATCH: RefCell<(Vec<Run>, Vec<Sums>)> = const { RefCell::new((Vec::new(), Vec::new())) };
 }
 
-fn label(
-    map: &Map,
-    bits: &GridBits,
-    runs: &mut Vec<Run>,
-    sums: &mut Vec<Sums>,
-) -> Vec<Component> {
+fn label(map: &Map, bits: &GridBits, runs: &mut Vec<Run>, sums: &mut Vec<Sums>) -> Vec<Component> {
     runs.clear();
     sums.clear();
     // The runs of the row before.

@@ -9,8 +9,8 @@
 use std::sync::Arc;
 
 use crate::grid::bits::GridBits;
-use crate::world::model::{MapModel, HEATMAP};
 use crate::sensing::{footprint_cells, or_window};
+use crate::world::model::{MapModel, HEATMAP};
 
 /// Counts above this value do not change the heatmap.
 pub const HEAT_CLIP: u8 = 5;

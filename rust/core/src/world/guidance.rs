@@ -18,8 +18,8 @@
 use std::sync::Arc;
 
 use crate::grid::bits::GridBits;
-use crate::world::model::MapModel;
 use crate::sensing::or_window;
+use crate::world::model::MapModel;
 
 /// Cells of a component whose viewpoints seed its field, at most.
 const SEED_CELLS: usize = 48;

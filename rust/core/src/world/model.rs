@@ -4,9 +4,9 @@
 
 use std::sync::Arc;
 
-use crate::grid::bits::GridBits;
 use crate::config::{Config, SensorKind};
 use crate::error::{Error, Result};
+use crate::grid::bits::GridBits;
 use crate::grid::map::Map;
 use crate::sensing::{Geometry, Visibility};
 

@@ -1,14 +1,5 @@
-//! The fifteen candidate trajectories of a robot, their feasibility, their
-//! scores, and the ranking that turns them into the three actions.
-//!
-//! Candidates, as (v m/s, omega rad/s) commanded for one step, with the
-//! default limits (v_max 0.7, omega_max 0.8; other limits scale them):
-//!
-//! | index | kind | commands |
-//! |---|---|---|
-//! | 0-4 | forward | v = 0.3, 0.4, 0.5, 0.6, 0.7; omega = 0 |
-//! | 5-9 | turn in place | omega = -0.8, -0.4, 0.0 (7 = hold), 0.4, 0.8; v = 0 |
-//! | 10-14 | arc | (0.3, 0.8), (0.3, -0.8), (0.5, 0.4), (0.5, -0.4), (0.6, 0.2) |
+//! The ranking of a robot's candidates: feasibility, scores, and the
+//! order that turns them into actions.
 //!
 //! Feasible: reachable within the acceleration limits, every sub-step
 //! inside the map, clear of blocked cells and clear of every teammate's
@@ -26,44 +17,15 @@
 //! (omega_max dt) is at least 1, so a zero-length or zero-turn candidate
 //! never divides by zero.
 
-use crate::robot::comm;
 use crate::config::{ActionSet, Config, SensorKind, HOLD, N_CANDIDATES};
-use crate::world::coverage::Coverage;
-use crate::robot::kinematics::{reachable, simulate, Frame, MotionTable, State};
-use crate::world::model::MapModel;
-use crate::rng::Rng;
 use crate::grid::angle::{heading_bin, HEADING_BINS};
+use crate::rng::Rng;
+use crate::robot::candidates::{command, path_length, trajectory, Start};
+use crate::robot::comm;
+use crate::robot::kinematics::{reachable, simulate, MotionTable, State};
 use crate::sensing::{footprint_cells, InSight};
-
-
-const NOMINAL_V: f64 = 0.7;
-const NOMINAL_OMEGA: f64 = 0.8;
-const CANDIDATES: [(f64, f64); N_CANDIDATES] = [
-    (0.3, 0.0),
-    (0.4, 0.0),
-    (0.5, 0.0),
-    (0.6, 0.0),
-    (0.7, 0.0),
-    (0.0, -0.8),
-    (0.0, -0.4),
-    (0.0, 0.0),
-    (0.0, 0.4),
-    (0.0, 0.8),
-    (0.3, 0.8),
-    (0.3, -0.8),
-    (0.5, 0.4),
-    (0.5, -0.4),
-    (0.6, 0.2),
-];
-
-/// The (v, omega) command of candidate `i` under the configured limits.
-pub fn command(i: usize, cfg: &Config) -> (f64, f64) {
-    let (v, w) = CANDIDATES[i];
-    (
-        v * cfg.robot.v_max / NOMINAL_V,
-        w * cfg.robot.omega_max / NOMINAL_OMEGA,
-    )
-}
+use crate::world::coverage::Coverage;
+use crate::world::model::MapModel;
 
 /// One robot's candidates after scoring and feasibility.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -145,7 +107,7 @@ impl Ranking {
 
 /// A robot's target: steps to it from every cell, and its cells.
 #[derive(Clone, Copy)]
-pub struct Guide<'a> {
+pub struct Target<'a> {
     pub field: &'a [u16],
     pub cells: &'a [u32],
 }
@@ -157,48 +119,6 @@ pub struct Context<'a> {
     pub motions: &'a MotionTable,
     pub coverage: &'a Coverage,
     pub robots: &'a [State],
-}
-
-/// The table of every candidate's motion under `cfg`.
-pub fn motion_table(cfg: &Config) -> MotionTable {
-    let commands: Vec<_> = (0..N_CANDIDATES).map(|i| command(i, cfg)).collect();
-    MotionTable::new(&commands, &cfg.robot, cfg.dt, cfg.substeps)
-}
-
-/// A robot's start state with what placing table trajectories from it
-/// needs, worked out once for all its candidates.
-pub struct Start {
-    pub state: State,
-    frame: Frame,
-    /// The motion table row of its velocity, if it has one.
-    row: Option<usize>,
-}
-
-impl Start {
-    pub fn new(motions: &MotionTable, state: &State) -> Start {
-        Start {
-            state: *state,
-            frame: Frame::new(state),
-            row: motions.row_of(state),
-        }
-    }
-}
-
-/// Writes candidate `cand`'s sub-step states from `start` into `traj`.
-pub fn trajectory(
-    motions: &MotionTable,
-    cfg: &Config,
-    start: &Start,
-    cand: usize,
-    traj: &mut Vec<State>,
-) {
-    match start.row {
-        Some(row) => motions.trajectory(&start.frame, row, cand, traj),
-        None => {
-            let (v, w) = command(cand, cfg);
-            simulate(&start.state, v, w, &cfg.robot, cfg.dt, cfg.substeps, traj);
-        }
-    }
 }
 
 /// A robot's candidates that the acceleration limits let it reach, with
@@ -281,12 +201,12 @@ pub fn sees_nothing(moves: &Moves, scores: &[f32; N_CANDIDATES]) -> bool {
     moves.len > 0 && moves.iter().all(|c| scores[c] == 0.0)
 }
 
-/// Guided scores: progress toward a point down the guide's field (not
+/// Guided scores: progress toward a point down the target's field (not
 /// divided by the cost: guidance is a heading, not a harvest, and standing
 /// still would win). None where the robot is off the field.
-pub fn guided_scores(ctx: &Context, moves: &Moves, guide: &Guide) -> Option<[f32; N_CANDIDATES]> {
+pub fn guided_scores(ctx: &Context, moves: &Moves, target: &Target) -> Option<[f32; N_CANDIDATES]> {
     let start = &moves.start.state;
-    let goal = waypoint(ctx, guide, start)?;
+    let goal = waypoint(ctx, target, start)?;
     let from_start = distance(goal, start);
     let mut scores = [0f32; N_CANDIDATES];
     // Turns in place end where the candidate before them did: they share
@@ -385,15 +305,15 @@ pub fn check(
 /// heads for.
 const LOOKAHEAD: usize = 4;
 
-/// The point `LOOKAHEAD` cells down the guide's field from the robot's
+/// The point `LOOKAHEAD` cells down the target's field from the robot's
 /// cell, or None off the field. A robot already where its field ends, yet
 /// seeing nothing uncovered from any candidate (its target lies in every
 /// candidate's blind wedge, or the field predates cells covered since),
 /// heads for the nearest still uncovered cell of its target itself.
-pub fn waypoint(ctx: &Context, guide: &Guide, start: &State) -> Option<(f64, f64)> {
+pub fn waypoint(ctx: &Context, target: &Target, start: &State) -> Option<(f64, f64)> {
     let map = &ctx.model.map;
     let (rows, cols) = (map.rows(), map.cols());
-    let field = guide.field;
+    let field = target.field;
     let (mut r, mut c) = map.cell_of(start.x, start.y)?;
     match crate::world::guidance::steps_near(field, r * cols + c, cols) {
         crate::world::guidance::FAR => return None,
@@ -403,7 +323,7 @@ pub fn waypoint(ctx: &Context, guide: &Guide, start: &State) -> Option<(f64, f64
                 let (x, y) = map.centre(i as usize / map.cols(), i as usize % map.cols());
                 (x - start.x).powi(2) + (y - start.y).powi(2)
             };
-            return guide
+            return target
                 .cells
                 .iter()
                 .copied()
@@ -461,15 +381,6 @@ fn progress(ctx: &Context, start_dist: f64, to_goal: (f64, f64), theta: f64) -> 
     let facing = to_goal.1 - theta;
     let shift = ctx.cfg.robot.v_max * ctx.cfg.dt + 0.25;
     start_dist - to_goal.0 + 0.25 * facing.cos() + shift
-}
-
-/// Metres driven from `start` through the states of `traj`.
-pub fn path_length(start: &State, traj: &[State]) -> f64 {
-    std::iter::once(start)
-        .chain(traj.iter())
-        .zip(traj.iter())
-        .map(|(a, b)| ((b.x - a.x).powi(2) + (b.y - a.y).powi(2)).sqrt())
-        .sum()
 }
 
 /// True without a radio model, alone, or when `end` links to a teammate

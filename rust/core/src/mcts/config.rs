@@ -1,0 +1,137 @@
+//! The planner's settings and what a decision reports.
+
+use super::tree::MAX_TREES;
+use crate::error::{Error, Result};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TreeMode {
+    Auto,
+    Joint,
+    Decoupled,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct MctsConfig {
+    pub iterations: u32,
+    /// Seconds; the search stops at the first iteration past it. None for
+    /// no limit (decisions then depend only on the seed).
+    pub time_limit: Option<f64>,
+    /// UCT exploration constant on normalised values.
+    pub c: f64,
+    /// Root-parallel trees (fixed, so results do not depend on threads).
+    pub trees: usize,
+    pub seed: u64,
+    /// Rollout steps after the expanded node.
+    pub depth: u32,
+    pub discount: f64,
+    /// Value lost per cell swept by a second robot, in covered cells.
+    pub overlap_weight: f64,
+    /// A node at this CPR with this many visits is not expanded further.
+    pub terminal_cpr: f64,
+    pub terminal_visits: u32,
+    pub mode: TreeMode,
+    /// `Auto` searches joint actions up to this many children per node
+    /// (never more than [`MAX_JOINT`]).
+    pub joint_limit: usize,
+    /// Keep the subtree of the executed action between decisions.
+    pub reuse: bool,
+    /// Re-plan from scratch when more uncovered components remain.
+    pub replan_components: Option<usize>,
+    /// From this CPR on, robots take their best-ranked action unsearched.
+    pub cleanup_cpr: Option<f64>,
+}
+
+impl Default for MctsConfig {
+    fn default() -> Self {
+        MctsConfig {
+            iterations: 1200,
+            time_limit: Some(0.75),
+            c: std::f64::consts::SQRT_2,
+            trees: 2,
+            seed: 0,
+            depth: 2,
+            discount: 0.9,
+            overlap_weight: 10.0,
+            terminal_cpr: 0.95,
+            terminal_visits: 50,
+            mode: TreeMode::Auto,
+            joint_limit: 81,
+            reuse: true,
+            replan_components: Some(5),
+            cleanup_cpr: Some(0.95),
+        }
+    }
+}
+
+impl MctsConfig {
+    pub fn validate(&self) -> Result<()> {
+        let bad = |m: String| Err(Error::Config(m));
+        if self.iterations == 0 {
+            return bad("iterations must be >= 1".into());
+        }
+        if let Some(t) = self.time_limit {
+            if !(t.is_finite() && t > 0.0) {
+                return bad(format!(
+                    "time_limit must be a finite number > 0 or None, got {t}"
+                ));
+            }
+        }
+        if !(self.c.is_finite() && self.c >= 0.0) {
+            return bad(format!("c must be a finite number >= 0, got {}", self.c));
+        }
+        if self.trees == 0 || self.trees > MAX_TREES {
+            return bad(format!(
+                "trees must be in [1, {MAX_TREES}], got {}",
+                self.trees
+            ));
+        }
+        if !(self.discount.is_finite() && (0.0..=1.0).contains(&self.discount)) {
+            return bad(format!("discount must be in [0, 1], got {}", self.discount));
+        }
+        if !(self.overlap_weight.is_finite() && self.overlap_weight >= 0.0) {
+            return bad(format!(
+                "overlap_weight must be a finite number >= 0, got {}",
+                self.overlap_weight
+            ));
+        }
+        for (name, v) in [
+            ("terminal_cpr", Some(self.terminal_cpr)),
+            ("cleanup_cpr", self.cleanup_cpr),
+        ] {
+            if let Some(v) = v {
+                if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
+                    return bad(format!("{name} must be in [0, 1], got {v}"));
+                }
+            }
+        }
+        if self.joint_limit == 0 {
+            return bad("joint_limit must be >= 1".into());
+        }
+        Ok(())
+    }
+}
+
+/// What one decision found.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Decision {
+    /// One action index per robot.
+    pub actions: Vec<usize>,
+    pub iterations: u32,
+    pub nodes: usize,
+    pub max_depth: u32,
+    /// Root visits summed over trees: per joint action (joint trees) or per
+    /// robot and action, robot-major (decoupled trees).
+    pub root_visits: Vec<u32>,
+    /// Mean backed-up value of the chosen action (CPR gain less overlap).
+    pub expected_gain: f64,
+    pub seconds: f64,
+    /// "joint", "decoupled" or "cleanup".
+    pub phase: &'static str,
+    /// Nodes kept from the previous decision's trees.
+    pub reused: usize,
+    /// Approximate bytes the trees hold.
+    pub tree_bytes: usize,
+    /// The most visited line of joint actions from the root (of the first
+    /// tree), starting with `actions`.
+    pub line: Vec<Vec<usize>>,
+}

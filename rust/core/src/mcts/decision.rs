@@ -1,0 +1,225 @@
+//! Decisions: the planner that keeps its trees, root-parallel search,
+//! the clean-up phase and the final choice.
+
+use std::time::Instant;
+
+use rayon::prelude::*;
+
+use super::config::{Decision, MctsConfig};
+use super::rollout::RootValue;
+use super::tree::{Edges, Node, Tree, NONE};
+use crate::error::{Error, Result};
+use crate::rng::Rng;
+use crate::world::World;
+
+/// A planner that keeps its trees from one decision to the next.
+pub struct Planner {
+    pub(super) cfg: MctsConfig,
+    pub(super) trees: Vec<Tree>,
+    pub(super) last: Option<Vec<usize>>,
+}
+
+impl Planner {
+    pub fn new(cfg: MctsConfig) -> Result<Planner> {
+        cfg.validate()?;
+        Ok(Planner {
+            cfg,
+            trees: Vec::new(),
+            last: None,
+        })
+    }
+
+    pub fn config(&self) -> &MctsConfig {
+        &self.cfg
+    }
+
+    /// Sets the seed of the next decision's rollouts.
+    pub fn set_seed(&mut self, seed: u64) {
+        self.cfg.seed = seed;
+    }
+
+    /// Forgets the trees (for a new episode).
+    pub fn clear(&mut self) {
+        self.trees.clear();
+        self.last = None;
+    }
+
+    /// Decides the next joint action for `world`.
+    pub fn plan(&mut self, world: &World) -> Result<Decision> {
+        let cfg = self.cfg.clone();
+        if world.done() {
+            return Err(Error::Action("the episode is over; nothing to plan".into()));
+        }
+        let start = Instant::now();
+        if cfg.cleanup_cpr.is_some_and(|c| world.cpr() >= c) {
+            self.clear();
+            return Ok(cleanup(world, start));
+        }
+        let replan = cfg
+            .replan_components
+            .is_some_and(|limit| world.components().len() > limit);
+        let old = std::mem::take(&mut self.trees);
+        let mut trees: Vec<Tree> = match (&self.last, cfg.reuse && !replan) {
+            (Some(last), true) if old.len() == cfg.trees => old
+                .into_iter()
+                .map(|t| {
+                    t.reroot(last, world)
+                        .unwrap_or_else(|| Tree::new(world, &cfg))
+                })
+                .collect(),
+            _ => (0..cfg.trees).map(|_| Tree::new(world, &cfg)).collect(),
+        };
+        let reused = trees.iter().map(|t| t.nodes.len() - 1).sum();
+        let root = RootValue::of(world);
+        let (its, count) = (cfg.iterations as usize, cfg.trees);
+        let per_tree: Vec<u32> = (0..count)
+            .map(|k| (its / count + usize::from(k < its % count)) as u32)
+            .collect();
+        // With fewer threads than trees, trees run in turns: each gets its
+        // share of the time limit, measured from its own start.
+        let turns = count.div_ceil(rayon::current_num_threads().max(1));
+        let budget = cfg.time_limit.map(|t| t / turns as f64);
+        let done: Vec<Result<u32>> = trees
+            .par_iter_mut()
+            .enumerate()
+            .map(|(k, tree)| {
+                let mut rng = Rng::new(Rng::derive(cfg.seed, k as u64));
+                let began = Instant::now();
+                let mut n = 0;
+                while n < per_tree[k] && budget.is_none_or(|t| began.elapsed().as_secs_f64() < t) {
+                    tree.iterate(&cfg, &mut rng, &root)?;
+                    n += 1;
+                }
+                Ok(n)
+            })
+            .collect();
+        let mut iterations = 0;
+        for d in done {
+            iterations += d?;
+        }
+        let decision = decide(&trees, world, iterations, reused, start);
+        self.last = Some(decision.actions.clone());
+        self.trees = trees;
+        Ok(decision)
+    }
+}
+
+/// Each robot's best-ranked action, unsearched.
+pub(super) fn cleanup(world: &World, start: Instant) -> Decision {
+    Decision {
+        actions: world.best_actions(),
+        iterations: 0,
+        nodes: 0,
+        max_depth: 0,
+        root_visits: vec![],
+        expected_gain: 0.0,
+        seconds: start.elapsed().as_secs_f64(),
+        phase: "cleanup",
+        reused: 0,
+        tree_bytes: 0,
+        line: vec![],
+    }
+}
+
+/// Sums the trees' root statistics and picks the most visited action
+/// (ties: the lower index, i.e. the better-ranked action).
+pub(super) fn decide(
+    trees: &[Tree],
+    world: &World,
+    iterations: u32,
+    reused: usize,
+    start: Instant,
+) -> Decision {
+    let root = &trees[0].nodes[0];
+    let legal = &root.legal;
+    let argmax = |visits: &[u32]| {
+        (0..visits.len())
+            .max_by(|&a, &b| visits[a].cmp(&visits[b]).then(b.cmp(&a)))
+            .unwrap_or(0)
+    };
+    let (picks, root_visits, expected_gain, phase) = match &root.edges {
+        Edges::Joint { children, .. } => {
+            let mut visits = vec![0u32; children.len()];
+            let mut values = vec![0f64; children.len()];
+            for t in trees {
+                if let Edges::Joint { children, .. } = &t.nodes[0].edges {
+                    for (j, &c) in children.iter().enumerate() {
+                        if c != NONE {
+                            visits[j] += t.nodes[c as usize].visits;
+                            values[j] += t.nodes[c as usize].value;
+                        }
+                    }
+                }
+            }
+            let best = argmax(&visits);
+            let gain = if visits[best] > 0 {
+                values[best] / visits[best] as f64
+            } else {
+                0.0
+            };
+            (legal.decode(best), visits, gain, "joint")
+        }
+        Edges::Decoupled { stats, .. } => {
+            let mut picks = Vec::with_capacity(stats.len());
+            let mut flat = Vec::new();
+            let mut gain = 0.0;
+            for robot in 0..stats.len() {
+                let mut visits = vec![0u32; stats[robot].len()];
+                let mut values = vec![0f64; stats[robot].len()];
+                for t in trees {
+                    if let Edges::Decoupled { stats, .. } = &t.nodes[0].edges {
+                        for (k, &(v, val)) in stats[robot].iter().enumerate() {
+                            visits[k] += v;
+                            values[k] += val;
+                        }
+                    }
+                }
+                let best = argmax(&visits);
+                if visits[best] > 0 {
+                    gain += values[best] / visits[best] as f64 / stats.len() as f64;
+                }
+                picks.push(best as u8);
+                flat.extend_from_slice(&visits);
+            }
+            (picks, flat, gain, "decoupled")
+        }
+        Edges::Leaf => (vec![0; world.n_robots()], vec![], 0.0, "joint"),
+    };
+    let actions = if picks.len() == world.n_robots() {
+        legal.actions(&picks)
+    } else {
+        vec![0; world.n_robots()]
+    };
+    let mut line = vec![actions.clone()];
+    line.extend(trees[0].line_after(&picks));
+    Decision {
+        line,
+        actions,
+        iterations,
+        nodes: trees.iter().map(|t| t.nodes.len()).sum(),
+        max_depth: trees
+            .iter()
+            .flat_map(|t| t.nodes.iter().map(|n| n.depth))
+            .max()
+            .unwrap_or(0),
+        root_visits,
+        expected_gain,
+        seconds: start.elapsed().as_secs_f64(),
+        phase,
+        reused,
+        tree_bytes: trees
+            .iter()
+            .flat_map(|t| t.nodes.iter())
+            .map(|n| n.world.own_bytes() + std::mem::size_of::<Node>())
+            .sum(),
+    }
+}
+
+/// One decision from scratch (no reuse).
+pub fn search(world: &World, cfg: &MctsConfig) -> Result<Decision> {
+    Planner::new(MctsConfig {
+        reuse: false,
+        ..cfg.clone()
+    })?
+    .plan(world)
+}
