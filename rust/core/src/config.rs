@@ -238,8 +238,10 @@ mod tests {
     #[test]
     fn defaults_are_valid_and_bad_values_named() {
         Config::default().validate().unwrap();
-        let mut c = Config::default();
-        c.sensor_range = f64::NAN;
+        let c = Config {
+            sensor_range: f64::NAN,
+            ..Config::default()
+        };
         assert!(c
             .validate()
             .unwrap_err()
@@ -252,8 +254,10 @@ mod tests {
             .unwrap_err()
             .to_string()
             .contains("robot_radius"));
-        let mut c = Config::default();
-        c.fov_deg = 400.0;
+        let c = Config {
+            fov_deg: 400.0,
+            ..Config::default()
+        };
         assert!(c.validate().is_err());
     }
 

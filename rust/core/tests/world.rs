@@ -268,7 +268,7 @@ fn components_follow_the_uncovered_cells() {
     // An empty 10 x 10 room: the robot, facing +x from the west wall, sees
     // all but its blind wedge; what is left is one component behind it.
     let mut rows = vec!["##########"];
-    rows.extend(std::iter::repeat("#........#").take(8));
+    rows.extend(std::iter::repeat_n("#........#", 8));
     rows.push("##########");
     let model = MapModel::new(text_map(&rows), &Config::default()).unwrap();
     let w = World::new(model, Arc::new(Config::default()), &[[1.25, 2.5, 0.0]]).unwrap();
@@ -442,7 +442,7 @@ fn same_seed_same_episode_and_truncation() {
 fn full_coverage_terminates() {
     // A small open room is covered within a few greedy steps.
     let mut rows = vec!["########"];
-    rows.extend(std::iter::repeat("#......#").take(4));
+    rows.extend(std::iter::repeat_n("#......#", 4));
     rows.push("########");
     let model = MapModel::new(text_map(&rows), &Config::default()).unwrap();
     let mut w = World::new(model, Arc::new(Config::default()), &[[2.0, 1.5, 0.0]]).unwrap();

@@ -1,7 +1,12 @@
 //! The planner's settings and what a decision reports.
 
-use super::tree::MAX_TREES;
 use crate::error::{Error, Result};
+
+/// Most children a joint node may have; larger joint spaces are searched
+/// decoupled whatever the mode asks.
+pub const MAX_JOINT: usize = 4096;
+/// Most root-parallel trees.
+pub const MAX_TREES: usize = 64;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum TreeMode {

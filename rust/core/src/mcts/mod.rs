@@ -37,6 +37,5 @@ mod joint;
 mod rollout;
 mod tree;
 
-pub use config::{Decision, MctsConfig, TreeMode};
+pub use config::{Decision, MctsConfig, TreeMode, MAX_JOINT, MAX_TREES};
 pub use decision::{search, Planner};
-pub use tree::{MAX_JOINT, MAX_TREES};

@@ -1,7 +1,7 @@
 //! The search tree: nodes holding worlds, UCT selection, expansion,
 //! backup, and re-rooting between decisions.
 
-use super::config::{MctsConfig, TreeMode};
+use super::config::{MctsConfig, TreeMode, MAX_JOINT};
 use super::joint::Legal;
 use super::rollout::RootValue;
 use crate::error::Result;
@@ -9,11 +9,6 @@ use crate::rng::Rng;
 use crate::world::World;
 
 pub(super) const NONE: u32 = u32::MAX;
-/// Most children a joint node may have; larger joint spaces are searched
-/// decoupled whatever the mode asks.
-pub const MAX_JOINT: usize = 4096;
-/// Most root-parallel trees.
-pub const MAX_TREES: usize = 64;
 
 /// A node's outgoing edges.
 pub(super) enum Edges {

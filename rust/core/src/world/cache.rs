@@ -3,7 +3,12 @@
 
 use std::sync::Arc;
 
-use super::*;
+use super::coverage;
+use super::model::MapModel;
+use crate::config::Config;
+use crate::grid::bits::GridBits;
+use crate::robot::candidates;
+use crate::robot::kinematics::MotionTable;
 
 /// What consecutive episodes can share: the motion table of a robot
 /// configuration and the coverable set of the last reachable region.

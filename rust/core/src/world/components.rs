@@ -242,8 +242,11 @@ mod tests {
     use crate::grid::map::FREE;
     use crate::rng::Rng;
 
+    /// Cells, bounding box and centroid (in cells) of one component.
+    type Found = (u32, (usize, usize, usize, usize), f64, f64);
+
     /// Flood fill, cell by cell: the reference the run labelling must match.
-    fn flood(bits: &GridBits) -> Vec<(u32, (usize, usize, usize, usize), f64, f64)> {
+    fn flood(bits: &GridBits) -> Vec<Found> {
         let (rows, cols) = (bits.rows(), bits.cols());
         let mut left = bits.clone();
         let mut out = Vec::new();
@@ -275,7 +278,7 @@ mod tests {
                 out.push((n, bbox, sx / n as f64, sy / n as f64));
             }
         }
-        out.sort_by(|a, b| b.0.cmp(&a.0));
+        out.sort_by_key(|a| std::cmp::Reverse(a.0));
         out
     }
 

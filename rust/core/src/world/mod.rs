@@ -19,20 +19,17 @@ mod step;
 
 use std::sync::{Arc, OnceLock};
 
-use crate::config::{Config, SensorKind, HOLD};
+use crate::config::Config;
 use crate::error::{Error, Result};
-use crate::grid::angle::wrap_pi;
 use crate::grid::bits::GridBits;
 use crate::rng::Rng;
-use crate::robot::candidates::{self, Start};
-use crate::robot::kinematics::{settle, MotionTable, State};
-use crate::sensing::{any_in_window, footprint_cells, footprint_rows, or_window};
+use crate::robot::kinematics::{MotionTable, State};
 pub use cache::EpisodeCache;
 use components::{components_of, Component};
 use coverage::Coverage;
 use guidance::Fields;
 use model::MapModel;
-use ranking::{Context, Ranking};
+use ranking::Ranking;
 pub use starts::check_starts;
 
 /// Largest team a world holds (masks of one u64).

@@ -1,6 +1,8 @@
 //! Start poses: checked before a world is built from them.
 
-use super::*;
+use super::model::MapModel;
+use super::MAX_ROBOTS;
+use crate::error::{Error, Result};
 
 /// Checks start poses: finite, on the map, clear of obstacles, apart.
 pub fn check_starts(model: &MapModel, starts: &[[f64; 3]]) -> Result<()> {

@@ -3,7 +3,16 @@
 
 use std::sync::{Arc, OnceLock};
 
-use super::*;
+use super::guidance::Fields;
+use super::ranking::{self, Context};
+use super::{Preview, StepInfo, World, MAX_ROBOTS};
+use crate::config::{SensorKind, HOLD};
+use crate::error::{Error, Result};
+use crate::grid::angle::wrap_pi;
+use crate::grid::bits::GridBits;
+use crate::robot::candidates::{self, Start};
+use crate::robot::kinematics::{settle, State};
+use crate::sensing::{any_in_window, footprint_cells, footprint_rows, or_window};
 
 /// Marks the cells of `words` swept by robot `i`; returns how many of
 /// those new to it a teammate had swept before.
