@@ -16,6 +16,18 @@ pub const N_CANDIDATES: usize = 15;
 /// The candidate that stands still, always legal in the raw action set.
 pub const HOLD: usize = 7;
 
+/// When a robot's view adds to a cell's count.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CountRule {
+    /// Only from a new viewpoint: a robot counts a cell again only after it
+    /// has moved to another cell since it last counted it, so k means k
+    /// viewpoints and standing still never raises coverage.
+    NewViewpoint,
+    /// Every step that sees a cell counts it (the rule of robocover 0.1,
+    /// kept to reproduce its results).
+    EveryStep,
+}
+
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ActionSet {
     /// The three best-scored feasible candidates: `Discrete(3)`.
@@ -127,6 +139,7 @@ pub struct Config {
     pub fov_deg: f64,
     /// Requirement level: a cell is covered when seen at least k times.
     pub k: u8,
+    pub count_rule: CountRule,
     /// CPR at which the episode terminates.
     pub target: f64,
     pub robot: RobotParams,
@@ -151,6 +164,7 @@ impl Default for Config {
             sensor_range: 10.0,
             fov_deg: 270.0,
             k: 2,
+            count_rule: CountRule::NewViewpoint,
             target: 1.0,
             robot: RobotParams::default(),
             dt: 1.0,

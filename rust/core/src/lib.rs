@@ -32,7 +32,7 @@ pub mod robot;
 pub mod sensing;
 pub mod world;
 
-pub use config::{ActionSet, Config, SensorKind};
+pub use config::{ActionSet, Config, CountRule, SensorKind};
 pub use episode::env::Env;
 pub use error::{Error, Result};
 pub use grid::map::Map;

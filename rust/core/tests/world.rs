@@ -258,7 +258,7 @@ fn encoding_slices_and_ranges() {
         (p.y / 20.0) as f32,
         (p.theta.rem_euclid(2.0 * PI) / (2.0 * PI)) as f32,
         (p.v / 0.7) as f32,
-        ((p.omega + 0.8) / 1.6) as f32,
+        ((p.omega + 0.8) / 1.6).clamp(0.0, 1.0) as f32,
     ];
     assert_eq!(&st[261..266], &expect);
 }

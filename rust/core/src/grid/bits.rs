@@ -100,6 +100,13 @@ impl GridBits {
         }
     }
 
+    /// Clears every cell set in `other`.
+    pub fn and_not_assign(&mut self, other: &GridBits) {
+        for (a, b) in self.words.iter_mut().zip(&other.words) {
+            *a &= !b;
+        }
+    }
+
     pub fn and_assign(&mut self, other: &GridBits) {
         for (a, b) in self.words.iter_mut().zip(&other.words) {
             *a &= b;

@@ -29,4 +29,4 @@ mod tests;
 pub use footprint::{footprint_cells, footprint_rows};
 pub use geometry::Geometry;
 pub use in_sight::InSight;
-pub use visibility::{any_in_window, or_window, Visibility};
+pub use visibility::{any_in_window, or_bin_view, or_window, Visibility};

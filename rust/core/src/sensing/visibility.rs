@@ -100,6 +100,24 @@ pub fn or_window(geo: &Geometry, window: &[u64], r: usize, c: usize, out: &mut G
     }
 }
 
+/// ORs into `out` the cells of `window` (centred on (r, c)) in the field
+/// of view of heading bin `bin`, as candidate scores see it; `scratch` is a
+/// window's worth of words.
+pub fn or_bin_view(
+    geo: &Geometry,
+    window: &[u64],
+    bin: usize,
+    r: usize,
+    c: usize,
+    scratch: &mut [u64],
+    out: &mut GridBits,
+) {
+    for ((s, w), m) in scratch.iter_mut().zip(window).zip(geo.bin_mask(bin)) {
+        *s = w & m;
+    }
+    or_window(geo, scratch, r, c, out);
+}
+
 /// True when some cell of `bits` lies inside `window` (centred on (r, c)).
 pub fn any_in_window(geo: &Geometry, window: &[u64], r: usize, c: usize, bits: &GridBits) -> bool {
     let rad = geo.radius as isize;

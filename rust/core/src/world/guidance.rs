@@ -68,7 +68,10 @@ impl Fields {
         comps.truncate(targets);
         let grid = Arc::new(Grid::new(reach));
         let cells: Vec<Arc<[u32]>> = comps.into_iter().map(Arc::from).collect();
-        let fields = cells.iter().map(|c| field_to(model, &grid, c)).collect();
+        let fields = cells
+            .iter()
+            .map(|c| field_to(model, &grid, c, None))
+            .collect();
         Arc::new(Fields {
             uncovered: uncovered.clone(),
             cells,
@@ -78,9 +81,16 @@ impl Fields {
     }
 
     /// These fields with component `k` cut down to its cells still
-    /// uncovered and its field computed anew (a robot arrived where the old
-    /// one ended and saw nothing).
-    pub fn refresh(&self, k: usize, model: &MapModel, uncovered: &GridBits) -> Arc<Fields> {
+    /// uncovered and its field computed anew, leading away from `avoid` (a
+    /// robot arrived where the old one ended and saw nothing there that
+    /// would count).
+    pub fn refresh(
+        &self,
+        k: usize,
+        model: &MapModel,
+        uncovered: &GridBits,
+        avoid: usize,
+    ) -> Arc<Fields> {
         let mut out = Fields {
             uncovered: uncovered.clone(),
             cells: self.cells.clone(),
@@ -90,7 +100,7 @@ impl Fields {
         let mut kept = Vec::with_capacity(self.cells[k].len());
         kept.extend(self.cells[k].iter().filter(|&&i| holds(uncovered, i)));
         out.cells[k] = kept.into();
-        out.fields[k] = field_to(model, &self.grid, &out.cells[k]);
+        out.fields[k] = field_to(model, &self.grid, &out.cells[k], Some(avoid));
         Arc::new(out)
     }
 
@@ -173,8 +183,9 @@ pub fn steps_near(field: &[u16], cell: usize, cols: usize) -> u16 {
     best.saturating_add(1)
 }
 
-/// Steps over reachable cells to the nearest cell that sees one of `cells`.
-fn field_to(model: &MapModel, grid: &Grid, cells: &[u32]) -> Arc<[u16]> {
+/// Steps over reachable cells to the nearest cell other than `avoid` that
+/// sees one of `cells`.
+fn field_to(model: &MapModel, grid: &Grid, cells: &[u32], avoid: Option<usize>) -> Arc<[u16]> {
     let (rows, cols) = (model.map.rows(), model.map.cols());
     let mut seeds = GridBits::new(rows, cols);
     // Line of sight to a spread of the component's cells is enough to lead
@@ -196,6 +207,9 @@ fn field_to(model: &MapModel, grid: &Grid, cells: &[u32]) -> Arc<[u16]> {
         }
     }
     seeds.and_assign(&grid.open);
+    if let Some(cell) = avoid {
+        seeds.clear(cell / cols, cell % cols);
+    }
     grid.distances(&seeds)
 }
 

@@ -77,6 +77,15 @@ pub struct World {
     rankings: Vec<Ranking>,
     /// Cells each robot's disc has swept (for overlap_max).
     swept: Vec<GridBits>,
+    /// Per robot, the cell it last counted from and what it has counted
+    /// since it entered that cell (see [`crate::config::CountRule::NewViewpoint`]).
+    viewpoint: Vec<usize>,
+    counted: Vec<GridBits>,
+    /// `counted` and the heading-bin views of the robot's poses there:
+    /// what candidate scores, which see by heading bins, take it to have
+    /// seen already. Without the bins' extra cells a robot could turn
+    /// back and forth for a cell its exact view never holds.
+    looked: Vec<GridBits>,
     /// Cells a robot swept for the first time that a teammate had swept
     /// before (what planners penalise to keep paths apart).
     shared_sweeps: u32,
@@ -122,6 +131,12 @@ impl World {
         let n = robots.len();
         let mut world = World {
             swept: vec![GridBits::new(map.rows(), map.cols()); n],
+            viewpoint: start_cells
+                .iter()
+                .map(|&(r, c)| r * map.cols() + c)
+                .collect(),
+            counted: vec![GridBits::new(map.rows(), map.cols()); n],
+            looked: vec![GridBits::new(map.rows(), map.cols()); n],
             shared_sweeps: 0,
             path_length: vec![0.0; n],
             rankings: Vec::with_capacity(n),
@@ -145,7 +160,7 @@ impl World {
             let s = world.robots[i];
             seen.clear_all();
             world.sense(&[s], &mut seen, &mut window);
-            world.coverage.add(&world.model, &seen);
+            world.count(i, &s, &mut seen, &mut window);
             world.sweep(i, None, &[s]);
         }
         world.finish_step();
@@ -236,6 +251,9 @@ impl World {
             && self.shared_sweeps == other.shared_sweeps
             && self.cfg.max_cycles == other.cfg.max_cycles
             && self.coverage.counts() == other.coverage.counts()
+            && self.viewpoint == other.viewpoint
+            && self.counted == other.counted
+            && self.looked == other.looked
             && Arc::ptr_eq(&self.model, &other.model)
     }
 
@@ -246,7 +264,7 @@ impl World {
         let bitmap = self.coverage.uncovered().words().len() * 8;
         std::mem::size_of::<World>()
             + grid
-            + bitmap * (1 + self.swept.len())
+            + bitmap * (1 + self.swept.len() + 2 * self.counted.len())
             + self.robots.len()
                 * (std::mem::size_of::<State>() + std::mem::size_of::<Ranking>() + 8)
             + 256 * 4

@@ -17,8 +17,9 @@
 //! (omega_max dt) is at least 1, so a zero-length or zero-turn candidate
 //! never divides by zero.
 
-use crate::config::{ActionSet, Config, SensorKind, HOLD, N_CANDIDATES};
+use crate::config::{ActionSet, Config, CountRule, SensorKind, HOLD, N_CANDIDATES};
 use crate::grid::angle::{heading_bin, HEADING_BINS};
+use crate::grid::bits::GridBits;
 use crate::rng::Rng;
 use crate::robot::candidates::{command, path_length, trajectory, Start};
 use crate::robot::comm;
@@ -119,11 +120,16 @@ pub struct Context<'a> {
     pub motions: &'a MotionTable,
     pub coverage: &'a Coverage,
     pub robots: &'a [State],
+    /// Per robot, the cell it last counted from and what scores take it
+    /// to have seen there already.
+    pub viewpoints: &'a [usize],
+    pub looked: &'a [GridBits],
 }
 
 /// A robot's candidates that the acceleration limits let it reach, with
 /// their end poses and costs.
 pub struct Moves {
+    robot: usize,
     start: Start,
     cands: [u8; N_CANDIDATES],
     len: usize,
@@ -146,6 +152,7 @@ pub fn moves(ctx: &Context, i: usize, traj: &mut Vec<State>) -> Moves {
     let placed = Start::new(ctx.motions, &start);
     let (frame, row) = (placed.frame, placed.row);
     let mut out = Moves {
+        robot: i,
         start: placed,
         cands: [0; N_CANDIDATES],
         len: 0,
@@ -187,8 +194,8 @@ pub fn moves(ctx: &Context, i: usize, traj: &mut Vec<State>) -> Moves {
 }
 
 /// Coverage scores: not-yet-covered cells seen from the end pose per cost.
-pub fn coverage_scores(ctx: &Context, moves: &Moves) -> [f32; N_CANDIDATES] {
-    let gains = gains(ctx, moves);
+pub fn coverage_scores(ctx: &Context, moves: &Moves, traj: &mut Vec<State>) -> [f32; N_CANDIDATES] {
+    let gains = gains(ctx, moves, traj);
     let mut scores = [0f32; N_CANDIDATES];
     for cand in moves.iter() {
         scores[cand] = (gains[cand] as f64 / moves.costs[cand]) as f32;
@@ -206,7 +213,7 @@ pub fn sees_nothing(moves: &Moves, scores: &[f32; N_CANDIDATES]) -> bool {
 /// still would win). None where the robot is off the field.
 pub fn guided_scores(ctx: &Context, moves: &Moves, target: &Target) -> Option<[f32; N_CANDIDATES]> {
     let start = &moves.start.state;
-    let goal = waypoint(ctx, target, start)?;
+    let goal = waypoint(ctx, target, moves.robot)?;
     let from_start = distance(goal, start);
     let mut scores = [0f32; N_CANDIDATES];
     // Turns in place end where the candidate before them did: they share
@@ -310,7 +317,8 @@ const LOOKAHEAD: usize = 4;
 /// seeing nothing uncovered from any candidate (its target lies in every
 /// candidate's blind wedge, or the field predates cells covered since),
 /// heads for the nearest still uncovered cell of its target itself.
-pub fn waypoint(ctx: &Context, target: &Target, start: &State) -> Option<(f64, f64)> {
+pub fn waypoint(ctx: &Context, target: &Target, robot: usize) -> Option<(f64, f64)> {
+    let start = &ctx.robots[robot];
     let map = &ctx.model.map;
     let (rows, cols) = (map.rows(), map.cols());
     let field = target.field;
@@ -319,6 +327,12 @@ pub fn waypoint(ctx: &Context, target: &Target, start: &State) -> Option<(f64, f
         crate::world::guidance::FAR => return None,
         0 => {
             let uncovered = ctx.coverage.uncovered();
+            // Under the new-viewpoint rule what it has looked at from here
+            // would not count again.
+            let fresh = |r: usize, c: usize| {
+                uncovered.get(r, c)
+                    && (ctx.cfg.count_rule == CountRule::EveryStep || !ctx.looked[robot].get(r, c))
+            };
             let d2 = |i: u32| {
                 let (x, y) = map.centre(i as usize / map.cols(), i as usize % map.cols());
                 (x - start.x).powi(2) + (y - start.y).powi(2)
@@ -327,12 +341,15 @@ pub fn waypoint(ctx: &Context, target: &Target, start: &State) -> Option<(f64, f
                 .cells
                 .iter()
                 .copied()
-                .filter(|&i| uncovered.get(i as usize / map.cols(), i as usize % map.cols()))
+                .filter(|&i| fresh(i as usize / map.cols(), i as usize % map.cols()))
                 .min_by(|&a, &b| d2(a).total_cmp(&d2(b)).then(a.cmp(&b)))
                 .map(|i| map.centre(i as usize / map.cols(), i as usize % map.cols()));
         }
         _ => {}
     }
+    // Down the field, as far as the robot can drive straight: a point
+    // past a corner would have it face the wall.
+    let mut goal = None;
     for _ in 0..LOOKAHEAD {
         let here = field[r * cols + c];
         let mut best = (here, r, c);
@@ -359,8 +376,24 @@ pub fn waypoint(ctx: &Context, target: &Target, start: &State) -> Option<(f64, f
             break;
         }
         (r, c) = (best.1, best.2);
+        let point = map.centre(r, c);
+        if goal.is_some() && !straight_clear(ctx.model, start, point) {
+            break;
+        }
+        goal = Some(point);
     }
-    Some(map.centre(r, c))
+    Some(goal.unwrap_or_else(|| map.centre(r, c)))
+}
+
+/// True when the robot disc can slide from `start` to `to` in a straight
+/// line without touching a blocked cell.
+fn straight_clear(model: &MapModel, start: &State, to: (f64, f64)) -> bool {
+    let (dx, dy) = (to.0 - start.x, to.1 - start.y);
+    let steps = ((dx * dx + dy * dy).sqrt() / (0.25 * model.map.resolution())).ceil() as usize;
+    (1..=steps).all(|k| {
+        let t = k as f64 / steps as f64;
+        !model.collides(start.x + t * dx, start.y + t * dy)
+    })
 }
 
 /// The distance from `s` to the waypoint `goal`.
@@ -404,29 +437,51 @@ fn near_teammate(ctx: &Context, i: usize, s: &State) -> bool {
         .any(|(j, m)| j != i && (m.x - s.x).powi(2) + (m.y - s.y).powi(2) < min_d2)
 }
 
-/// Not-yet-covered cells visible from each move's end pose. Candidates
-/// often end in the same cell (turning in place always does), so what a
-/// cell sees is gathered once and then counted per heading bin.
-fn gains(ctx: &Context, moves: &Moves) -> [u32; N_CANDIDATES] {
+/// What each move would add to the counts of uncovered cells: the
+/// uncovered cells visible from its end pose (for the footprint sensor, the
+/// cells its disc overlaps along the whole path). Under the new-viewpoint
+/// rule a move that ends in the cell the robot last counted from gains only
+/// what it has not counted there. Candidates often end in the same cell
+/// (turning in place always does), so what a cell sees is gathered once and
+/// then counted per heading bin.
+fn gains(ctx: &Context, moves: &Moves, traj: &mut Vec<State>) -> [u32; N_CANDIDATES] {
     let model = ctx.model;
     let map = &model.map;
+    let cols = map.cols();
     let uncovered = ctx.coverage.uncovered();
+    let i = moves.robot;
+    let own: Option<GridBits> = (ctx.cfg.count_rule == CountRule::NewViewpoint).then(|| {
+        let mut own = uncovered.clone();
+        own.and_not_assign(&ctx.looked[i]);
+        own
+    });
+    // The bitmap that counts for a move ending in `cell`.
+    let counts_for = |cell: usize| match &own {
+        Some(own) if cell == ctx.viewpoints[i] => own,
+        _ => uncovered,
+    };
     let mut gains = [0u32; N_CANDIDATES];
     let vis = match (ctx.cfg.sensor, &model.visibility) {
         (SensorKind::Lidar, Some(vis)) => vis,
         _ => {
+            let mut disc = GridBits::new(map.rows(), cols);
             for cand in moves.iter() {
                 let end = &moves.ends[cand];
-                footprint_cells(map, end.x, end.y, model.radius, |r, c| {
-                    gains[cand] += uncovered.get(r, c) as u32
-                });
+                let Some((r, c)) = map.cell_of(end.x, end.y) else {
+                    continue;
+                };
+                trajectory(ctx.motions, ctx.cfg, &moves.start, cand, traj);
+                disc.clear_all();
+                for p in traj.iter() {
+                    footprint_cells(map, p.x, p.y, model.radius, |r, c| disc.set(r, c));
+                }
+                gains[cand] = disc.count_and(counts_for(r * cols + c)) as u32;
             }
             return gains;
         }
     };
     // Each end's cell as a flat index, grouped by bitmasks of candidates.
     const OFF_MAP: u32 = u32::MAX;
-    let cols = map.cols();
     let mut cells = [OFF_MAP; N_CANDIDATES];
     let mut todo = 0u16;
     for cand in moves.iter() {
@@ -448,7 +503,7 @@ fn gains(ctx: &Context, moves: &Moves) -> [u32; N_CANDIDATES] {
         let Some(window) = vis.window(cols, r, c) else {
             continue;
         };
-        let sight = InSight::new(&model.geometry, window, r, c, uncovered);
+        let sight = InSight::new(&model.geometry, window, r, c, counts_for(cell as usize));
         let mut by_bin = [None; HEADING_BINS];
         while same != 0 {
             let cand = same.trailing_zeros() as usize;

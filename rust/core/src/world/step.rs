@@ -6,13 +6,13 @@ use std::sync::{Arc, OnceLock};
 use super::guidance::Fields;
 use super::ranking::{self, Context};
 use super::{Preview, StepInfo, World, MAX_ROBOTS};
-use crate::config::{SensorKind, HOLD};
+use crate::config::{CountRule, SensorKind, HOLD};
 use crate::error::{Error, Result};
-use crate::grid::angle::wrap_pi;
+use crate::grid::angle::{heading_bin, wrap_pi};
 use crate::grid::bits::GridBits;
 use crate::robot::candidates::{self, Start};
 use crate::robot::kinematics::{settle, State};
-use crate::sensing::{any_in_window, footprint_cells, footprint_rows, or_window};
+use crate::sensing::{any_in_window, footprint_cells, footprint_rows, or_bin_view, or_window};
 
 /// Marks the cells of `words` swept by robot `i`; returns how many of
 /// those new to it a teammate had swept before.
@@ -173,7 +173,8 @@ impl World {
             let stay = [end];
             let poses: &[State] = if path.is_empty() { &stay } else { path };
             self.sense(poses, &mut seen, &mut window);
-            self.coverage.add(&self.model, &seen);
+            self.moved_to(i, &end);
+            self.count(i, &end, &mut seen, &mut window);
             self.sweep(i, Some((start.x, start.y)), poses);
             self.path_length[i] += candidates::path_length(&start, poses);
             self.robots[i] = end;
@@ -264,6 +265,43 @@ impl World {
             }
         }
         touched.iter().filter(|&&t| t).count() as u32
+    }
+
+    /// Robot `i`'s viewpoint moves on when it ends a step in another cell.
+    pub(super) fn moved_to(&mut self, i: usize, end: &State) {
+        let map = &self.model.map;
+        if let Some((r, c)) = map.cell_of(end.x, end.y) {
+            let cell = r * map.cols() + c;
+            if cell != self.viewpoint[i] {
+                self.viewpoint[i] = cell;
+                self.counted[i].clear_all();
+                self.looked[i].clear_all();
+            }
+        }
+    }
+
+    /// Adds what robot `i` saw (`seen`, left as what counted) to the counts,
+    /// under the configured [`CountRule`]; `end` is where it stands now and
+    /// `window` scratch.
+    pub(super) fn count(&mut self, i: usize, end: &State, seen: &mut GridBits, window: &mut [u64]) {
+        if self.cfg.count_rule == CountRule::NewViewpoint {
+            seen.and_not_assign(&self.counted[i]);
+            self.counted[i].or_assign(seen);
+            self.looked[i].or_assign(seen);
+            let model = &self.model;
+            let map = &model.map;
+            if let (SensorKind::Lidar, Some(vis), Some((r, c))) = (
+                self.cfg.sensor,
+                &model.visibility,
+                map.cell_of(end.x, end.y),
+            ) {
+                if let Some(w) = vis.window(map.cols(), r, c) {
+                    let bin = heading_bin(end.theta);
+                    or_bin_view(&model.geometry, w, bin, r, c, window, &mut self.looked[i]);
+                }
+            }
+        }
+        self.coverage.add(&self.model, seen);
     }
 
     /// ORs into `seen` what a robot sees from `poses`.
@@ -360,13 +398,15 @@ impl World {
             motions: &self.motions,
             coverage: &self.coverage,
             robots: &self.robots,
+            viewpoints: &self.viewpoint,
+            looked: &self.looked,
         };
         let n = self.robots.len();
         let mut traj = Vec::with_capacity(self.cfg.substeps);
         let moves: Vec<_> = (0..n).map(|i| ranking::moves(&ctx, i, &mut traj)).collect();
         let mut scores: Vec<_> = moves
             .iter()
-            .map(|m| ranking::coverage_scores(&ctx, m))
+            .map(|m| ranking::coverage_scores(&ctx, m, &mut traj))
             .collect();
         // Robots none of whose moves sees anything uncovered are scored by
         // the way to their share of what is left.
@@ -405,16 +445,24 @@ impl World {
             .collect();
         let (model, reach) = (&self.model, &self.reach);
         let count = self.robots.len() + 1;
-        let sees_some = |cell: usize| {
+        // Whether robot i, where it stands, sees an uncovered cell that
+        // would count.
+        let sees_some = |i: usize| {
+            let cell = cells[i];
             let (r, c) = (cell / map.cols(), cell % map.cols());
-            match model
+            let Some(w) = model
                 .visibility
                 .as_ref()
                 .and_then(|v| v.window(map.cols(), r, c))
-            {
-                Some(w) => any_in_window(&model.geometry, w, r, c, uncovered),
-                None => true,
+            else {
+                return true;
+            };
+            if self.cfg.count_rule == CountRule::EveryStep {
+                return any_in_window(&model.geometry, w, r, c, uncovered);
             }
+            let mut fresh = uncovered.clone();
+            fresh.and_not_assign(&self.looked[i]);
+            any_in_window(&model.geometry, w, r, c, &fresh)
         };
         let assign = |f: &Fields| {
             let alive: Vec<bool> = (0..f.len()).map(|k| f.alive(k, uncovered)).collect();
@@ -433,8 +481,8 @@ impl World {
         // computed for cells covered since.
         for &i in idle {
             if let Some(k) = assigned[i] {
-                if fields.steps_from(k, cells[i], map.cols()) == 0 && !sees_some(cells[i]) {
-                    fields = fields.refresh(k, model, uncovered);
+                if fields.steps_from(k, cells[i], map.cols()) == 0 && !sees_some(i) {
+                    fields = fields.refresh(k, model, uncovered, cells[i]);
                 }
             }
         }

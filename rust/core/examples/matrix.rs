@@ -1,0 +1,107 @@
+//! Greedy play (every robot on its best action) over every scenario, team
+//! size and sensor: how many episodes reach the target, and in how many
+//! steps. `cargo run --release --example matrix -- [seeds] [cap]`; a cap of
+//! 0 keeps each scenario's default episode length.
+
+use rayon::prelude::*;
+
+use robocover_core::config::{Config, SensorKind};
+use robocover_core::episode::env::{Env, EnvSpec};
+use robocover_core::obs::metrics::Metrics;
+
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
+struct Run {
+    full: bool,
+    steps: u32,
+    cpr: f64,
+    longest: f64,
+    lb1: f64,
+}
+
+fn play(scenario: &str, n: usize, sensor: SensorKind, seed: u64, cap: u32) -> Run {
+    let cfg = Config {
+        sensor,
+        k: if sensor == SensorKind::Lidar { 2 } else { 1 },
+        ..Config::default()
+    };
+    let spec = EnvSpec {
+        scenario: Some(scenario.into()),
+        n_robots: Some(n),
+        max_cycles: (cap > 0).then_some(cap),
+        ..EnvSpec::default()
+    };
+    let mut env = Env::new(spec, cfg, seed).expect("env");
+    env.reset(Some(seed)).expect("reset");
+    while !env.world().done() {
+        let acts = env.world().best_actions();
+        env.world_mut().step(&acts).expect("step");
+    }
+    let m = Metrics::of(env.world());
+    let res = env.world().model().map.resolution();
+    Run {
+        full: m.steps_to_full.is_some(),
+        steps: m.steps,
+        cpr: m.cpr,
+        longest: m.path_length.iter().copied().fold(0.0, f64::max),
+        lb1: m.coverable_cells as f64 * res / n as f64,
+    }
+}
+
+fn main() {
+    let mut args = std::env::args().skip(1);
+    let seeds: u64 = args.next().and_then(|s| s.parse().ok()).unwrap_or(3);
+    let cap: u32 = args.next().and_then(|s| s.parse().ok()).unwrap_or(0);
+    let only: Option<String> = args.next();
+    let mut cells = vec![];
+    for sensor in [SensorKind::Lidar, SensorKind::Footprint] {
+        for scenario in ["warehouse", "open", "maze", "office", "random"] {
+            if only.as_deref().is_some_and(|o| o != scenario) {
+                continue;
+            }
+            for n in [1, 2, 3, 5, 8, 16] {
+                cells.push((scenario, n, sensor));
+            }
+        }
+    }
+    let t = std::time::Instant::now();
+    let rows: Vec<_> = cells
+        .par_iter()
+        .map(|&(scenario, n, sensor)| {
+            let runs: Vec<Run> = (0..seeds)
+                .map(|s| play(scenario, n, sensor, s, cap))
+                .collect();
+            (scenario, n, sensor, runs)
+        })
+        .collect();
+    let mut total = (0, 0);
+    println!("sensor     scenario    N  full  steps(mean/max)  min cpr  longest/LB1");
+    for (scenario, n, sensor, runs) in rows {
+        let full = runs.iter().filter(|r| r.full).count();
+        total.0 += full;
+        total.1 += runs.len();
+        let mean = runs.iter().map(|r| r.steps as f64).sum::<f64>() / runs.len() as f64;
+        let max = runs.iter().map(|r| r.steps).max().unwrap_or(0);
+        let min_cpr = runs.iter().map(|r| r.cpr).fold(1.0, f64::min);
+        let ratio = runs.iter().map(|r| r.longest / r.lb1).sum::<f64>() / runs.len() as f64;
+        println!(
+            "{:<10} {:<10} {:>2}  {:>2}/{:<2} {:>7.1} / {:<5}  {:>6.3}  {:>6.2}",
+            format!("{sensor:?}"),
+            scenario,
+            n,
+            full,
+            runs.len(),
+            mean,
+            max,
+            min_cpr,
+            ratio
+        );
+    }
+    println!(
+        "{} of {} runs complete ({:.1} s)",
+        total.0,
+        total.1,
+        t.elapsed().as_secs_f64()
+    );
+}
