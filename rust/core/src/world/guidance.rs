@@ -188,21 +188,24 @@ pub fn steps_near(field: &[u16], cell: usize, cols: usize) -> u16 {
 fn field_to(model: &MapModel, grid: &Grid, cells: &[u32], avoid: Option<usize>) -> Arc<[u16]> {
     let (rows, cols) = (model.map.rows(), model.map.cols());
     let mut seeds = GridBits::new(rows, cols);
-    // Line of sight to a spread of the component's cells is enough to lead
-    // a robot there; large components need not be seen whole.
-    let stride = cells.len().div_ceil(SEED_CELLS).max(1);
-    for &i in cells.iter().step_by(stride) {
-        let (r, c) = (i as usize / cols, i as usize % cols);
-        match model.visibility.as_ref().and_then(|v| v.window(cols, r, c)) {
-            // Line of sight is symmetric between free cells.
-            Some(w) => or_window(&model.geometry, w, r, c, &mut seeds),
-            None => {
-                for (dr, dc) in [(0i64, 0i64), (1, 0), (-1, 0), (0, 1), (0, -1)] {
-                    let (rr, cc) = (r as i64 + dr, c as i64 + dc);
-                    if rr >= 0 && cc >= 0 && (rr as usize) < rows && (cc as usize) < cols {
-                        seeds.set(rr as usize, cc as usize);
-                    }
+    match &model.visibility {
+        // Line of sight to a spread of the component's cells is enough to
+        // lead a robot there; large components need not be seen whole.
+        // Line of sight is symmetric between free cells.
+        Some(vis) => {
+            let stride = cells.len().div_ceil(SEED_CELLS).max(1);
+            for &i in cells.iter().step_by(stride) {
+                let (r, c) = (i as usize / cols, i as usize % cols);
+                if let Some(w) = vis.window(cols, r, c) {
+                    or_window(&model.geometry, w, r, c, &mut seeds);
                 }
+            }
+        }
+        // A footprint covers the cell it stands in: the field leads into
+        // the nearest uncovered cell itself.
+        None => {
+            for &i in cells {
+                seeds.set(i as usize / cols, i as usize % cols);
             }
         }
     }

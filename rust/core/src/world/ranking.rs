@@ -124,6 +124,8 @@ pub struct Context<'a> {
     /// to have seen there already.
     pub viewpoints: &'a [usize],
     pub looked: &'a [GridBits],
+    /// Per robot, the point guidance led it toward last step.
+    pub goals: &'a [Option<(f64, f64)>],
 }
 
 /// A robot's candidates that the acceleration limits let it reach, with
@@ -211,25 +213,38 @@ pub fn sees_nothing(moves: &Moves, scores: &[f32; N_CANDIDATES]) -> bool {
 /// Guided scores: progress toward a point down the target's field (not
 /// divided by the cost: guidance is a heading, not a harvest, and standing
 /// still would win). None where the robot is off the field.
-pub fn guided_scores(ctx: &Context, moves: &Moves, target: &Target) -> Option<[f32; N_CANDIDATES]> {
+pub fn guided_scores(
+    ctx: &Context,
+    moves: &Moves,
+    target: &Target,
+) -> Option<([f32; N_CANDIDATES], (f64, f64))> {
     let start = &moves.start.state;
     let goal = waypoint(ctx, target, moves.robot)?;
-    let from_start = distance(goal, start);
+    let from_start = field_distance(ctx, target.field, start.x, start.y);
     let mut scores = [0f32; N_CANDIDATES];
     // Turns in place end where the candidate before them did: they share
-    // its distance and bearing to the goal.
+    // its distance to the target and bearing to the goal.
     let mut last: Option<(u64, u64, (f64, f64))> = None;
     for cand in moves.iter() {
         let end = &moves.ends[cand];
         let at = (end.x.to_bits(), end.y.to_bits());
         let to_goal = match last {
             Some((x, y, seen)) if (x, y) == at => seen,
-            _ => approach(goal, end),
+            _ => {
+                let bearing = (goal.1 - end.y).atan2(goal.0 - end.x);
+                let d = match (from_start, field_distance(ctx, target.field, end.x, end.y)) {
+                    (Some(_), Some(d)) => d,
+                    // Off the field at either end: straight-line distance.
+                    _ => distance(goal, end) + from_start.unwrap_or(0.0),
+                };
+                (d, bearing)
+            }
         };
         last = Some((at.0, at.1, to_goal));
-        scores[cand] = progress(ctx, from_start, to_goal, end.theta) as f32;
+        let start_dist = from_start.unwrap_or_else(|| distance(goal, start));
+        scores[cand] = progress(ctx, start_dist, to_goal, end.theta) as f32;
     }
-    Some(scores)
+    Some((scores, goal))
 }
 
 /// Orders robot `i`'s moves by `scores` and checks them best first until
@@ -323,7 +338,24 @@ pub fn waypoint(ctx: &Context, target: &Target, robot: usize) -> Option<(f64, f6
     let (rows, cols) = (map.rows(), map.cols());
     let field = target.field;
     let (mut r, mut c) = map.cell_of(start.x, start.y)?;
-    match crate::world::guidance::steps_near(field, r * cols + c, cols) {
+    let here = crate::world::guidance::steps_near(field, r * cols + c, cols);
+    // The last step's waypoint holds while it is still downhill and in
+    // reach: a robot between two ways down a field would otherwise turn
+    // back and forth as it crosses from one's cells to the other's.
+    if let Some(goal) = ctx.goals[robot] {
+        let downhill = map
+            .cell_of(goal.0, goal.1)
+            .is_some_and(|(gr, gc)| field[gr * cols + gc] < here);
+        let ahead = (goal.0 - start.x).hypot(goal.1 - start.y) > 0.5 * map.resolution();
+        if here != crate::world::guidance::FAR
+            && downhill
+            && ahead
+            && straight_clear(ctx.model, start, goal)
+        {
+            return Some(goal);
+        }
+    }
+    match here {
         crate::world::guidance::FAR => return None,
         0 => {
             let uncovered = ctx.coverage.uncovered();
@@ -396,14 +428,44 @@ fn straight_clear(model: &MapModel, start: &State, to: (f64, f64)) -> bool {
     })
 }
 
+/// Metres to the target along its field from (x, y): the least, over the
+/// cell there and its neighbours that the robot can drive to straight, of
+/// the neighbour's field steps plus the way to its centre. Unlike the cell's
+/// own value it changes with every move, and it only falls along the
+/// field, so guided robots never turn back. None off the field.
+fn field_distance(ctx: &Context, field: &[u16], x: f64, y: f64) -> Option<f64> {
+    let map = &ctx.model.map;
+    let (rows, cols, res) = (map.rows(), map.cols(), map.resolution());
+    let (r, c) = map.cell_of(x, y)?;
+    let here = State::at_rest(x, y, 0.0);
+    let mut best: Option<f64> = None;
+    for dr in -1..=1isize {
+        for dc in -1..=1isize {
+            // Off the map's first row or column wraps past the last.
+            let (nr, nc) = (r.wrapping_add_signed(dr), c.wrapping_add_signed(dc));
+            if nr >= rows || nc >= cols {
+                continue;
+            }
+            let steps = field[nr * cols + nc];
+            if steps == crate::world::guidance::FAR {
+                continue;
+            }
+            let centre = map.centre(nr, nc);
+            let d = steps as f64 * res + (centre.0 - x).hypot(centre.1 - y);
+            if best.is_some_and(|b| b <= d) {
+                continue;
+            }
+            if (dr, dc) == (0, 0) || straight_clear(ctx.model, &here, centre) {
+                best = Some(d);
+            }
+        }
+    }
+    best
+}
+
 /// The distance from `s` to the waypoint `goal`.
 fn distance(goal: (f64, f64), s: &State) -> f64 {
     ((goal.0 - s.x).powi(2) + (goal.1 - s.y).powi(2)).sqrt()
-}
-
-/// The distance and bearing from `s` to the waypoint `goal`.
-fn approach(goal: (f64, f64), s: &State) -> (f64, f64) {
-    (distance(goal, s), (goal.1 - s.y).atan2(goal.0 - s.x))
 }
 
 /// How much a move closes on the waypoint (metres), from `start_dist` to

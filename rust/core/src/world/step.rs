@@ -400,6 +400,7 @@ impl World {
             robots: &self.robots,
             viewpoints: &self.viewpoint,
             looked: &self.looked,
+            goals: &self.goals,
         };
         let n = self.robots.len();
         let mut traj = Vec::with_capacity(self.cfg.substeps);
@@ -413,6 +414,7 @@ impl World {
         let idle: Vec<usize> = (0..n)
             .filter(|&i| ranking::sees_nothing(&moves[i], &scores[i]))
             .collect();
+        let mut goals = vec![None; n];
         if !idle.is_empty() && self.coverage.n_covered() < self.coverage.n_coverable() {
             let (fields, assigned) = self.targets(&idle);
             for &i in &idle {
@@ -421,8 +423,9 @@ impl World {
                         field: fields.field(k),
                         cells: fields.cells(k),
                     };
-                    if let Some(s) = ranking::guided_scores(&ctx, &moves[i], &target) {
+                    if let Some((s, goal)) = ranking::guided_scores(&ctx, &moves[i], &target) {
                         scores[i] = s;
+                        goals[i] = Some(goal);
                     }
                 }
             }
@@ -431,6 +434,7 @@ impl World {
         self.rankings = (0..n)
             .map(|i| ranking::check(&ctx, i, &moves[i], &scores[i], &mut traj))
             .collect();
+        self.goals = goals;
     }
 
     /// Guide fields, kept or rebuilt, and the component each robot is sent
@@ -450,11 +454,11 @@ impl World {
         let sees_some = |i: usize| {
             let cell = cells[i];
             let (r, c) = (cell / map.cols(), cell % map.cols());
-            let Some(w) = model
-                .visibility
-                .as_ref()
-                .and_then(|v| v.window(map.cols(), r, c))
-            else {
+            let Some(vis) = &model.visibility else {
+                // A footprint field ends in uncovered cells themselves.
+                return uncovered.get(r, c);
+            };
+            let Some(w) = vis.window(map.cols(), r, c) else {
                 return true;
             };
             if self.cfg.count_rule == CountRule::EveryStep {
