@@ -13,6 +13,7 @@ use robocover_core::obs::metrics::Metrics;
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 struct Run {
+    seed: u64,
     full: bool,
     steps: u32,
     cpr: f64,
@@ -41,6 +42,7 @@ fn play(scenario: &str, n: usize, sensor: SensorKind, seed: u64, cap: u32) -> Ru
     let m = Metrics::of(env.world());
     let res = env.world().model().map.resolution();
     Run {
+        seed,
         full: m.steps_to_full.is_some(),
         steps: m.steps,
         cpr: m.cpr,
@@ -85,8 +87,13 @@ fn main() {
         let max = runs.iter().map(|r| r.steps).max().unwrap_or(0);
         let min_cpr = runs.iter().map(|r| r.cpr).fold(1.0, f64::min);
         let ratio = runs.iter().map(|r| r.longest / r.lb1).sum::<f64>() / runs.len() as f64;
+        let stalled: Vec<String> = runs
+            .iter()
+            .filter(|r| !r.full)
+            .map(|r| format!("{}:{:.3}", r.seed, r.cpr))
+            .collect();
         println!(
-            "{:<10} {:<10} {:>2}  {:>2}/{:<2} {:>7.1} / {:<5}  {:>6.3}  {:>6.2}",
+            "{:<10} {:<10} {:>2}  {:>2}/{:<2} {:>7.1} / {:<5}  {:>6.3}  {:>6.2}  {}",
             format!("{sensor:?}"),
             scenario,
             n,
@@ -95,7 +102,8 @@ fn main() {
             mean,
             max,
             min_cpr,
-            ratio
+            ratio,
+            stalled.join(" ")
         );
     }
     println!(

@@ -86,8 +86,6 @@ pub struct World {
     /// seen already. Without the bins' extra cells a robot could turn
     /// back and forth for a cell its exact view never holds.
     looked: Vec<GridBits>,
-    /// Per robot, the point guidance led it toward at the last ranking.
-    goals: Vec<Option<(f64, f64)>>,
     /// Cells a robot swept for the first time that a teammate had swept
     /// before (what planners penalise to keep paths apart).
     shared_sweeps: u32,
@@ -139,7 +137,6 @@ impl World {
                 .collect(),
             counted: vec![GridBits::new(map.rows(), map.cols()); n],
             looked: vec![GridBits::new(map.rows(), map.cols()); n],
-            goals: vec![None; n],
             shared_sweeps: 0,
             path_length: vec![0.0; n],
             rankings: Vec::with_capacity(n),
@@ -257,7 +254,6 @@ impl World {
             && self.viewpoint == other.viewpoint
             && self.counted == other.counted
             && self.looked == other.looked
-            && self.goals == other.goals
             && Arc::ptr_eq(&self.model, &other.model)
     }
 

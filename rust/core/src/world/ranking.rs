@@ -124,8 +124,6 @@ pub struct Context<'a> {
     /// to have seen there already.
     pub viewpoints: &'a [usize],
     pub looked: &'a [GridBits],
-    /// Per robot, the point guidance led it toward last step.
-    pub goals: &'a [Option<(f64, f64)>],
 }
 
 /// A robot's candidates that the acceleration limits let it reach, with
@@ -210,17 +208,15 @@ pub fn sees_nothing(moves: &Moves, scores: &[f32; N_CANDIDATES]) -> bool {
     moves.len > 0 && moves.iter().all(|c| scores[c] == 0.0)
 }
 
-/// Guided scores: progress toward a point down the target's field (not
-/// divided by the cost: guidance is a heading, not a harvest, and standing
-/// still would win). None where the robot is off the field.
-pub fn guided_scores(
-    ctx: &Context,
-    moves: &Moves,
-    target: &Target,
-) -> Option<([f32; N_CANDIDATES], (f64, f64))> {
+/// Guided scores: how much nearer along the target's field a move ends,
+/// plus how well it ends facing the way on (not divided by the cost:
+/// guidance is a heading, not a harvest, and standing still would win).
+/// None where the robot is off the field.
+pub fn guided_scores(ctx: &Context, moves: &Moves, target: &Target) -> Option<[f32; N_CANDIDATES]> {
     let start = &moves.start.state;
     let goal = waypoint(ctx, target, moves.robot)?;
-    let from_start = field_distance(ctx, target.field, start.x, start.y);
+    let from_start = descent(ctx, target.field, start.x, start.y).map(|d| d.0);
+    let start_dist = from_start.unwrap_or_else(|| distance(goal, start));
     let mut scores = [0f32; N_CANDIDATES];
     // Turns in place end where the candidate before them did: they share
     // its distance to the target and bearing to the goal.
@@ -232,19 +228,18 @@ pub fn guided_scores(
             Some((x, y, seen)) if (x, y) == at => seen,
             _ => {
                 let bearing = (goal.1 - end.y).atan2(goal.0 - end.x);
-                let d = match (from_start, field_distance(ctx, target.field, end.x, end.y)) {
-                    (Some(_), Some(d)) => d,
+                let d = match descent(ctx, target.field, end.x, end.y) {
+                    Some((d, _)) if from_start.is_some() => d,
                     // Off the field at either end: straight-line distance.
-                    _ => distance(goal, end) + from_start.unwrap_or(0.0),
+                    _ => start_dist + distance(goal, end) - distance(goal, start),
                 };
                 (d, bearing)
             }
         };
         last = Some((at.0, at.1, to_goal));
-        let start_dist = from_start.unwrap_or_else(|| distance(goal, start));
         scores[cand] = progress(ctx, start_dist, to_goal, end.theta) as f32;
     }
-    Some((scores, goal))
+    Some(scores)
 }
 
 /// Orders robot `i`'s moves by `scores` and checks them best first until
@@ -323,38 +318,19 @@ pub fn check(
     ranking
 }
 
-/// Cells followed down a guide field to pick the point a guided robot
-/// heads for.
-const LOOKAHEAD: usize = 4;
-
-/// The point `LOOKAHEAD` cells down the target's field from the robot's
-/// cell, or None off the field. A robot already where its field ends, yet
+/// The point a guided robot heads for: the centre of the neighbouring cell
+/// its field distance runs through, or None off the field. A robot already
+/// where its field ends, yet
 /// seeing nothing uncovered from any candidate (its target lies in every
 /// candidate's blind wedge, or the field predates cells covered since),
 /// heads for the nearest still uncovered cell of its target itself.
 pub fn waypoint(ctx: &Context, target: &Target, robot: usize) -> Option<(f64, f64)> {
     let start = &ctx.robots[robot];
     let map = &ctx.model.map;
-    let (rows, cols) = (map.rows(), map.cols());
+    let cols = map.cols();
     let field = target.field;
-    let (mut r, mut c) = map.cell_of(start.x, start.y)?;
+    let (r, c) = map.cell_of(start.x, start.y)?;
     let here = crate::world::guidance::steps_near(field, r * cols + c, cols);
-    // The last step's waypoint holds while it is still downhill and in
-    // reach: a robot between two ways down a field would otherwise turn
-    // back and forth as it crosses from one's cells to the other's.
-    if let Some(goal) = ctx.goals[robot] {
-        let downhill = map
-            .cell_of(goal.0, goal.1)
-            .is_some_and(|(gr, gc)| field[gr * cols + gc] < here);
-        let ahead = (goal.0 - start.x).hypot(goal.1 - start.y) > 0.5 * map.resolution();
-        if here != crate::world::guidance::FAR
-            && downhill
-            && ahead
-            && straight_clear(ctx.model, start, goal)
-        {
-            return Some(goal);
-        }
-    }
     match here {
         crate::world::guidance::FAR => return None,
         0 => {
@@ -379,42 +355,8 @@ pub fn waypoint(ctx: &Context, target: &Target, robot: usize) -> Option<(f64, f6
         }
         _ => {}
     }
-    // Down the field, as far as the robot can drive straight: a point
-    // past a corner would have it face the wall.
-    let mut goal = None;
-    for _ in 0..LOOKAHEAD {
-        let here = field[r * cols + c];
-        let mut best = (here, r, c);
-        for (dr, dc) in [
-            (-1isize, 0isize),
-            (1, 0),
-            (0, -1),
-            (0, 1),
-            (-1, -1),
-            (-1, 1),
-            (1, -1),
-            (1, 1),
-        ] {
-            // Off the map's first row or column wraps past the last.
-            let (nr, nc) = (r.wrapping_add_signed(dr), c.wrapping_add_signed(dc));
-            if nr < rows && nc < cols {
-                let d = field[nr * cols + nc];
-                if d < best.0 {
-                    best = (d, nr, nc);
-                }
-            }
-        }
-        if best.0 == here {
-            break;
-        }
-        (r, c) = (best.1, best.2);
-        let point = map.centre(r, c);
-        if goal.is_some() && !straight_clear(ctx.model, start, point) {
-            break;
-        }
-        goal = Some(point);
-    }
-    Some(goal.unwrap_or_else(|| map.centre(r, c)))
+    let toward = descent(ctx, field, start.x, start.y).and_then(|d| d.1);
+    Some(toward.unwrap_or_else(|| map.centre(r, c)))
 }
 
 /// True when the robot disc can slide from `start` to `to` in a straight
@@ -428,17 +370,19 @@ fn straight_clear(model: &MapModel, start: &State, to: (f64, f64)) -> bool {
     })
 }
 
-/// Metres to the target along its field from (x, y): the least, over the
-/// cell there and its neighbours that the robot can drive to straight, of
-/// the neighbour's field steps plus the way to its centre. Unlike the cell's
-/// own value it changes with every move, and it only falls along the
-/// field, so guided robots never turn back. None off the field.
-fn field_distance(ctx: &Context, field: &[u16], x: f64, y: f64) -> Option<f64> {
+/// Metres to the target along its field from (x, y), and the centre of the
+/// neighbouring cell that way (None where the robot's own cell is
+/// nearest). The distance is the least, over the cell there and its
+/// neighbours that the robot can drive to straight, of the cell's field
+/// steps plus the way to its centre: unlike a cell's own value it changes
+/// with every move, and it only falls along the field, so guided robots
+/// never turn back at a ridge between two ways down. None off the field.
+fn descent(ctx: &Context, field: &[u16], x: f64, y: f64) -> Option<(f64, Option<(f64, f64)>)> {
     let map = &ctx.model.map;
     let (rows, cols, res) = (map.rows(), map.cols(), map.resolution());
     let (r, c) = map.cell_of(x, y)?;
     let here = State::at_rest(x, y, 0.0);
-    let mut best: Option<f64> = None;
+    let mut best: Option<(f64, Option<(f64, f64)>)> = None;
     for dr in -1..=1isize {
         for dc in -1..=1isize {
             // Off the map's first row or column wraps past the last.
@@ -452,11 +396,13 @@ fn field_distance(ctx: &Context, field: &[u16], x: f64, y: f64) -> Option<f64> {
             }
             let centre = map.centre(nr, nc);
             let d = steps as f64 * res + (centre.0 - x).hypot(centre.1 - y);
-            if best.is_some_and(|b| b <= d) {
+            if best.is_some_and(|b| b.0 <= d) {
                 continue;
             }
-            if (dr, dc) == (0, 0) || straight_clear(ctx.model, &here, centre) {
-                best = Some(d);
+            if (dr, dc) == (0, 0) {
+                best = Some((d, None));
+            } else if straight_clear(ctx.model, &here, centre) {
+                best = Some((d, Some(centre)));
             }
         }
     }

@@ -400,7 +400,6 @@ impl World {
             robots: &self.robots,
             viewpoints: &self.viewpoint,
             looked: &self.looked,
-            goals: &self.goals,
         };
         let n = self.robots.len();
         let mut traj = Vec::with_capacity(self.cfg.substeps);
@@ -414,7 +413,6 @@ impl World {
         let idle: Vec<usize> = (0..n)
             .filter(|&i| ranking::sees_nothing(&moves[i], &scores[i]))
             .collect();
-        let mut goals = vec![None; n];
         if !idle.is_empty() && self.coverage.n_covered() < self.coverage.n_coverable() {
             let (fields, assigned) = self.targets(&idle);
             for &i in &idle {
@@ -423,9 +421,8 @@ impl World {
                         field: fields.field(k),
                         cells: fields.cells(k),
                     };
-                    if let Some((s, goal)) = ranking::guided_scores(&ctx, &moves[i], &target) {
+                    if let Some(s) = ranking::guided_scores(&ctx, &moves[i], &target) {
                         scores[i] = s;
-                        goals[i] = Some(goal);
                     }
                 }
             }
@@ -434,7 +431,6 @@ impl World {
         self.rankings = (0..n)
             .map(|i| ranking::check(&ctx, i, &moves[i], &scores[i], &mut traj))
             .collect();
-        self.goals = goals;
     }
 
     /// Guide fields, kept or rebuilt, and the component each robot is sent
