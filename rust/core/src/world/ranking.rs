@@ -203,11 +203,6 @@ pub fn coverage_scores(ctx: &Context, moves: &Moves, traj: &mut Vec<State>) -> [
     scores
 }
 
-/// True when the robot has moves but none of them sees an uncovered cell.
-pub fn sees_nothing(moves: &Moves, scores: &[f32; N_CANDIDATES]) -> bool {
-    moves.len > 0 && moves.iter().all(|c| scores[c] == 0.0)
-}
-
 /// Guided scores: how much nearer along the target's field a move ends,
 /// plus how well it ends facing the way on (not divided by the cost:
 /// guidance is a heading, not a harvest, and standing still would win).

@@ -4,7 +4,7 @@
 use std::sync::{Arc, OnceLock};
 
 use super::guidance::Fields;
-use super::ranking::{self, Context};
+use super::ranking::{self, Context, Ranking};
 use super::{Preview, StepInfo, World, MAX_ROBOTS};
 use crate::config::{CountRule, SensorKind, HOLD};
 use crate::error::{Error, Result};
@@ -404,14 +404,20 @@ impl World {
         let n = self.robots.len();
         let mut traj = Vec::with_capacity(self.cfg.substeps);
         let moves: Vec<_> = (0..n).map(|i| ranking::moves(&ctx, i, &mut traj)).collect();
-        let mut scores: Vec<_> = moves
+        let scores: Vec<_> = moves
             .iter()
             .map(|m| ranking::coverage_scores(&ctx, m, &mut traj))
             .collect();
-        // Robots none of whose moves sees anything uncovered are scored by
-        // the way to their share of what is left.
+        let mut rankings: Vec<Ranking> = (0..n)
+            .map(|i| ranking::check(&ctx, i, &moves[i], &scores[i], &mut traj))
+            .collect();
+        // Robots none of whose feasible moves sees anything uncovered are
+        // ranked again by the way to their share of what is left.
         let idle: Vec<usize> = (0..n)
-            .filter(|&i| ranking::sees_nothing(&moves[i], &scores[i]))
+            .filter(|&i| {
+                let r = &rankings[i];
+                r.n_feasible > 0 && r.scores[r.order[0] as usize] == 0.0
+            })
             .collect();
         if !idle.is_empty() && self.coverage.n_covered() < self.coverage.n_coverable() {
             let (fields, assigned) = self.targets(&idle);
@@ -422,15 +428,13 @@ impl World {
                         cells: fields.cells(k),
                     };
                     if let Some(s) = ranking::guided_scores(&ctx, &moves[i], &target) {
-                        scores[i] = s;
+                        rankings[i] = ranking::check(&ctx, i, &moves[i], &s, &mut traj);
                     }
                 }
             }
             self.fields = Some(fields);
         }
-        self.rankings = (0..n)
-            .map(|i| ranking::check(&ctx, i, &moves[i], &scores[i], &mut traj))
-            .collect();
+        self.rankings = rankings;
     }
 
     /// Guide fields, kept or rebuilt, and the component each robot is sent
