@@ -232,7 +232,8 @@ pub fn guided_scores(ctx: &Context, moves: &Moves, target: &Target) -> Option<[f
             }
         };
         last = Some((at.0, at.1, to_goal));
-        scores[cand] = progress(ctx, start_dist, to_goal, end.theta) as f32;
+        let room = yielding(ctx, moves.robot, end);
+        scores[cand] = (progress(ctx, start_dist, to_goal, end.theta) - room) as f32;
     }
     Some(scores)
 }
@@ -402,6 +403,24 @@ fn descent(ctx: &Context, field: &[u16], x: f64, y: f64) -> Option<(f64, Option<
         }
     }
     best
+}
+
+/// Teammates closer than this (in radii) make a guided robot of lower
+/// priority give way.
+const GIVE_WAY_RADII: f64 = 4.0;
+
+/// The standoff rule: a guided robot near a teammate of higher priority
+/// (a lower index) pays for each metre it stands inside that teammate's
+/// give-way circle, so it backs off or steps aside until the teammate has
+/// passed, while the teammate keeps its way. Two robots meeting in a door
+/// or an aisle therefore never wait for each other forever.
+fn yielding(ctx: &Context, i: usize, at: &State) -> f64 {
+    let reach = GIVE_WAY_RADII * ctx.model.radius;
+    ctx.robots[..i]
+        .iter()
+        .map(|m| (reach - (m.x - at.x).hypot(m.y - at.y)).max(0.0))
+        .sum::<f64>()
+        * 2.0
 }
 
 /// The distance from `s` to the waypoint `goal`.
