@@ -209,7 +209,15 @@ pub fn coverage_scores(ctx: &Context, moves: &Moves, traj: &mut Vec<State>) -> [
 /// None where the robot is off the field.
 pub fn guided_scores(ctx: &Context, moves: &Moves, target: &Target) -> Option<[f32; N_CANDIDATES]> {
     let start = &moves.start.state;
-    let goal = waypoint(ctx, target, moves.robot)?;
+    let mut goal = waypoint(ctx, target, moves.robot)?;
+    // A robot giving way faces away from the teammate it gives way to.
+    let reach = GIVE_WAY_RADII * ctx.model.radius;
+    if let Some(m) = ctx.robots[..moves.robot]
+        .iter()
+        .find(|m| (m.x - start.x).hypot(m.y - start.y) < reach)
+    {
+        goal = (2.0 * start.x - m.x, 2.0 * start.y - m.y);
+    }
     let from_start = descent(ctx, target.field, start.x, start.y).map(|d| d.0);
     let start_dist = from_start.unwrap_or_else(|| distance(goal, start));
     let mut scores = [0f32; N_CANDIDATES];
