@@ -120,6 +120,8 @@ pub struct Context<'a> {
     pub motions: &'a MotionTable,
     pub coverage: &'a Coverage,
     pub robots: &'a [State],
+    /// Steps taken so far (priorities in a standoff rotate with them).
+    pub steps: u32,
     /// Per robot, the cell it last counted from and what scores take it
     /// to have seen there already.
     pub viewpoints: &'a [usize],
@@ -212,8 +214,12 @@ pub fn guided_scores(ctx: &Context, moves: &Moves, target: &Target) -> Option<[f
     let mut goal = waypoint(ctx, target, moves.robot)?;
     // A robot giving way faces away from the teammate it gives way to.
     let reach = GIVE_WAY_RADII * ctx.model.radius;
-    if let Some(m) = ctx.robots[..moves.robot]
+    if let Some(m) = ctx
+        .robots
         .iter()
+        .enumerate()
+        .filter(|&(j, _)| outranks(ctx, j, moves.robot))
+        .map(|(_, m)| m)
         .find(|m| (m.x - start.x).hypot(m.y - start.y) < reach)
     {
         goal = (2.0 * start.x - m.x, 2.0 * start.y - m.y);
@@ -417,16 +423,30 @@ fn descent(ctx: &Context, field: &[u16], x: f64, y: f64) -> Option<(f64, Option<
 /// priority give way.
 const GIVE_WAY_RADII: f64 = 4.0;
 
+/// Steps for which one order of priority holds in a standoff.
+const PRIORITY_PERIOD: u32 = 25;
+
+/// True when robot `j` has priority over robot `i`: by index, in an order
+/// that rotates every `PRIORITY_PERIOD` steps, so that a robot that cannot
+/// give way (backed into a dead end) is given way to in its turn.
+fn outranks(ctx: &Context, j: usize, i: usize) -> bool {
+    let n = ctx.robots.len();
+    let shift = (ctx.steps / PRIORITY_PERIOD) as usize % n;
+    j != i && (j + n - shift) % n < (i + n - shift) % n
+}
+
 /// The standoff rule: a guided robot near a teammate of higher priority
-/// (a lower index) pays for each metre it stands inside that teammate's
-/// give-way circle, so it backs off or steps aside until the teammate has
-/// passed, while the teammate keeps its way. Two robots meeting in a door
-/// or an aisle therefore never wait for each other forever.
+/// pays for each metre it stands inside that teammate's give-way circle,
+/// so it backs off or steps aside until the teammate has passed, while the
+/// teammate keeps its way. Two robots meeting in a door or an aisle
+/// therefore never wait for each other forever.
 fn yielding(ctx: &Context, i: usize, at: &State) -> f64 {
     let reach = GIVE_WAY_RADII * ctx.model.radius;
-    ctx.robots[..i]
+    ctx.robots
         .iter()
-        .map(|m| (reach - (m.x - at.x).hypot(m.y - at.y)).max(0.0))
+        .enumerate()
+        .filter(|&(j, _)| outranks(ctx, j, i))
+        .map(|(_, m)| (reach - (m.x - at.x).hypot(m.y - at.y)).max(0.0))
         .sum::<f64>()
         * 2.0
 }

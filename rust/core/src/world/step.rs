@@ -398,6 +398,7 @@ impl World {
             motions: &self.motions,
             coverage: &self.coverage,
             robots: &self.robots,
+            steps: self.steps,
             viewpoints: &self.viewpoint,
             looked: &self.looked,
         };
