@@ -3,7 +3,7 @@
 
 use std::sync::Arc;
 
-use crate::config::Config;
+use crate::config::{Config, SensorKind};
 use crate::episode::scenario::{self, Rect, Scenario};
 use crate::error::{Error, Result};
 use crate::grid::map::Map;
@@ -30,6 +30,36 @@ pub struct EnvSpec {
     pub max_cycles: Option<u32>,
 }
 
+/// Swath, metres, that one LiDAR robot covers once per metre driven, for
+/// the episode-length estimate: far less than the sensor's reach, since
+/// walls hide most of it and every cell needs k viewpoints.
+const LIDAR_SWATH: f64 = 3.0;
+/// Default episode length over the estimated time the team needs.
+const LENGTH_MARGIN: f64 = 2.0;
+
+/// The default episode length of `world`, in steps: `LENGTH_MARGIN` times
+/// an estimate of the time its team needs, the coverable area swept with a
+/// swath of 3 m / k (LiDAR) or the robot's diameter / k (footprint) at full
+/// speed, shared by the robots, plus twice the time to cross the map (its
+/// width plus height) at full speed.
+pub fn default_max_cycles(world: &World) -> u32 {
+    let cfg = world.config();
+    let map = &world.model().map;
+    let res = map.resolution();
+    let area = world.coverage().n_coverable() as f64 * res * res;
+    let k = cfg.k as f64;
+    let swath = match cfg.sensor {
+        SensorKind::Lidar => LIDAR_SWATH / k,
+        SensorKind::Footprint => 2.0 * cfg.robot.radius / k,
+    };
+    let v = cfg.robot.v_max;
+    let seconds =
+        area / (world.n_robots() as f64 * swath * v) + 2.0 * (map.width() + map.height()) / v;
+    (LENGTH_MARGIN * seconds / cfg.dt)
+        .ceil()
+        .clamp(1.0, u32::MAX as f64) as u32
+}
+
 #[derive(Clone, Debug)]
 pub struct Env {
     /// The scenario that supplies maps; None when the user gave the map.
@@ -41,6 +71,8 @@ pub struct Env {
     zone: Rect,
     rng: Rng,
     cache: EpisodeCache,
+    /// The episode length asked for; None for each episode's default.
+    max_cycles: Option<u32>,
     world: World,
 }
 
@@ -63,7 +95,7 @@ impl Env {
                 "n_robots must be in [1, {MAX_ROBOTS}], got {n_robots}"
             )));
         }
-        cfg.max_cycles = spec.max_cycles.unwrap_or(named.max_cycles);
+        cfg.max_cycles = spec.max_cycles.unwrap_or(1);
         cfg.validate()?;
         let cfg = Arc::new(cfg);
         let mut rng = Rng::new(seed);
@@ -92,8 +124,12 @@ impl Env {
             zone: &zone,
         };
         let mut cache = EpisodeCache::default();
-        let world = source.episode(&mut rng, &mut model, &mut cache)?;
+        let mut world = source.episode(&mut rng, &mut model, &mut cache)?;
+        if spec.max_cycles.is_none() {
+            world.set_max_cycles(default_max_cycles(&world))?;
+        }
         Ok(Env {
+            max_cycles: spec.max_cycles,
             cache,
             scenario,
             cfg,
@@ -113,9 +149,12 @@ impl Env {
         if let Some(s) = seed {
             self.rng = Rng::new(s);
         }
-        // Keep an episode length set on the running world.
+        // An episode length set on the running world is kept.
         let max_cycles = self.world.config().max_cycles;
-        if max_cycles != self.cfg.max_cycles {
+        if self.max_cycles.is_some_and(|m| m != max_cycles)
+            || (self.max_cycles.is_none() && max_cycles != default_max_cycles(&self.world))
+        {
+            self.max_cycles = Some(max_cycles);
             Arc::make_mut(&mut self.cfg).max_cycles = max_cycles;
         }
         let source = Source {
@@ -126,6 +165,10 @@ impl Env {
             zone: &self.zone,
         };
         self.world = source.episode(&mut self.rng, &mut self.model, &mut self.cache)?;
+        if self.max_cycles.is_none() {
+            let cycles = default_max_cycles(&self.world);
+            self.world.set_max_cycles(cycles)?;
+        }
         Ok(())
     }
 
