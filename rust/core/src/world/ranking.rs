@@ -369,17 +369,6 @@ pub fn waypoint(ctx: &Context, target: &Target, robot: usize) -> Option<(f64, f6
     Some(toward.unwrap_or_else(|| map.centre(r, c)))
 }
 
-/// True when the robot disc can slide from `start` to `to` in a straight
-/// line without touching a blocked cell.
-fn straight_clear(model: &MapModel, start: &State, to: (f64, f64)) -> bool {
-    let (dx, dy) = (to.0 - start.x, to.1 - start.y);
-    let steps = ((dx * dx + dy * dy).sqrt() / (0.25 * model.map.resolution())).ceil() as usize;
-    (1..=steps).all(|k| {
-        let t = k as f64 / steps as f64;
-        !model.collides(start.x + t * dx, start.y + t * dy)
-    })
-}
-
 /// Metres to the target along its field from (x, y), and the centre of the
 /// neighbouring cell that way (None where the robot's own cell is
 /// nearest). The distance is the least, over the cell there and its
@@ -388,35 +377,49 @@ fn straight_clear(model: &MapModel, start: &State, to: (f64, f64)) -> bool {
 /// with every move, and it only falls along the field, so guided robots
 /// never turn back at a ridge between two ways down. None off the field.
 fn descent(ctx: &Context, field: &[u16], x: f64, y: f64) -> Option<(f64, Option<(f64, f64)>)> {
+    use crate::world::guidance::FAR;
     let map = &ctx.model.map;
     let (rows, cols, res) = (map.rows(), map.cols(), map.resolution());
     let (r, c) = map.cell_of(x, y)?;
-    let here = State::at_rest(x, y, 0.0);
-    let mut best: Option<(f64, Option<(f64, f64)>)> = None;
+    // (distance, cell centre, the robot's own cell) for each neighbour on
+    // the field, nearest first; the straight-line check runs only until
+    // one passes.
+    let mut ways = [(f64::INFINITY, (0.0, 0.0), false); 9];
+    let mut n = 0;
     for dr in -1..=1isize {
         for dc in -1..=1isize {
             // Off the map's first row or column wraps past the last.
             let (nr, nc) = (r.wrapping_add_signed(dr), c.wrapping_add_signed(dc));
-            if nr >= rows || nc >= cols {
-                continue;
-            }
-            let steps = field[nr * cols + nc];
-            if steps == crate::world::guidance::FAR {
+            if nr >= rows || nc >= cols || field[nr * cols + nc] == FAR {
                 continue;
             }
             let centre = map.centre(nr, nc);
-            let d = steps as f64 * res + (centre.0 - x).hypot(centre.1 - y);
-            if best.is_some_and(|b| b.0 <= d) {
-                continue;
-            }
-            if (dr, dc) == (0, 0) {
-                best = Some((d, None));
-            } else if straight_clear(ctx.model, &here, centre) {
-                best = Some((d, Some(centre)));
-            }
+            let way = ((centre.0 - x).powi(2) + (centre.1 - y).powi(2)).sqrt();
+            ways[n] = (field[nr * cols + nc] as f64 * res + way, centre, (dr, dc) == (0, 0));
+            n += 1;
         }
     }
-    best
+    let ways = &mut ways[..n];
+    let open = |w: &(f64, (f64, f64), bool)| w.2 || straight_clear(ctx.model, x, y, w.1);
+    let nearest = ways.iter().min_by(|a, b| a.0.total_cmp(&b.0))?;
+    let way = if open(nearest) {
+        *nearest
+    } else {
+        ways.sort_by(|a, b| a.0.total_cmp(&b.0));
+        *ways.iter().find(|w| open(w))?
+    };
+    Some((way.0, (!way.2).then_some(way.1)))
+}
+
+/// True when the robot disc can slide from (x, y) to `to` in a straight
+/// line without touching a blocked cell.
+fn straight_clear(model: &MapModel, x: f64, y: f64, to: (f64, f64)) -> bool {
+    let (dx, dy) = (to.0 - x, to.1 - y);
+    let steps = ((dx * dx + dy * dy).sqrt() / (0.25 * model.map.resolution())).ceil() as usize;
+    (1..=steps).all(|k| {
+        let t = k as f64 / steps as f64;
+        !model.collides(x + t * dx, y + t * dy)
+    })
 }
 
 /// Teammates closer than this (in radii) make a guided robot of lower

@@ -409,15 +409,19 @@ impl World {
             .iter()
             .map(|m| ranking::coverage_scores(&ctx, m, &mut traj))
             .collect();
-        let mut rankings: Vec<Ranking> = (0..n)
-            .map(|i| ranking::check(&ctx, i, &moves[i], &scores[i], &mut traj))
+        // A robot none of whose moves sees anything uncovered is ranked by
+        // the way to its share of what is left, and so is one whose only
+        // moves that do turn out infeasible.
+        let sees_some = |i: usize| scores[i].iter().any(|&s| s > 0.0);
+        let mut rankings: Vec<Option<Ranking>> = (0..n)
+            .map(|i| {
+                sees_some(i).then(|| ranking::check(&ctx, i, &moves[i], &scores[i], &mut traj))
+            })
             .collect();
-        // Robots none of whose feasible moves sees anything uncovered are
-        // ranked again by the way to their share of what is left.
         let idle: Vec<usize> = (0..n)
-            .filter(|&i| {
-                let r = &rankings[i];
-                r.n_feasible > 0 && r.scores[r.order[0] as usize] == 0.0
+            .filter(|&i| match &rankings[i] {
+                None => true,
+                Some(r) => r.n_feasible > 0 && r.scores[r.order[0] as usize] == 0.0,
             })
             .collect();
         if !idle.is_empty() && self.coverage.n_covered() < self.coverage.n_coverable() {
@@ -429,13 +433,19 @@ impl World {
                         cells: fields.cells(k),
                     };
                     if let Some(s) = ranking::guided_scores(&ctx, &moves[i], &target) {
-                        rankings[i] = ranking::check(&ctx, i, &moves[i], &s, &mut traj);
+                        rankings[i] = Some(ranking::check(&ctx, i, &moves[i], &s, &mut traj));
                     }
                 }
             }
             self.fields = Some(fields);
         }
-        self.rankings = rankings;
+        // Robots left unranked (no target, or off its field) rank by their
+        // coverage scores, all zero.
+        self.rankings = rankings
+            .into_iter()
+            .enumerate()
+            .map(|(i, r)| r.unwrap_or_else(|| ranking::check(&ctx, i, &moves[i], &scores[i], &mut traj)))
+            .collect();
     }
 
     /// Guide fields, kept or rebuilt, and the component each robot is sent
