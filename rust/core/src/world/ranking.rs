@@ -211,7 +211,8 @@ pub fn coverage_scores(ctx: &Context, moves: &Moves, traj: &mut Vec<State>) -> [
 /// None where the robot is off the field.
 pub fn guided_scores(ctx: &Context, moves: &Moves, target: &Target) -> Option<[f32; N_CANDIDATES]> {
     let start = &moves.start.state;
-    let mut goal = waypoint(ctx, target, moves.robot)?;
+    let way = descent(ctx, target.field, start.x, start.y);
+    let mut goal = waypoint(ctx, target, moves.robot, way.and_then(|w| w.1))?;
     // A robot giving way faces away from the teammate it gives way to.
     let reach = GIVE_WAY_RADII * ctx.model.radius;
     if let Some(m) = ctx
@@ -224,11 +225,17 @@ pub fn guided_scores(ctx: &Context, moves: &Moves, target: &Target) -> Option<[f
     {
         goal = (2.0 * start.x - m.x, 2.0 * start.y - m.y);
     }
-    let from_start = descent(ctx, target.field, start.x, start.y).map(|d| d.0);
+    let from_start = way.map(|d| d.0);
     let start_dist = from_start.unwrap_or_else(|| distance(goal, start));
+    // The way on from the start is kept for every move, so one search of
+    // the neighbours serves them all.
+    let through = way
+        .and_then(|w| w.1)
+        .map(|c| (c, start_dist - distance(c, start)));
+    let heading = (goal.1 - start.y).atan2(goal.0 - start.x);
     let mut scores = [0f32; N_CANDIDATES];
     // Turns in place end where the candidate before them did: they share
-    // its distance to the target and bearing to the goal.
+    // its distance to the target.
     let mut last: Option<(u64, u64, (f64, f64))> = None;
     for cand in moves.iter() {
         let end = &moves.ends[cand];
@@ -236,11 +243,16 @@ pub fn guided_scores(ctx: &Context, moves: &Moves, target: &Target) -> Option<[f
         let to_goal = match last {
             Some((x, y, seen)) if (x, y) == at => seen,
             _ => {
-                let bearing = (goal.1 - end.y).atan2(goal.0 - end.x);
-                let d = match descent(ctx, target.field, end.x, end.y) {
-                    Some((d, _)) if from_start.is_some() => d,
-                    // Off the field at either end: straight-line distance.
-                    _ => start_dist + distance(goal, end) - distance(goal, start),
+                // Facing is judged against the way from the start: near the
+                // goal the bearing from the end would swing about.
+                let bearing = heading;
+                let d = match through {
+                    Some((centre, rest)) => rest + distance(centre, end),
+                    None => match descent(ctx, target.field, end.x, end.y) {
+                        Some((d, _)) if from_start.is_some() => d,
+                        // Off the field at either end: straight-line distance.
+                        _ => start_dist + distance(goal, end) - distance(goal, start),
+                    },
                 };
                 (d, bearing)
             }
@@ -334,7 +346,12 @@ pub fn check(
 /// seeing nothing uncovered from any candidate (its target lies in every
 /// candidate's blind wedge, or the field predates cells covered since),
 /// heads for the nearest still uncovered cell of its target itself.
-pub fn waypoint(ctx: &Context, target: &Target, robot: usize) -> Option<(f64, f64)> {
+pub fn waypoint(
+    ctx: &Context,
+    target: &Target,
+    robot: usize,
+    toward: Option<(f64, f64)>,
+) -> Option<(f64, f64)> {
     let start = &ctx.robots[robot];
     let map = &ctx.model.map;
     let cols = map.cols();
@@ -365,7 +382,6 @@ pub fn waypoint(ctx: &Context, target: &Target, robot: usize) -> Option<(f64, f6
         }
         _ => {}
     }
-    let toward = descent(ctx, field, start.x, start.y).and_then(|d| d.1);
     Some(toward.unwrap_or_else(|| map.centre(r, c)))
 }
 
@@ -395,7 +411,11 @@ fn descent(ctx: &Context, field: &[u16], x: f64, y: f64) -> Option<(f64, Option<
             }
             let centre = map.centre(nr, nc);
             let way = ((centre.0 - x).powi(2) + (centre.1 - y).powi(2)).sqrt();
-            ways[n] = (field[nr * cols + nc] as f64 * res + way, centre, (dr, dc) == (0, 0));
+            ways[n] = (
+                field[nr * cols + nc] as f64 * res + way,
+                centre,
+                (dr, dc) == (0, 0),
+            );
             n += 1;
         }
     }
@@ -415,7 +435,12 @@ fn descent(ctx: &Context, field: &[u16], x: f64, y: f64) -> Option<(f64, Option<
 /// line without touching a blocked cell.
 fn straight_clear(model: &MapModel, x: f64, y: f64, to: (f64, f64)) -> bool {
     let (dx, dy) = (to.0 - x, to.1 - y);
-    let steps = ((dx * dx + dy * dy).sqrt() / (0.25 * model.map.resolution())).ceil() as usize;
+    let length = (dx * dx + dy * dy).sqrt();
+    // Every point of the segment lies within half its length of the middle.
+    if model.point_clearance(x + 0.5 * dx, y + 0.5 * dy) - 0.5 * length > model.radius {
+        return true;
+    }
+    let steps = (length / (0.25 * model.map.resolution())).ceil() as usize;
     (1..=steps).all(|k| {
         let t = k as f64 / steps as f64;
         !model.collides(x + t * dx, y + t * dy)

@@ -444,7 +444,9 @@ impl World {
         self.rankings = rankings
             .into_iter()
             .enumerate()
-            .map(|(i, r)| r.unwrap_or_else(|| ranking::check(&ctx, i, &moves[i], &scores[i], &mut traj)))
+            .map(|(i, r)| {
+                r.unwrap_or_else(|| ranking::check(&ctx, i, &moves[i], &scores[i], &mut traj))
+            })
             .collect();
     }
 
