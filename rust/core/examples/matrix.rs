@@ -1,12 +1,14 @@
-//! Greedy play (every robot on its best action) over every scenario, team
-//! size and sensor: how many episodes reach the target, and in how many
-//! steps. `cargo run --release --example matrix -- [seeds] [cap]`; a cap of
-//! 0 keeps each scenario's default episode length.
+//! Greedy play (every robot on its best action) or MCTS over every
+//! scenario, team size and sensor: how many episodes reach the target, and
+//! in how many steps.
+//! `cargo run --release --example matrix -- [seeds] [cap] [scenario|all] [greedy|mcts] [sizes]`;
+//! a cap of 0 keeps each episode's default length, sizes is a comma list.
 
 use rayon::prelude::*;
 
 use robocover_core::config::{Config, SensorKind};
 use robocover_core::episode::env::{Env, EnvSpec};
+use robocover_core::mcts::{MctsConfig, Planner};
 use robocover_core::obs::metrics::Metrics;
 
 #[global_allocator]
@@ -21,7 +23,7 @@ struct Run {
     lb1: f64,
 }
 
-fn play(scenario: &str, n: usize, sensor: SensorKind, seed: u64, cap: u32) -> Run {
+fn play(scenario: &str, n: usize, sensor: SensorKind, seed: u64, cap: u32, mcts: bool) -> Run {
     let cfg = Config {
         sensor,
         k: if sensor == SensorKind::Lidar { 2 } else { 1 },
@@ -35,8 +37,19 @@ fn play(scenario: &str, n: usize, sensor: SensorKind, seed: u64, cap: u32) -> Ru
     };
     let mut env = Env::new(spec, cfg, seed).expect("env");
     env.reset(Some(seed)).expect("reset");
+    let mut planner = mcts.then(|| {
+        Planner::new(MctsConfig {
+            time_limit: None,
+            seed,
+            ..MctsConfig::default()
+        })
+        .expect("planner")
+    });
     while !env.world().done() {
-        let acts = env.world().best_actions();
+        let acts = match &mut planner {
+            Some(p) => p.plan(env.world()).expect("plan").actions,
+            None => env.world().best_actions(),
+        };
         env.world_mut().step(&acts).expect("step");
     }
     let m = Metrics::of(env.world());
@@ -55,14 +68,19 @@ fn main() {
     let mut args = std::env::args().skip(1);
     let seeds: u64 = args.next().and_then(|s| s.parse().ok()).unwrap_or(3);
     let cap: u32 = args.next().and_then(|s| s.parse().ok()).unwrap_or(0);
-    let only: Option<String> = args.next();
+    let only: Option<String> = args.next().filter(|s| s != "all");
+    let mcts = args.next().is_some_and(|p| p == "mcts");
+    let sizes: Vec<usize> = args
+        .next()
+        .map(|s| s.split(',').filter_map(|n| n.parse().ok()).collect())
+        .unwrap_or_else(|| vec![1, 2, 3, 5, 8, 16]);
     let mut cells = vec![];
     for sensor in [SensorKind::Lidar, SensorKind::Footprint] {
         for scenario in ["warehouse", "open", "maze", "office", "random"] {
             if only.as_deref().is_some_and(|o| o != scenario) {
                 continue;
             }
-            for n in [1, 2, 3, 5, 8, 16] {
+            for &n in &sizes {
                 cells.push((scenario, n, sensor));
             }
         }
@@ -72,7 +90,7 @@ fn main() {
         .par_iter()
         .map(|&(scenario, n, sensor)| {
             let runs: Vec<Run> = (0..seeds)
-                .map(|s| play(scenario, n, sensor, s, cap))
+                .map(|s| play(scenario, n, sensor, s, cap, mcts))
                 .collect();
             (scenario, n, sensor, runs)
         })

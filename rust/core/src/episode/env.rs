@@ -34,8 +34,10 @@ pub struct EnvSpec {
 /// the episode-length estimate: far less than the sensor's reach, since
 /// walls hide most of it and every cell needs k viewpoints.
 const LIDAR_SWATH: f64 = 3.0;
-/// Default episode length over the estimated time the team needs.
-const LENGTH_MARGIN: f64 = 2.0;
+/// Default episode length over the estimated time the team needs: room
+/// for slow starts and standoffs, since an episode that reaches the target
+/// ends anyway.
+const LENGTH_MARGIN: f64 = 3.0;
 
 /// The default episode length of `world`, in steps: `LENGTH_MARGIN` times
 /// an estimate of the time its team needs, the coverable area swept with a
