@@ -199,19 +199,6 @@ impl CoreEnv {
         metrics_dict(py, &self.env.world().metrics())
     }
 
-    /// Candidate scores of every robot, (N, 15) float32 (0 = infeasible).
-    fn candidate_scores<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f32>> {
-        let rankings = self.env.world().rankings();
-        let arr = array2::<f32>(py, rankings.len(), robocover_core::actions::N_CANDIDATES);
-        for (row, r) in slice_mut(&arr)
-            .chunks_exact_mut(robocover_core::actions::N_CANDIDATES)
-            .zip(rankings)
-        {
-            row.copy_from_slice(&r.scores);
-        }
-        arr
-    }
-
     /// Replays joint actions on a copy of the world: returns every robot's
     /// state after each sub-step, (N, steps * substeps, 5) float64 (x, y,
     /// theta unwrapped along the line, v, omega), and the executed
@@ -330,22 +317,6 @@ impl CoreEnv {
     #[getter]
     fn cpr(&self) -> f64 {
         self.env.world().cpr()
-    }
-
-    /// Field-of-view and robot parameters the renderers need.
-    #[getter]
-    fn sensor(&self) -> (String, f64, f64, f64, u8) {
-        let c = self.env.world().config();
-        let kind = match c.sensor {
-            robocover_core::SensorKind::Lidar => "lidar",
-            robocover_core::SensorKind::Footprint => "footprint",
-        };
-        (kind.into(), c.sensor_range, c.fov_deg, c.robot.radius, c.k)
-    }
-
-    #[getter]
-    fn scenario(&self) -> Option<&'static str> {
-        self.env.scenario().map(|s| s.name)
     }
 }
 

@@ -50,7 +50,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<vector::CoreVectorEnv>()?;
     m.add_function(wrap_pyfunction!(map::load_image, m)?)?;
     m.add_function(wrap_pyfunction!(map::load_ros_yaml, m)?)?;
-    m.add_function(wrap_pyfunction!(map::scenario_map, m)?)?;
     m.add_function(wrap_pyfunction!(map::scenario_names, m)?)?;
     m.add_function(wrap_pyfunction!(map::scenario_info, m)?)?;
     m.add_function(wrap_pyfunction!(config::config_keys, m)?)?;

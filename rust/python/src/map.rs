@@ -148,15 +148,6 @@ pub fn load_ros_yaml(py: Python<'_>, path: PathBuf) -> PyResult<PyMap> {
     Ok(PyMap { inner })
 }
 
-/// The map of a built-in scenario (`seed` matters for procedural ones).
-#[pyfunction]
-#[pyo3(signature = (name, seed=0))]
-pub fn scenario_map(py: Python<'_>, name: &str, seed: u64) -> PyResult<PyMap> {
-    Ok(PyMap {
-        inner: scenario::build_map(name, seed).or_raise(py)?,
-    })
-}
-
 #[pyfunction]
 pub fn scenario_names() -> Vec<&'static str> {
     scenario::names()
