@@ -69,9 +69,10 @@ class CoverageEnv(WorldView, ParallelEnv):
     reachable within the acceleration limits and, with ``comm_range`` set,
     ends within radio reach of a teammate. Feasible candidates are scored by
     the not-yet-covered cells visible from their end pose per unit cost and
-    sorted; action i is the i-th best. ``infos[agent]["action_mask"]``
-    (int8, 1 = legal) marks the legal ones; action 0 is always legal (hold
-    when nothing is feasible). A masked action runs as hold and sets
+    sorted; action i is the i-th best (with ``action_set="raw"``, action i
+    is candidate i). ``infos[agent]["action_mask"]`` (int8, 1 = legal) marks
+    the legal ones; in ``top3`` action 0 is always legal (hold when nothing
+    is feasible), with ``action_set="raw"`` hold (candidate 7) is. A masked action runs as hold and sets
     ``infos[agent]["masked_action"]``; an index outside the space, an
     unknown agent or a non-integer action raises ``ActionError`` (a
     ``ValueError``).

@@ -16,11 +16,18 @@ from .plan import Plan, make_plan
 from .world import check_seed
 
 
+def _per_agent(base: Any, actions: list[int]) -> dict[str, int]:
+    """A joint action (robot 0 first) as the dict ``step`` takes."""
+    return {a: actions[base.possible_agents.index(a)] for a in base.agents}
+
+
 class GreedyPolicy:
-    """Always the best-scored feasible candidate (action 0)."""
+    """Every robot's best-scored feasible candidate: action 0 in ``top3``,
+    that candidate's own index with ``action_set="raw"``."""
 
     def act(self, env: Any) -> dict[str, int]:
-        return dict.fromkeys(env.unwrapped.agents, 0)
+        base = env.unwrapped
+        return _per_agent(base, base._core.best_actions())
 
 
 class RandomPolicy:
@@ -99,8 +106,7 @@ class MCTSPolicy:
 
     def act(self, env: Any) -> dict[str, int]:
         base = env.unwrapped
-        actions = self._decide(base)
-        return {a: actions[base.possible_agents.index(a)] for a in base.agents}
+        return _per_agent(base, self._decide(base))
 
     def plan(self, env: Any, start_time: float | None = None) -> Plan:
         """Decides like :meth:`act` and returns the timestamped, smoothed plan

@@ -199,6 +199,13 @@ impl CoreEnv {
         metrics_dict(py, &self.env.world().metrics())
     }
 
+    /// Each robot's most useful legal action in this env's action set (the
+    /// greedy policy's choice): 0 in `top3`, the best-ranked feasible
+    /// candidate in `raw`, hold where nothing is feasible.
+    fn best_actions(&self) -> Vec<usize> {
+        self.env.world().best_actions()
+    }
+
     /// Replays joint actions on a copy of the world: returns every robot's
     /// state after each sub-step, (N, steps * substeps, 5) float64 (x, y,
     /// theta unwrapped along the line, v, omega), and the executed

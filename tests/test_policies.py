@@ -1,0 +1,47 @@
+"""The built-in policies in both action sets."""
+
+import numpy as np
+
+import robocover
+
+
+def test_greedy_raw_plays_the_best_ranked_feasible_candidate():
+    # In top3, action 0 is the best-ranked feasible candidate; in raw, that
+    # candidate has its own index. Greedy play must therefore drive both
+    # envs of one seed through the same poses, step for step.
+    raw = robocover.parallel_env(action_set="raw")
+    top3 = robocover.parallel_env()
+    raw.reset(seed=1)
+    top3.reset(seed=1)
+    greedy = robocover.GreedyPolicy()
+    chosen = set()
+    while raw.agents:
+        actions = greedy.act(raw)
+        masks = raw.action_masks()
+        assert all(masks[i, actions[a]] == 1 for i, a in enumerate(raw.possible_agents))
+        chosen.update(actions.values())
+        _, _, _, _, infos = raw.step(actions)
+        assert not any(info["masked_action"] for info in infos.values())
+        top3.step(greedy.act(top3))
+        assert np.array_equal(raw.poses(), top3.poses())
+    assert top3.agents == []
+    assert raw.metrics() == top3.metrics()
+    assert raw.metrics()["cpr"] == 1.0 and raw.metrics()["masked_actions"] == 0
+    assert len(chosen) > 3, "raw greedy uses candidate indices, not ranks"
+
+
+def test_random_raw_plays_only_legal_actions():
+    env = robocover.parallel_env(action_set="raw", max_cycles=150)
+    env.reset(seed=2)
+    policy = robocover.RandomPolicy(seed=2)
+    chosen = set()
+    while env.agents:
+        actions = policy.act(env)
+        masks = env.action_masks()
+        assert all(masks[i, actions[a]] == 1 for i, a in enumerate(env.possible_agents))
+        chosen.update(actions.values())
+        _, _, _, _, infos = env.step(actions)
+        assert not any(info["masked_action"] for info in infos.values())
+    assert env.metrics()["masked_actions"] == 0
+    assert chosen - {0, 1, 2}, "raw random draws from all 15 candidates"
+    assert env.metrics()["cpr"] > 0.5
