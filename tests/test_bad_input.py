@@ -108,8 +108,10 @@ def test_bad_team_sizes():
         robocover.parallel_env(n_robots="3")
     with pytest.raises(StartError, match="2 start poses"):
         robocover.parallel_env(n_robots=3, starts=[(3.0, 3.0, 0.0), (5.0, 3.0, 0.0)])
+    # 16 free cells cannot hold 40 robots whatever start poses are drawn (in
+    # the 100 cells of room() a lucky draw placed them about once in 600).
     with pytest.raises(StartError, match="could not place 40 robots"):
-        robocover.parallel_env(map=room(), n_robots=40)
+        robocover.parallel_env(map=room(6, 6), n_robots=40)
 
 
 @pytest.mark.parametrize(
