@@ -91,7 +91,7 @@ def test_bad_map_files(tmp_path):
         ([(math.nan, 3.0, 0.0)], "not finite"),
         ([(3.0, 3.0)], r"\(x, y, theta\)"),
         ("nonsense", "starts must be"),
-        ([], "at least one"),
+        ([], r"n_robots must be in \[1, 64\], got 0"),
     ],
 )
 def test_bad_starts(starts, message):
@@ -166,7 +166,7 @@ def test_bad_seeds():
         ({"robot_0": "0", "robot_1": 0, "robot_2": 0}, "robot_0: action must be an integer"),
         ({"robot_0": None, "robot_1": 0, "robot_2": 0}, "robot_0: action must be an integer"),
         ({"robot_0": True, "robot_1": 0, "robot_2": 0}, "robot_0: action must be an integer"),
-        ({"robot_0": 2**70, "robot_1": 0, "robot_2": 0}, "must be integers in"),
+        ({"robot_0": 2**70, "robot_1": 0, "robot_2": 0}, r"robot_0: action 1180591620717411303424 is outside Discrete\(3\)"),
         ([0, 0, 0], "must be a dict"),
     ],
 )
@@ -201,3 +201,31 @@ def test_masked_action_runs_as_hold_and_is_flagged():
     _, _, _, _, infos = env.step({"robot_0": 9})
     assert infos["robot_0"]["masked_action"] is False
     assert env.poses()[0, 2] != before[0, 2], "turning in place changes the heading"
+
+
+@pytest.mark.parametrize(
+    "make, message",
+    [
+        (lambda: robocover.parallel_env(render_scale=65), r"render_scale must be in \[1, 64\]"),
+        (lambda: robocover.parallel_env(render_scale=2.0), "render_scale must be an integer"),
+        (lambda: robocover.parallel_env(scenario=5), "scenario must be a scenario name"),
+        (lambda: robocover.parallel_env(max_cycles=2**70), r"max_cycles must be in \[1, "),
+        (lambda: robocover.VectorEnv(2, threads=2000), r"threads must be in \[1, 1024\]"),
+        (lambda: robocover.VectorEnv(0), "num_envs must be an integer >= 1"),
+        (lambda: robocover.VectorEnv(2, obs_mode="dict"), "obs_mode must be \"vector\""),
+        (lambda: robocover.VectorEnv(2).metrics(2), r"env index must be in \[0, 1\]"),
+        (lambda: robocover.VectorEnv(2).reset(seed=-1), "seed must be in"),
+        (lambda: robocover.parallel_env().reset(seed=True), "seed must be an integer"),
+        (lambda: setattr(robocover.parallel_env(), "max_cycles", 0), "max_cycles must be in"),
+    ],
+)
+def test_the_engine_checks_every_domain(make, message):
+    with pytest.raises(ConfigError, match=message):
+        make()
+
+
+def test_seed_domain_is_every_64_bit_integer():
+    env = robocover.parallel_env()
+    env.reset(seed=2**64 - 1)
+    with pytest.raises(ConfigError, match="seed must be in"):
+        env.reset(seed=2**64)

@@ -36,9 +36,9 @@ def test_check_env_with_dict_observations():
 def test_bad_joint_actions_are_rejected():
     env = gymnasium.make("robocover/Coverage-v0").unwrapped
     env.reset(seed=0)
-    with pytest.raises(ValueError, match="3 integers"):
+    with pytest.raises(ValueError, match=r"integers of shape \(3,\)"):
         env.step([0, 0])
-    with pytest.raises(ValueError, match="3 integers"):
+    with pytest.raises(ValueError, match=r"integers of shape \(3,\)"):
         env.step(np.array([0.0, 1.0, 0.0]))
     with pytest.raises(ValueError, match="outside Discrete"):
         env.step([0, 0, 3])

@@ -116,3 +116,20 @@ def test_more_bad_config():
         robocover.MCTSPolicy(mode="wide")
     with pytest.raises(ValueError, match="overlap_weight"):
         robocover.MCTSPolicy(overlap_weight=-1.0)
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"cleanup_cpr": 1.5}, r"cleanup_cpr must be in \[0, 1\]"),
+        ({"depth": 1001}, r"depth must be in \[0, 1000\]"),
+        ({"threads": 2000}, r"threads must be in \[1, 1024\]"),
+        ({"replan_components": -1}, "replan_components must be an integer >= 0"),
+        ({"iterations": True}, "iterations must be an integer"),
+        ({"c": "1"}, "c must be a number"),
+        ({"time_limit": -1.0}, "time_limit"),
+    ],
+)
+def test_planner_domains_are_the_engines(kwargs, message):
+    with pytest.raises(robocover.ConfigError, match=message):
+        robocover.MCTSPolicy(**kwargs)

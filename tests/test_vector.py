@@ -1,3 +1,5 @@
+import inspect
+
 import gymnasium
 import numpy as np
 import pytest
@@ -143,3 +145,19 @@ def test_stable_baselines3_training_runs():
 
     model = sb3.PPO("MlpPolicy", SB3Robots(4, seed=0), n_steps=32, batch_size=64, verbose=0)
     model.learn(total_timesteps=256)
+
+
+def test_vector_classes_share_one_constructor():
+    signatures = {
+        cls: inspect.signature(cls.__init__)
+        for cls in (robocover.VectorEnv, robocover.CoverageVectorEnv, robocover.RobotVecEnv)
+    }
+    assert len(set(signatures.values())) == 1, signatures
+    room = np.zeros((12, 12), np.uint8)
+    room[0, :] = room[-1, :] = room[:, 0] = room[:, -1] = 1
+    starts = [(2.0, 2.0, 0.0), (4.0, 2.0, 0.0)]
+    rows = robocover.RobotVecEnv(2, map=room, starts=starts, seed=1)
+    assert rows.num_envs == 4 and rows.reset().shape == (4, 256 + 10 + 15)
+    a = robocover.CoverageVectorEnv(2, seed=3)
+    b = robocover.CoverageVectorEnv(2, seed=3)
+    assert np.array_equal(a.reset()[0], b.reset()[0]), "the vector's seed seeds its envs"

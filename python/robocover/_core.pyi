@@ -47,15 +47,44 @@ def scenario_names() -> list[str]: ...
 def scenario_info(name: str) -> dict[str, Any]: ...
 def config_keys() -> list[str]: ...
 
-StepResult = tuple[
-    npt.NDArray[np.float32],
-    npt.NDArray[np.int8],
-    tuple[float, float, float, float],
-    int,
-    int,
-    bool,
-    bool,
-]
+# The module checks the domain of every value it takes and raises the
+# robocover error naming it (ConfigError, StartError, ActionError: all
+# ValueErrors). Integer arguments and config keys may be any Python object:
+# a wrong type, or an integer too large for the Rust type, is that error
+# too. Other arguments must have the annotated types (the Python package
+# converts user input to them).
+
+class StepResult:
+    """What ``CoreEnv.step`` returns (read-only)."""
+
+    @property
+    def observations(self) -> npt.NDArray[np.float32]:
+        """(N, obs_len): robot i's observation (its pose block first) in row i."""
+    @property
+    def masks(self) -> npt.NDArray[np.int8]:
+        """(N, n_actions): 1 where an action is legal at the next step."""
+    @property
+    def reward(self) -> float:
+        """The team reward: the sum of the three terms."""
+    @property
+    def reward_coverage(self) -> float: ...
+    @property
+    def reward_time(self) -> float: ...
+    @property
+    def reward_contact(self) -> float: ...
+    @property
+    def contacts(self) -> int:
+        """Robot pairs that came into contact this step."""
+    @property
+    def masked(self) -> list[bool]:
+        """Per robot: its action was masked and ran as hold."""
+    @property
+    def terminated(self) -> bool: ...
+    @property
+    def truncated(self) -> bool: ...
+    @property
+    def cpr(self) -> float:
+        """CPR after the step."""
 
 class CoreEnv:
     """One episode source: scenario or map, robots, counts."""
@@ -67,12 +96,17 @@ class CoreEnv:
         n_robots: int | None = None,
         starts: list[tuple[float, float, float]] | None = None,
         seed: int = 0,
+        render_scale: int = 8,
         **config: Any,
-    ) -> None: ...
-    def reset(self, seed: int | None = None) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.int8]]: ...
+    ) -> None:
+        """``config``: the keys of ``config_keys()``; ``render_scale``:
+        pixels per cell of ``render_rgb``, in [1, 64]."""
+    def reset(
+        self, seed: int | None = None
+    ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.int8]]:
+        """Starts a new episode; returns (observations, masks)."""
     def step(self, actions: list[int]) -> StepResult:
-        """(observations, masks, (reward, coverage, time, contact terms),
-        contacts, masked-robot bits, terminated, truncated)."""
+        """Executes one joint action, one integer per robot."""
     def state(self) -> npt.NDArray[np.float32]: ...
     def counts(self) -> npt.NDArray[np.uint8]: ...
     def coverable(self) -> npt.NDArray[np.bool_]: ...
@@ -81,13 +115,19 @@ class CoreEnv:
     def metrics(self) -> dict[str, Any]: ...
     def best_actions(self) -> list[int]:
         """Each robot's most useful legal action (what the greedy policy plays)."""
-    def preview(self, line: list[list[int]]) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    def preview(
+        self, line: list[list[int]]
+    ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
         """Replays joint actions on a copy: ((N, steps*substeps, 5) states,
         (N, steps, 2) executed (v, omega))."""
     def render_ansi(self) -> str: ...
-    def render_rgb(self, scale: int = 8) -> npt.NDArray[np.uint8]: ...
+    def render_rgb(self) -> npt.NDArray[np.uint8]:
+        """An (H, W, 3) frame, ``render_scale`` pixels per cell."""
     @property
     def map(self) -> Map: ...
+    @property
+    def obs_mode(self) -> str:
+        """"vector" or "dict" (the ``obs_mode`` key)."""
     @property
     def dt(self) -> float: ...
     @property
@@ -116,17 +156,17 @@ class CorePlanner:
         time_limit: float | None = 0.75,
         c: float = 1.4142135623730951,
         threads: int = 1,
-        trees: int = 2,
         depth: int = 2,
         mode: str = "auto",
         overlap_weight: float = 10.0,
         reuse: bool = True,
         replan_components: int | None = 5,
         cleanup_cpr: float | None = 0.95,
-        terminal_cpr: float = 0.95,
-        terminal_visits: int = 50,
-        joint_limit: int = 81,
-    ) -> None: ...
+    ) -> None:
+        """Domains: iterations [1, 2**32), time_limit > 0 or None, c >= 0,
+        threads [1, 1024], depth [0, 1000], mode "auto" | "joint" |
+        "decoupled", overlap_weight >= 0, replan_components >= 0 or None,
+        cleanup_cpr [0, 1] or None."""
     def plan(self, env: CoreEnv, seed: int) -> tuple[list[int], dict[str, Any]]: ...
     def clear(self) -> None: ...
 

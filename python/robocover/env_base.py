@@ -1,92 +1,45 @@
-"""The engine behind every environment class: building it with the argument
-checks they share, and the views of the world they all offer."""
+"""The base class of the single-world env classes (PettingZoo and
+Gymnasium): building the engine from their shared arguments, rendering, and
+the views of the world they all offer."""
 
 from __future__ import annotations
 
-import numbers
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import gymnasium
 import numpy as np
 
-from . import _core
-from .errors import ConfigError, StartError
+from . import _core, convert
+from .errors import ConfigError
 from .maps import MapLike, as_map
 
-OBS_MODES = ("vector", "dict")
 RENDER_MODES = ["ansi", "rgb_array", "human"]
 # Matplotlib backends that draw into files, never into a window.
-HEADLESS_BACKENDS = ("agg", "pdf", "ps", "svg", "cairo", "template", "module://matplotlib_inline")
-
-_SEED_LIMIT = 2**64
-
-
-def check_seed(seed: Any) -> int | None:
-    """A seed is None or an integer in [0, 2**64)."""
-    if seed is None:
-        return None
-    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral):
-        raise ConfigError(f"seed must be an integer or None, got {seed!r}")
-    if not 0 <= int(seed) < _SEED_LIMIT:
-        raise ConfigError(f"seed must be in [0, 2**64), got {seed}")
-    return int(seed)
+HEADLESS_BACKENDS = (
+    "agg",
+    "pdf",
+    "ps",
+    "svg",
+    "cairo",
+    "template",
+    "module://matplotlib_inline",
+)
 
 
-def fresh_seed() -> int:
-    """A seed from the operating system, for envs nobody seeded."""
-    return int(np.random.SeedSequence().generate_state(1, np.uint64)[0])
+def step_terms(step: _core.StepResult) -> dict[str, Any]:
+    """The info entries of a step that every robot shares; the env classes
+    put each robot's mask and masked flag (or the team's) before them."""
+    return {
+        "reward_coverage": step.reward_coverage,
+        "reward_time": step.reward_time,
+        "reward_contact": step.reward_contact,
+        "contacts": step.contacts,
+        "cpr": step.cpr,
+    }
 
 
-def check_starts(starts: Sequence[Sequence[float]] | None) -> list[tuple[float, float, float]] | None:
-    if starts is None:
-        return None
-    try:
-        poses = [tuple(float(v) for v in pose) for pose in starts]
-    except (TypeError, ValueError):
-        raise StartError(f"starts must be a list of (x, y, theta) in metres and radians, got {starts!r}") from None
-    for i, pose in enumerate(poses):
-        if len(pose) != 3:
-            raise StartError(f"start {i} must be (x, y, theta), got {starts[i]!r}")
-    if not poses:
-        raise StartError("starts must hold at least one (x, y, theta) pose")
-    return poses  # type: ignore[return-value]
-
-
-def make_core(
-    scenario: str | None,
-    n_robots: int | None,
-    map: MapLike | None,
-    starts: Sequence[Sequence[float]] | None,
-    max_cycles: int | None,
-    config: dict[str, Any],
-) -> _core.CoreEnv:
-    """The engine for the given arguments; ``config`` holds only engine keys."""
-    if scenario is not None and not isinstance(scenario, str):
-        raise ConfigError(f"scenario must be a name (one of {', '.join(_core.scenario_names())}), got {scenario!r}")
-    if n_robots is not None and (isinstance(n_robots, bool) or not isinstance(n_robots, numbers.Integral)):
-        raise StartError(f"n_robots must be an integer, got {n_robots!r}")
-    if max_cycles is not None and (isinstance(max_cycles, bool) or not isinstance(max_cycles, numbers.Integral)):
-        raise ConfigError(f"max_cycles must be an integer or None, got {max_cycles!r}")
-    return _core.CoreEnv(
-        scenario=scenario,
-        map=as_map(map),
-        n_robots=None if n_robots is None else int(n_robots),
-        starts=check_starts(starts),
-        seed=fresh_seed(),
-        max_cycles=None if max_cycles is None else int(max_cycles),
-        **config,
-    )
-
-
-def split_obs_mode(config: dict[str, Any]) -> str:
-    """Removes and checks the Python-side ``obs_mode`` key."""
-    mode = config.pop("obs_mode", "vector")
-    if mode not in OBS_MODES:
-        raise ConfigError(f"obs_mode must be one of {OBS_MODES}, got {mode!r}")
-    return mode
-
-
-class WorldView:
+class EnvBase:
     """Builds the engine of an env and shows what it knows; the env classes
     add their own spaces, reset and step."""
 
@@ -106,14 +59,21 @@ class WorldView:
         config: dict[str, Any],
     ) -> None:
         if render_mode is not None and render_mode not in RENDER_MODES:
-            raise ConfigError(f"render_mode must be None or one of {RENDER_MODES}, got {render_mode!r}")
+            raise ConfigError(
+                f"render_mode must be None or one of {RENDER_MODES}, got {render_mode!r}"
+            )
         self.render_mode = render_mode
-        self.render_scale = config.pop("render_scale", 8)
-        if isinstance(self.render_scale, bool) or not isinstance(self.render_scale, numbers.Integral) or not 1 <= self.render_scale <= 64:
-            raise ConfigError(f"render_scale must be an integer in [1, 64] pixels per cell, got {self.render_scale!r}")
         self._window = None
-        self.obs_mode = split_obs_mode(config)
-        self._core = make_core(scenario, n_robots, map, starts, max_cycles, config)
+        self._core = _core.CoreEnv(
+            scenario=scenario,
+            map=as_map(map),
+            n_robots=n_robots,
+            starts=convert.starts(starts),
+            seed=convert.fresh_seed(),
+            max_cycles=max_cycles,
+            **config,
+        )
+        self.obs_mode = self._core.obs_mode
         self._masks = np.ones((self._core.n_robots, self._core.n_actions), np.int8)
 
     def render(self) -> str | np.ndarray | None:
@@ -125,7 +85,7 @@ class WorldView:
             return None
         if self.render_mode == "ansi":
             return self._core.render_ansi()
-        frame = self._core.render_rgb(self.render_scale)
+        frame = self._core.render_rgb()
         if self.render_mode == "rgb_array":
             return frame
         self._show(frame)

@@ -2,18 +2,19 @@
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from .errors import ActionError
+from . import convert
+from .env_base import RENDER_MODES, EnvBase, step_terms
 from .maps import MapLike
-from .world import RENDER_MODES, WorldView, check_seed
 
 
-class CoverageGymEnv(WorldView, gymnasium.Env):
+class CoverageGymEnv(EnvBase, gymnasium.Env):
     """Centralised multi-robot coverage (``gymnasium.make("robocover/Coverage-v0")``).
 
     The same world as :class:`robocover.parallel.CoverageEnv`, seen by one
@@ -51,33 +52,16 @@ class CoverageGymEnv(WorldView, gymnasium.Env):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        _, masks = self._core.reset(check_seed(seed))
+        _, masks = self._core.reset(seed)
         self._masks = masks
         return self._observation(masks), {"action_mask": masks, "cpr": self._core.cpr}
 
     def step(self, action: Any):
-        joint = np.asarray(action)
-        if joint.shape != (self.n_robots,) or joint.dtype.kind not in "iu":
-            raise ActionError(
-                f"action must be {self.n_robots} integers (one per robot), "
-                f"got {action!r} with shape {joint.shape} and dtype {joint.dtype}"
-            )
-        try:
-            step = self._core.step(joint.tolist())
-        except OverflowError:
-            raise ActionError(f"action {joint.tolist()} holds values outside the action space") from None
-        _, masks, (reward, r_cov, r_time, r_contact), contacts, masked, terminated, truncated = step
-        self._masks = masks
-        info = {
-            "action_mask": masks,
-            "masked_action": np.array([bool(masked >> i & 1) for i in range(self.n_robots)]),
-            "reward_coverage": r_cov,
-            "reward_time": r_time,
-            "reward_contact": r_contact,
-            "contacts": contacts,
-            "cpr": self._core.cpr,
-        }
-        return self._observation(masks), reward, terminated, truncated, info
+        joint = convert.int_array(action, (self.n_robots,), what="action (one per robot)")
+        step = self._core.step(joint.tolist())
+        masks = self._masks = step.masks
+        info = {"action_mask": masks, "masked_action": np.array(step.masked), **step_terms(step)}
+        return self._observation(masks), step.reward, step.terminated, step.truncated, info
 
     def _observation(self, masks: np.ndarray) -> Any:
         state = self._core.state()

@@ -2,21 +2,20 @@
 
 from __future__ import annotations
 
-import numbers
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec, parallel_to_aec_wrapper
 
-from . import _core
-from .errors import ActionError, ConfigError
+from .env_base import RENDER_MODES, EnvBase, step_terms
+from .errors import ActionError
 from .maps import MapLike
-from .world import RENDER_MODES, WorldView, check_seed
 
 
-class CoverageEnv(WorldView, ParallelEnv):
+class CoverageEnv(EnvBase, ParallelEnv):
     """Multi-robot area coverage: N differential-drive robots with LiDARs
     must see every coverable cell of a map at least k times.
 
@@ -119,7 +118,6 @@ class CoverageEnv(WorldView, ParallelEnv):
         self.agents: list[str] = []
         self._index = {a: i for i, a in enumerate(self.possible_agents)}
         length, n_actions = self._core.obs_len, self._core.n_actions
-        self._n_actions = n_actions
 
         def obs_space() -> spaces.Space:
             vector = spaces.Box(0.0, 1.0, (length,), np.float32)
@@ -143,12 +141,10 @@ class CoverageEnv(WorldView, ParallelEnv):
 
     @max_cycles.setter
     def max_cycles(self, value: int) -> None:
-        if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-            raise ConfigError(f"max_cycles must be an integer, got {value!r}")
-        self._core.max_cycles = int(value)
+        self._core.max_cycles = value
 
     def reset(self, seed: int | None = None, options: dict | None = None):
-        obs, masks = self._core.reset(check_seed(seed))
+        obs, masks = self._core.reset(seed)
         self.agents = self.possible_agents[:]
         self._masks = masks
         cpr = self._core.cpr
@@ -161,55 +157,40 @@ class CoverageEnv(WorldView, ParallelEnv):
     def step(self, actions: dict[str, Any]):
         if not self.agents:
             raise ActionError("the episode is over (every agent is done); call reset()")
-        joint = self._joint_action(actions)
-        try:
-            step = self._core.step(joint)
-        except OverflowError:
-            raise ActionError(f"actions {joint} must be integers in [0, {self._n_actions})") from None
-        obs, masks, (reward, r_cov, r_time, r_contact), contacts, masked, terminated, truncated = step
-        self._masks = masks
+        step = self._core.step(self._joint_action(actions))
+        masks = self._masks = step.masks
         agents = self.agents
-        cpr = self._core.cpr
-        observations = self._observations(obs, masks)
-        rewards = dict.fromkeys(agents, reward)
-        terminations = dict.fromkeys(agents, terminated)
-        truncations = dict.fromkeys(agents, truncated)
+        observations = self._observations(step.observations, masks)
+        rewards = dict.fromkeys(agents, step.reward)
+        terminations = dict.fromkeys(agents, step.terminated)
+        truncations = dict.fromkeys(agents, step.truncated)
+        masked, terms = step.masked, step_terms(step)
         infos = {
-            a: {
-                "action_mask": masks[i],
-                "masked_action": bool(masked >> i & 1),
-                "reward_coverage": r_cov,
-                "reward_time": r_time,
-                "reward_contact": r_contact,
-                "contacts": contacts,
-                "cpr": cpr,
-            }
+            a: {"action_mask": masks[i], "masked_action": masked[i], **terms}
             for i, a in enumerate(agents)
         }
-        if terminated or truncated:
+        if step.terminated or step.truncated:
             self.agents = []
         return observations, rewards, terminations, truncations, infos
 
-    def _joint_action(self, actions: dict[str, Any]) -> list[int]:
+    def _joint_action(self, actions: dict[str, Any]) -> list[Any]:
+        """One action per agent, in agent order; the engine checks each."""
         if not isinstance(actions, dict):
-            raise ActionError(f"actions must be a dict {{agent: int}}, got {type(actions).__name__}")
+            raise ActionError(
+                f"actions must be a dict {{agent: int}}, got {type(actions).__name__}"
+            )
         try:
             joint = [actions[a] for a in self.agents]
         except KeyError:
             missing = [a for a in self.agents if a not in actions]
-            raise ActionError(f"no action for {missing}; expected one per agent in env.agents") from None
+            raise ActionError(
+                f"no action for {missing}; expected one per agent in env.agents"
+            ) from None
         if len(actions) != len(joint):
             unknown = [a for a in actions if a not in self._index]
-            raise ActionError(f"unknown agents {unknown}; expected names among {self.possible_agents}")
-        for i, a in enumerate(joint):
-            if type(a) is not int and not isinstance(a, np.integer):
-                if isinstance(a, np.ndarray) and a.shape == () and a.dtype.kind in "iu":
-                    joint[i] = int(a)
-                    continue
-                raise ActionError(
-                    f"{self.agents[i]}: action must be an integer in [0, {self._n_actions}), "
-                    f"got {a!r} ({type(a).__name__})"
-                )
+            raise ActionError(
+                f"unknown agents {unknown}; expected names among {self.possible_agents}"
+            )
         return joint
 
     def _observations(self, obs: np.ndarray, masks: np.ndarray) -> dict[str, Any]:

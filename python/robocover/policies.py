@@ -4,16 +4,13 @@ one)."""
 
 from __future__ import annotations
 
-import numbers
 import os
 from typing import Any
 
 import numpy as np
 
-from . import _core
-from .errors import ConfigError
+from . import _core, convert
 from .plan import Plan, make_plan
-from .world import check_seed
 
 
 def _per_agent(base: Any, actions: list[int]) -> dict[str, int]:
@@ -34,7 +31,7 @@ class RandomPolicy:
     """Uniform over each robot's legal actions, from a seeded generator."""
 
     def __init__(self, seed: int | None = None) -> None:
-        self._rng = np.random.default_rng(check_seed(seed))
+        self._rng = np.random.default_rng(convert.policy_seed(seed))
 
     def act(self, env: Any) -> dict[str, int]:
         base = env.unwrapped
@@ -76,32 +73,20 @@ class MCTSPolicy:
         replan_components: int | None = 5,
         cleanup_cpr: float | None = 0.95,
     ) -> None:
-        _integer("iterations", iterations, 1, 2**32 - 1)
-        _integer("depth", depth, 0, 1000)
-        if time_limit is not None:
-            _number("time_limit", time_limit, lower_open=0.0)
-        _number("c", c, lower=0.0)
-        _number("overlap_weight", overlap_weight, lower=0.0)
-        if threads is not None:
-            _integer("threads", threads, 1, 1024)
-        if replan_components is not None:
-            _integer("replan_components", replan_components, 0, 2**32 - 1)
-        if cleanup_cpr is not None:
-            _number("cleanup_cpr", cleanup_cpr, lower=0.0)
-        self.threads = int(threads) if threads is not None else (os.cpu_count() or 1)
+        self.threads = (os.cpu_count() or 1) if threads is None else threads
         self._planner = _core.CorePlanner(
-            iterations=int(iterations),
-            time_limit=None if time_limit is None else float(time_limit),
-            c=float(c),
+            iterations=iterations,
+            time_limit=convert.optional_number("time_limit", time_limit),
+            c=convert.number("c", c),
             threads=self.threads,
-            depth=int(depth),
+            depth=depth,
             mode=mode,
-            overlap_weight=float(overlap_weight),
+            overlap_weight=convert.number("overlap_weight", overlap_weight),
             reuse=bool(reuse),
             replan_components=replan_components,
-            cleanup_cpr=cleanup_cpr,
+            cleanup_cpr=convert.optional_number("cleanup_cpr", cleanup_cpr),
         )
-        self._rng = np.random.default_rng(check_seed(seed))
+        self._rng = np.random.default_rng(convert.policy_seed(seed))
         self.last_stats: dict[str, Any] | None = None
 
     def act(self, env: Any) -> dict[str, int]:
@@ -125,16 +110,3 @@ class MCTSPolicy:
         actions, self.last_stats = self._planner.plan(core, int(self._rng.integers(2**63)))
         return actions
 
-
-def _integer(name: str, value: Any, low: int, high: int) -> None:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or not low <= value <= high:
-        raise ConfigError(f"{name} must be an integer in [{low}, {high}], got {value!r}")
-
-
-def _number(name: str, value: Any, lower: float | None = None, lower_open: float | None = None) -> None:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not np.isfinite(value):
-        raise ConfigError(f"{name} must be a finite number, got {value!r}")
-    if lower is not None and value < lower:
-        raise ConfigError(f"{name} must be >= {lower}, got {value!r}")
-    if lower_open is not None and value <= lower_open:
-        raise ConfigError(f"{name} must be > {lower_open}, got {value!r}")

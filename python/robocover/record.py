@@ -35,7 +35,7 @@ class Recorder:
     def _snapshot(self) -> None:
         core = self.env._core
         if self.keep_frames:
-            self.frames.append(core.render_rgb(self.env.render_scale))
+            self.frames.append(core.render_rgb())
         self.poses.append(core.poses())
         self.counts.append(core.counts())
         self.cpr.append(core.cpr)

@@ -23,62 +23,28 @@ first observation with reward 0 (``metadata["autoreset_mode"]`` is
 
 from __future__ import annotations
 
-import numbers
 import os
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import gymnasium
 import numpy as np
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 
-from . import _core
-from .errors import ActionError, ConfigError
+from . import _core, convert
 from .maps import MapLike, as_map
-from .world import check_seed, check_starts, fresh_seed
 
 
-def _core_vector(num_envs, scenario, n_robots, map, starts, seed, threads, max_cycles, config) -> _core.CoreVectorEnv:
-    if isinstance(num_envs, bool) or not isinstance(num_envs, numbers.Integral) or num_envs < 1:
-        raise ConfigError(f"num_envs must be an integer >= 1, got {num_envs!r}")
-    if threads is None:
-        threads = os.cpu_count() or 1
-    if isinstance(threads, bool) or not isinstance(threads, numbers.Integral) or threads < 1:
-        raise ConfigError(f"threads must be None or an integer >= 1, got {threads!r}")
-    if n_robots is not None and (isinstance(n_robots, bool) or not isinstance(n_robots, numbers.Integral) or n_robots < 1):
-        raise ConfigError(f"n_robots must be an integer >= 1, got {n_robots!r}")
-    if config.pop("obs_mode", "vector") != "vector":
-        raise ConfigError("vector envs put masks in infos; obs_mode must be 'vector'")
-    config.pop("render_mode", None)
-    seed = check_seed(seed)
-    return _core.CoreVectorEnv(
-        int(num_envs),
-        scenario=scenario,
-        map=as_map(map),
-        n_robots=None if n_robots is None else int(n_robots),
-        starts=check_starts(starts),
-        seed=fresh_seed() if seed is None else seed,
-        threads=int(threads),
-        max_cycles=max_cycles,
-        **config,
-    )
+class _Batch:
+    """The engine's batch of envs behind every vector class, and the one
+    constructor they share; each class adds its spaces in ``_setup``."""
 
-
-def _int_actions(actions: Any, shape: tuple[int, ...]) -> np.ndarray:
-    a = np.asarray(actions)
-    if a.dtype.kind not in "iu" or a.shape != shape:
-        raise ActionError(f"actions must be integers of shape {shape}, got dtype {a.dtype} and shape {a.shape}")
-    return np.ascontiguousarray(a, dtype=np.int64)
-
-
-class VectorEnv:
-    """``num_envs`` coverage envs with one agent per robot (see the module)."""
-
-    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP}
+    _core: _core.CoreVectorEnv
 
     def __init__(
         self,
-        num_envs: int,
+        num_envs: int = 1,
         scenario: str = "warehouse",
         n_robots: int | None = None,
         seed: int | None = None,
@@ -88,8 +54,33 @@ class VectorEnv:
         starts: Sequence[Sequence[float]] | None = None,
         **config: Any,
     ) -> None:
-        self._core = _core_vector(num_envs, scenario, n_robots, map, starts, seed, threads, max_cycles, config)
-        e, n, length, a = self._core.num_envs, self._core.n_robots, self._core.obs_len, self._core.n_actions
+        # Gymnasium's make_vec passes a render_mode; the batch draws nothing.
+        self.render_mode = config.pop("render_mode", None)
+        self._core = _core.CoreVectorEnv(
+            num_envs,
+            scenario=scenario,
+            map=as_map(map),
+            n_robots=n_robots,
+            starts=convert.starts(starts),
+            seed=convert.fresh_seed() if seed is None else seed,
+            threads=(os.cpu_count() or 1) if threads is None else threads,
+            max_cycles=max_cycles,
+            **config,
+        )
+        self._setup()
+
+    def _setup(self) -> None:
+        raise NotImplementedError
+
+
+class VectorEnv(_Batch):
+    """``num_envs`` coverage envs with one agent per robot (see the module)."""
+
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def _setup(self) -> None:
+        e, n = self._core.num_envs, self._core.n_robots
+        length, a = self._core.obs_len, self._core.n_actions
         self.num_envs, self.n_robots = e, n
         self.single_observation_space = spaces.Box(0.0, 1.0, (length,), np.float32)
         self.single_action_space = spaces.Discrete(a)
@@ -103,12 +94,12 @@ class VectorEnv:
         return self._core.seeds
 
     def reset(self, seed: int | None = None, options: dict | None = None):
-        obs, masks = self._core.reset(check_seed(seed))
+        obs, masks = self._core.reset(seed)
         self._masks = masks
         return obs, {"action_mask": masks}
 
     def step(self, actions: Any):
-        acts = _int_actions(actions, (self.num_envs, self.n_robots))
+        acts = convert.int_array(actions, (self.num_envs, self.n_robots))
         obs, masks, rewards, terminated, truncated = self._core.step(acts)
         self._masks = masks
         return obs, rewards, terminated, truncated, {"action_mask": masks}
@@ -124,49 +115,45 @@ class VectorEnv:
         pass
 
 
-class CoverageVectorEnv(gymnasium.vector.VectorEnv):
+class CoverageVectorEnv(_Batch, gymnasium.vector.VectorEnv):
     """Centralised control of ``num_envs`` envs: observation = each env's
     state (robot 0 first), action = one index per robot."""
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP}
 
-    def __init__(self, num_envs: int = 1, scenario: str = "warehouse", n_robots: int | None = None,
-                 threads: int | None = None, max_cycles: int | None = None, map: MapLike | None = None,
-                 starts: Sequence[Sequence[float]] | None = None, **config: Any) -> None:
-        self.render_mode = config.pop("render_mode", None)
-        self._core = _core_vector(num_envs, scenario, n_robots, map, starts, None, threads, max_cycles, config)
-        e, n, length, a = self._core.num_envs, self._core.n_robots, self._core.obs_len, self._core.n_actions
+    def _setup(self) -> None:
+        e, n = self._core.num_envs, self._core.n_robots
+        length, a = self._core.obs_len, self._core.n_actions
         self.num_envs, self.n_robots = e, n
         self.single_observation_space = spaces.Box(0.0, 1.0, (length,), np.float32)
         self.single_action_space = spaces.MultiDiscrete([a] * n)
-        self.observation_space = gymnasium.vector.utils.batch_space(self.single_observation_space, e)
+        self.observation_space = gymnasium.vector.utils.batch_space(
+            self.single_observation_space, e
+        )
         self.action_space = gymnasium.vector.utils.batch_space(self.single_action_space, e)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        obs, masks = self._core.reset(check_seed(seed))
+        obs, masks = self._core.reset(seed)
         # Robot 0's observation is the state: its pose block leads either way.
         return obs[:, 0, :], {"action_mask": masks}
 
     def step(self, actions: Any):
-        acts = _int_actions(actions, (self.num_envs, self.n_robots))
+        acts = convert.int_array(actions, (self.num_envs, self.n_robots))
         obs, masks, rewards, terminated, truncated = self._core.step(acts)
         return obs[:, 0, :], rewards[:, 0].astype(np.float64), terminated[:, 0], truncated[:, 0], {"action_mask": masks}
 
 
-class RobotVecEnv:
+class RobotVecEnv(_Batch):
     """Every robot of every env as one row: the Stable-Baselines3 ``VecEnv``
     interface (``num_envs`` = envs x robots), with same-step resets and
     ``infos[i]["terminal_observation"]`` as SB3 expects. Actions are the
     robots' indices; masked ones run as hold."""
 
-    def __init__(self, num_envs: int, scenario: str = "warehouse", n_robots: int | None = None,
-                 seed: int | None = None, threads: int | None = None, **config: Any) -> None:
-        self._core = _core_vector(num_envs, scenario, n_robots, None, None, seed, threads, config.pop("max_cycles", None), config)
+    def _setup(self) -> None:
         self.envs, self.n_robots = self._core.num_envs, self._core.n_robots
         self.num_envs = self.envs * self.n_robots
         self.observation_space = spaces.Box(0.0, 1.0, (self._core.obs_len,), np.float32)
         self.action_space = spaces.Discrete(self._core.n_actions)
-        self.render_mode = None
         self._actions: np.ndarray | None = None
         self._seed: int | None = None
 
@@ -176,7 +163,8 @@ class RobotVecEnv:
         return obs.reshape(self.num_envs, -1).copy()
 
     def step_async(self, actions: np.ndarray) -> None:
-        self._actions = _int_actions(np.asarray(actions).reshape(self.envs, self.n_robots), (self.envs, self.n_robots))
+        shape = (self.envs, self.n_robots)
+        self._actions = convert.int_array(np.asarray(actions).reshape(shape), shape)
 
     def step_wait(self):
         obs, _, rewards, terminated, truncated = self._core.step(self._actions)
@@ -199,7 +187,7 @@ class RobotVecEnv:
 
     def seed(self, seed: int | None = None) -> list[None]:
         """Seeds the next reset (as SB3 does: seed, then reset)."""
-        self._seed = check_seed(seed)
+        self._seed = seed
         return [None] * self.num_envs
 
     def get_attr(self, name: str, indices: Any = None) -> list[Any]:

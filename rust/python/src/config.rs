@@ -1,14 +1,15 @@
 //! Keyword configuration from Python into a core `Config`.
 
 use pyo3::prelude::*;
-use pyo3::types::{PyBool, PyDict};
+use pyo3::types::PyDict;
 use robocover_core::config::CommParams;
 use robocover_core::{ActionSet, Config, Error, SensorKind};
 
+use crate::args;
 use crate::errors::to_py;
 
-/// Every key `Config` takes from Python, in the order the docs list them.
-const KEYS: [&str; 22] = [
+/// Every configuration key an env takes, in the order the docs list them.
+const KEYS: [&str; 23] = [
     "sensor",
     "sensor_range",
     "fov_deg",
@@ -24,6 +25,7 @@ const KEYS: [&str; 22] = [
     "substeps",
     "comm_range",
     "comm_wall_loss_db",
+    "obs_mode",
     "action_set",
     "reward_coverage",
     "time_penalty",
@@ -33,69 +35,62 @@ const KEYS: [&str; 22] = [
     "max_cycles",
 ];
 
-/// The configuration keys the engine accepts.
+/// The configuration keys an env accepts.
 #[pyfunction]
 pub fn config_keys() -> Vec<&'static str> {
     KEYS.to_vec()
 }
 
-fn bad(key: &str, expected: &str, got: &Bound<'_, PyAny>) -> Error {
-    let shown = got
-        .repr()
-        .map(|r| r.to_string())
-        .unwrap_or_else(|_| "?".into());
-    Error::Config(format!("{key} must be {expected}, got {shown}"))
+/// How observations reach Python: the vector alone, or a dict that holds
+/// the action mask beside it. The engine's encoding is the same for both.
+#[derive(Clone, Copy, PartialEq, Eq)]
+pub enum ObsMode {
+    Vector,
+    Dict,
+}
+
+impl ObsMode {
+    pub fn name(self) -> &'static str {
+        match self {
+            ObsMode::Vector => "vector",
+            ObsMode::Dict => "dict",
+        }
+    }
+}
+
+/// What the configuration keys make: the engine's `Config`, the episode
+/// length if given (scenarios supply their own default) and the
+/// observation mode.
+pub struct Parsed {
+    pub cfg: Config,
+    pub max_cycles: Option<u32>,
+    pub obs_mode: ObsMode,
 }
 
 fn float(key: &str, v: &Bound<'_, PyAny>) -> Result<f64, Error> {
-    if v.is_instance_of::<PyBool>() {
-        return Err(bad(key, "a number", v));
-    }
-    let x: f64 = v.extract().map_err(|_| bad(key, "a number", v))?;
-    if !x.is_finite() {
-        return Err(Error::Config(format!(
-            "{key} must be a finite number, got {x}"
-        )));
-    }
-    Ok(x)
+    args::number(key, v).map_err(Error::Config)
 }
 
-fn int(key: &str, v: &Bound<'_, PyAny>) -> Result<i64, Error> {
-    if v.is_instance_of::<PyBool>() {
-        return Err(bad(key, "an integer", v));
-    }
-    v.extract::<i64>().map_err(|_| bad(key, "an integer", v))
+fn choice<T: Copy>(key: &str, v: &Bound<'_, PyAny>, choices: &[(&str, T)]) -> Result<T, Error> {
+    args::choice(key, v, choices).map_err(Error::Config)
 }
 
-fn string(key: &str, v: &Bound<'_, PyAny>) -> Result<String, Error> {
-    v.extract::<String>().map_err(|_| bad(key, "a string", v))
-}
-
-fn in_range<T: PartialOrd + std::fmt::Display>(key: &str, v: T, lo: T, hi: T) -> Result<T, Error> {
-    if v < lo || v > hi {
-        return Err(Error::Config(format!(
-            "{key} must be in [{lo}, {hi}], got {v}"
-        )));
-    }
-    Ok(v)
-}
-
-/// Builds a validated `Config` from keyword arguments; `max_cycles` is
-/// returned apart because scenarios supply their own default.
-pub fn parse(
-    py: Python<'_>,
-    kwargs: Option<&Bound<'_, PyDict>>,
-) -> PyResult<(Config, Option<u32>)> {
+/// Builds a validated `Config` from keyword arguments.
+pub fn parse(py: Python<'_>, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<Parsed> {
     parse_inner(kwargs).map_err(|e| to_py(py, e))
 }
 
-fn parse_inner(kwargs: Option<&Bound<'_, PyDict>>) -> Result<(Config, Option<u32>), Error> {
-    let mut cfg = Config::default();
-    let mut max_cycles = None;
+fn parse_inner(kwargs: Option<&Bound<'_, PyDict>>) -> Result<Parsed, Error> {
+    let mut out = Parsed {
+        cfg: Config::default(),
+        max_cycles: None,
+        obs_mode: ObsMode::Vector,
+    };
+    let cfg = &mut out.cfg;
     let mut comm_range = None;
     let mut wall_loss = None;
     let Some(kwargs) = kwargs else {
-        return Ok((cfg, None));
+        return Ok(out);
     };
     for (k, v) in kwargs.iter() {
         let key: String = k
@@ -107,27 +102,31 @@ fn parse_inner(kwargs: Option<&Bound<'_, PyDict>>) -> Result<(Config, Option<u32
         let v = &v;
         match key.as_str() {
             "sensor" => {
-                cfg.sensor = match string(&key, v)?.as_str() {
-                    "lidar" => SensorKind::Lidar,
-                    "footprint" => SensorKind::Footprint,
-                    other => {
-                        return Err(Error::Config(format!(
-                            "sensor must be \"lidar\" or \"footprint\", got {other:?}"
-                        )))
-                    }
-                }
+                cfg.sensor = choice(
+                    &key,
+                    v,
+                    &[
+                        ("lidar", SensorKind::Lidar),
+                        ("footprint", SensorKind::Footprint),
+                    ],
+                )?
             }
             "sensor_range" => cfg.sensor_range = float(&key, v)?,
             "fov_deg" => cfg.fov_deg = float(&key, v)?,
-            "k" => cfg.k = in_range(&key, int(&key, v)?, 1, 254)? as u8,
+            "k" => cfg.k = args::integer(&key, v, 1, 254).map_err(Error::Config)?,
             "target" => cfg.target = float(&key, v)?,
             "robot_radius" => cfg.robot.radius = float(&key, v)?,
             "v_max" => cfg.robot.v_max = float(&key, v)?,
             "omega_max" => cfg.robot.omega_max = float(&key, v)?,
             "accel_table" => {
-                let pairs: Vec<(Bound<'_, PyAny>, Bound<'_, PyAny>)> = v
-                    .extract()
-                    .map_err(|_| bad(&key, "a list of (speed, acceleration) pairs", v))?;
+                let pairs: Vec<(Bound<'_, PyAny>, Bound<'_, PyAny>)> =
+                    v.extract().map_err(|_| {
+                        Error::Config(args::wrong(
+                            &key,
+                            "a list of (speed, acceleration) pairs",
+                            v,
+                        ))
+                    })?;
                 cfg.robot.accel_table = pairs
                     .iter()
                     .map(|(s, a)| Ok((float(&key, s)?, float(&key, a)?)))
@@ -136,19 +135,22 @@ fn parse_inner(kwargs: Option<&Bound<'_, PyDict>>) -> Result<(Config, Option<u32
             "decel" => cfg.robot.decel = float(&key, v)?,
             "alpha" => cfg.robot.alpha = float(&key, v)?,
             "dt" => cfg.dt = float(&key, v)?,
-            "substeps" => cfg.substeps = in_range(&key, int(&key, v)?, 1, 1000)? as usize,
+            "substeps" => cfg.substeps = args::integer(&key, v, 1, 1000).map_err(Error::Config)?,
             "comm_range" => comm_range = Some(float(&key, v)?),
             "comm_wall_loss_db" => wall_loss = Some(float(&key, v)?),
+            "obs_mode" => {
+                out.obs_mode = choice(
+                    &key,
+                    v,
+                    &[("vector", ObsMode::Vector), ("dict", ObsMode::Dict)],
+                )?
+            }
             "action_set" => {
-                cfg.action_set = match string(&key, v)?.as_str() {
-                    "top3" => ActionSet::Top3,
-                    "raw" => ActionSet::Raw,
-                    other => {
-                        return Err(Error::Config(format!(
-                            "action_set must be \"top3\" or \"raw\", got {other:?}"
-                        )))
-                    }
-                }
+                cfg.action_set = choice(
+                    &key,
+                    v,
+                    &[("top3", ActionSet::Top3), ("raw", ActionSet::Raw)],
+                )?
             }
             "reward_coverage" => cfg.reward.coverage = float(&key, v)?,
             "time_penalty" => cfg.reward.time = float(&key, v)?,
@@ -156,7 +158,7 @@ fn parse_inner(kwargs: Option<&Bound<'_, PyDict>>) -> Result<(Config, Option<u32
             "cost_length" => cfg.cost_length = float(&key, v)?,
             "cost_turn" => cfg.cost_turn = float(&key, v)?,
             "max_cycles" => {
-                max_cycles = Some(in_range(&key, int(&key, v)?, 1, u32::MAX as i64)? as u32)
+                out.max_cycles = Some(args::integer(&key, v, 1, u32::MAX).map_err(Error::Config)?)
             }
             other => {
                 return Err(Error::Config(format!(
@@ -176,5 +178,5 @@ fn parse_inner(kwargs: Option<&Bound<'_, PyDict>>) -> Result<(Config, Option<u32
         return Err(Error::Config("comm_wall_loss_db needs comm_range".into()));
     }
     cfg.validate()?;
-    Ok((cfg, max_cycles))
+    Ok(out)
 }

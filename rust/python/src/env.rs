@@ -1,99 +1,112 @@
 //! `CoreEnv`: one episode source, stepped from Python.
 
-use numpy::{PyArray1, PyArray2, PyArrayMethods};
+use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use robocover_core::encoding::{self, obs_len};
 use robocover_core::env::{Env, EnvSpec};
 use robocover_core::{render, Error};
 
-use crate::config;
+use crate::args;
+use crate::config::{self, ObsMode};
 use crate::errors::{to_py, OrRaise};
 use crate::map::PyMap;
 
-/// A fresh C-contiguous array, filled by `fill` (which sees every element).
-fn array2<'py, T: numpy::Element>(
-    py: Python<'py>,
-    rows: usize,
-    cols: usize,
-) -> Bound<'py, PyArray2<T>> {
-    // Safety: callers write every element before the array is returned.
-    unsafe { PyArray2::<T>::new(py, [rows, cols], false) }
-}
+/// Observations (N, obs_len) float32 and action masks (N, actions) int8.
+type Observed<'py> = (Bound<'py, PyArray2<f32>>, Bound<'py, PyArray2<i8>>);
 
-fn slice_mut<'a, T: numpy::Element>(arr: &'a Bound<'_, PyArray2<T>>) -> &'a mut [T] {
-    // Safety: the array was just created here, is contiguous and unshared.
-    unsafe { arr.as_slice_mut().expect("fresh arrays are contiguous") }
-}
+/// A preview's sub-step states and executed commands.
+type Previewed<'py> = (Bound<'py, PyArray3<f64>>, Bound<'py, PyArray3<f64>>);
 
-/// What `step` hands back to Python.
-type StepOut<'py> = (
-    Bound<'py, PyArray2<f32>>,
-    Bound<'py, PyArray2<i8>>,
-    (f64, f64, f64, f64),
-    u32,
-    u64,
-    bool,
-    bool,
-);
+/// An uncovered component: (cells, cx, cy, angle, (row0, col0, row1, col1)).
+type ComponentRow = (u32, f64, f64, f64, (usize, usize, usize, usize));
+
+/// What `step` returns: the new observations and masks, the team reward
+/// and its terms, and how the episode stands.
+#[pyclass(frozen, get_all, module = "robocover._core")]
+pub struct StepResult {
+    /// (N, obs_len) float32, robot i's observation (ego-first) in row i.
+    observations: Py<PyArray2<f32>>,
+    /// (N, actions) int8, 1 where the action is legal next step.
+    masks: Py<PyArray2<i8>>,
+    /// The team reward: the sum of the three terms below.
+    reward: f64,
+    reward_coverage: f64,
+    reward_time: f64,
+    reward_contact: f64,
+    /// Robot pairs that came into contact this step.
+    contacts: u32,
+    /// Per robot, whether its action was masked and ran as hold.
+    masked: Vec<bool>,
+    terminated: bool,
+    truncated: bool,
+    /// CPR after the step.
+    cpr: f64,
+}
 
 /// The engine of one environment: scenario or map, robots, counts.
 #[pyclass(module = "robocover._core")]
 pub struct CoreEnv {
     env: Env,
     actions: Vec<usize>,
+    obs_mode: ObsMode,
+    render_scale: usize,
 }
 
 impl CoreEnv {
     pub(crate) fn world(&self) -> &robocover_core::World {
         self.env.world()
     }
+}
 
-    fn observe<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> (Bound<'py, PyArray2<f32>>, Bound<'py, PyArray2<i8>>) {
-        let w = self.env.world();
-        let n = w.n_robots();
-        let obs = array2::<f32>(py, n, obs_len(n));
-        let masks = array2::<i8>(py, n, w.config().action_set.size());
-        let (o, m) = (slice_mut(&obs), slice_mut(&masks));
+/// Runs `f` on the env and writes fresh observation and mask arrays from
+/// the world it leaves, all with the GIL released.
+fn run_then_observe<'py, T: Send>(
+    py: Python<'py>,
+    env: &mut Env,
+    f: impl FnOnce(&mut Env) -> robocover_core::Result<T> + Send,
+) -> PyResult<(T, Observed<'py>)> {
+    let (n, a) = (env.n_robots(), env.world().config().action_set.size());
+    let obs = PyArray2::<f32>::zeros(py, [n, obs_len(n)], false);
+    let masks = PyArray2::<i8>::zeros(py, [n, a], false);
+    let out = {
+        let (mut o, mut m) = (obs.try_readwrite()?, masks.try_readwrite()?);
+        let (os, ms) = (o.as_slice_mut()?, m.as_slice_mut()?);
         py.detach(|| {
-            encoding::observations(w, o);
-            w.masks(m);
-        });
-        (obs, masks)
-    }
+            let out = f(env)?;
+            encoding::observations(env.world(), os);
+            env.world().masks(ms);
+            Ok(out)
+        })
+        .or_raise(py)?
+    };
+    Ok((out, (obs, masks)))
 }
 
 #[pymethods]
 impl CoreEnv {
     #[new]
-    #[pyo3(signature = (scenario=None, map=None, n_robots=None, starts=None, seed=0, **config))]
+    #[pyo3(signature = (scenario=None, map=None, n_robots=None, starts=None, seed=0, render_scale=8, **config))]
+    #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
-        scenario: Option<String>,
+        #[pyo3(from_py_with = args::scenario)] scenario: Option<String>,
         map: Option<PyRef<'_, PyMap>>,
-        n_robots: Option<i64>,
+        #[pyo3(from_py_with = args::n_robots)] n_robots: Option<usize>,
         starts: Option<Vec<(f64, f64, f64)>>,
-        seed: u64,
+        #[pyo3(from_py_with = args::seed)] seed: u64,
+        #[pyo3(from_py_with = args::render_scale)] render_scale: usize,
         config: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
-        let (cfg, max_cycles) = config::parse(py, config)?;
-        let n_robots = match n_robots {
-            Some(n) if n < 1 => {
-                return Err(to_py(
-                    py,
-                    Error::Start(format!("n_robots must be >= 1, got {n}")),
-                ))
-            }
-            other => other.map(|n| n as usize),
-        };
-        let spec = env_spec(scenario, map, n_robots, starts, max_cycles);
+        let parsed = config::parse(py, config)?;
+        let spec = env_spec(scenario, map, n_robots, starts, parsed.max_cycles);
+        let cfg = parsed.cfg;
         let env = py.detach(|| Env::new(spec, cfg, seed)).or_raise(py)?;
         Ok(CoreEnv {
             actions: Vec::with_capacity(env.n_robots()),
             env,
+            obs_mode: parsed.obs_mode,
+            render_scale,
         })
     }
 
@@ -102,56 +115,60 @@ impl CoreEnv {
     fn reset<'py>(
         &mut self,
         py: Python<'py>,
-        seed: Option<u64>,
-    ) -> PyResult<(Bound<'py, PyArray2<f32>>, Bound<'py, PyArray2<i8>>)> {
-        let env = &mut self.env;
-        py.detach(|| env.reset(seed)).or_raise(py)?;
-        Ok(self.observe(py))
+        #[pyo3(from_py_with = args::optional_seed)] seed: Option<u64>,
+    ) -> PyResult<Observed<'py>> {
+        let ((), observed) = run_then_observe(py, &mut self.env, |env| env.reset(seed))?;
+        Ok(observed)
     }
 
-    /// Executes one joint action. Returns (observations, masks, (reward,
-    /// coverage term, time term, contact term), contacts, masked-robot
-    /// bits, terminated, truncated).
-    fn step<'py>(&mut self, py: Python<'py>, actions: Vec<i64>) -> PyResult<StepOut<'py>> {
+    /// Executes one joint action, one integer per robot.
+    fn step(&mut self, py: Python<'_>, actions: Vec<Bound<'_, PyAny>>) -> PyResult<StepResult> {
+        let size = self.env.world().config().action_set.size();
         self.actions.clear();
-        for (i, &a) in actions.iter().enumerate() {
-            if a < 0 {
-                let size = self.env.world().config().action_set.size();
-                return Err(to_py(
-                    py,
-                    Error::Action(format!("robot_{i}: action {a} is outside Discrete({size})")),
-                ));
-            }
-            self.actions.push(a as usize);
+        for (i, a) in actions.iter().enumerate() {
+            let action = match args::int::<usize>(a) {
+                args::Int::Fits(x) => x,
+                // Negative and huge actions are past the space as much as
+                // those the engine refuses, and get its message.
+                args::Int::OutsideType => {
+                    return Err(to_py(
+                        py,
+                        Error::Action(format!(
+                            "robot_{i}: action {} is outside Discrete({size})",
+                            args::shown(a)
+                        )),
+                    ))
+                }
+                args::Int::NotAnInteger => {
+                    return Err(to_py(
+                        py,
+                        Error::Action(format!(
+                            "robot_{i}: action must be an integer in [0, {size}), got {} ({})",
+                            args::shown(a),
+                            a.get_type().name()?
+                        )),
+                    ))
+                }
+            };
+            self.actions.push(action);
         }
-        let w = self.env.world_mut();
-        let n = w.n_robots();
-        let obs = array2::<f32>(py, n, obs_len(n));
-        let masks = array2::<i8>(py, n, w.config().action_set.size());
-        let (o, m) = (slice_mut(&obs), slice_mut(&masks));
         let acts = &self.actions;
-        let info = py
-            .detach(|| {
-                let info = w.step(acts)?;
-                encoding::observations(w, o);
-                w.masks(m);
-                Ok(info)
-            })
-            .or_raise(py)?;
-        Ok((
-            obs,
-            masks,
-            (
-                info.reward,
-                info.reward_coverage,
-                info.reward_time,
-                info.reward_contact,
-            ),
-            info.contacts,
-            info.masked,
-            info.terminated,
-            info.truncated,
-        ))
+        let (info, (observations, masks)) =
+            run_then_observe(py, &mut self.env, |env| env.world_mut().step(acts))?;
+        let n = self.env.n_robots();
+        Ok(StepResult {
+            observations: observations.unbind(),
+            masks: masks.unbind(),
+            reward: info.reward,
+            reward_coverage: info.reward_coverage,
+            reward_time: info.reward_time,
+            reward_contact: info.reward_contact,
+            contacts: info.contacts,
+            masked: (0..n).map(|i| info.masked >> i & 1 == 1).collect(),
+            terminated: info.terminated,
+            truncated: info.truncated,
+            cpr: self.env.world().cpr(),
+        })
     }
 
     /// The state vector, robot 0 first.
@@ -177,17 +194,20 @@ impl CoreEnv {
     }
 
     /// (N, 5) float64: x, y, theta, v, omega.
-    fn poses<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+    fn poses<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let robots = self.env.world().robots();
-        let arr = array2::<f64>(py, robots.len(), 5);
-        for (row, s) in slice_mut(&arr).chunks_exact_mut(5).zip(robots) {
-            row.copy_from_slice(&[s.x, s.y, s.theta, s.v, s.omega]);
+        let arr = PyArray2::<f64>::zeros(py, [robots.len(), 5], false);
+        {
+            let mut rw = arr.try_readwrite()?;
+            for (row, s) in rw.as_slice_mut()?.chunks_exact_mut(5).zip(robots) {
+                row.copy_from_slice(&[s.x, s.y, s.theta, s.v, s.omega]);
+            }
         }
-        arr
+        Ok(arr)
     }
 
     /// Uncovered components as (cells, cx, cy, angle, (row0, col0, row1, col1)).
-    fn components(&self) -> Vec<(u32, f64, f64, f64, (usize, usize, usize, usize))> {
+    fn components(&self) -> Vec<ComponentRow> {
         encoding::components(self.env.world())
             .iter()
             .map(|c| (c.cells, c.cx, c.cy, c.angle, c.bbox))
@@ -210,14 +230,7 @@ impl CoreEnv {
     /// state after each sub-step, (N, steps * substeps, 5) float64 (x, y,
     /// theta unwrapped along the line, v, omega), and the executed
     /// commands, (N, steps, 2) float64. The env itself does not move.
-    fn preview<'py>(
-        &self,
-        py: Python<'py>,
-        line: Vec<Vec<i64>>,
-    ) -> PyResult<(
-        Bound<'py, numpy::PyArray3<f64>>,
-        Bound<'py, numpy::PyArray3<f64>>,
-    )> {
+    fn preview<'py>(&self, py: Python<'py>, line: Vec<Vec<i64>>) -> PyResult<Previewed<'py>> {
         let line: Vec<Vec<usize>> = line
             .iter()
             .map(|joint| {
@@ -236,29 +249,17 @@ impl CoreEnv {
         let states: Vec<f64> = p.states.concat().concat();
         let commands: Vec<f64> = p.commands.concat().concat();
         Ok((
-            numpy::PyArray1::from_vec(py, states).reshape([n, p.steps * s, 5])?,
-            numpy::PyArray1::from_vec(py, commands).reshape([n, p.steps, 2])?,
+            PyArray1::from_vec(py, states).reshape([n, p.steps * s, 5])?,
+            PyArray1::from_vec(py, commands).reshape([n, p.steps, 2])?,
         ))
     }
 
-    /// An RGB frame, (height, width, 3) uint8, `scale` pixels per cell.
-    #[pyo3(signature = (scale=8))]
-    fn render_rgb<'py>(
-        &self,
-        py: Python<'py>,
-        scale: usize,
-    ) -> PyResult<Bound<'py, numpy::PyArray3<u8>>> {
-        if !(1..=64).contains(&scale) {
-            return Err(to_py(
-                py,
-                Error::Config(format!(
-                    "scale must be in [1, 64] pixels per cell, got {scale}"
-                )),
-            ));
-        }
-        let world = self.env.world();
+    /// An RGB frame, (height, width, 3) uint8, `render_scale` pixels per
+    /// cell.
+    fn render_rgb<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray3<u8>>> {
+        let (world, scale) = (self.env.world(), self.render_scale);
         let frame = py.detach(|| render::rgb(world, scale)).or_raise(py)?;
-        numpy::PyArray1::from_vec(py, frame.pixels).reshape([frame.height, frame.width, 3])
+        PyArray1::from_vec(py, frame.pixels).reshape([frame.height, frame.width, 3])
     }
 
     fn render_ansi(&self) -> String {
@@ -293,16 +294,17 @@ impl CoreEnv {
     }
 
     #[setter]
-    fn set_max_cycles(&mut self, py: Python<'_>, value: i64) -> PyResult<()> {
-        let v = u32::try_from(value)
-            .map_err(|_| {
-                Error::Config(format!(
-                    "max_cycles must be in [1, {}], got {value}",
-                    u32::MAX
-                ))
-            })
+    fn set_max_cycles(&mut self, py: Python<'_>, value: &Bound<'_, PyAny>) -> PyResult<()> {
+        let v = args::integer("max_cycles", value, 1, u32::MAX)
+            .map_err(Error::Config)
             .or_raise(py)?;
         self.env.world_mut().set_max_cycles(v).or_raise(py)
+    }
+
+    /// "vector" or "dict": how the Python env hands out observations.
+    #[getter]
+    fn obs_mode(&self) -> &'static str {
+        self.obs_mode.name()
     }
 
     /// Seconds one step lasts.
@@ -364,11 +366,9 @@ pub fn env_spec(
     }
 }
 
-/// A rayon pool of `threads` threads, or a ConfigError saying why not.
+/// A rayon pool of `threads` threads (checked by [`args::threads`]), or a
+/// ConfigError saying why not.
 pub fn thread_pool(py: Python<'_>, threads: usize) -> PyResult<rayon::ThreadPool> {
-    if threads == 0 {
-        return Err(to_py(py, Error::Config("threads must be >= 1".into())));
-    }
     rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()

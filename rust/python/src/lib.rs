@@ -4,6 +4,7 @@
 //! the GIL released around long calls, and every core error mapped to a
 //! Python exception in one place ([`errors`]).
 
+mod args;
 mod config;
 mod env;
 mod errors;
@@ -46,6 +47,7 @@ fn bench_world_steps(
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<map::PyMap>()?;
     m.add_class::<env::CoreEnv>()?;
+    m.add_class::<env::StepResult>()?;
     m.add_class::<planner::CorePlanner>()?;
     m.add_class::<vector::CoreVectorEnv>()?;
     m.add_function(wrap_pyfunction!(map::load_image, m)?)?;

@@ -5,6 +5,7 @@ use pyo3::types::PyDict;
 use robocover_core::mcts::{MctsConfig, Planner, TreeMode};
 use robocover_core::Error;
 
+use crate::args;
 use crate::env::{thread_pool, CoreEnv};
 use crate::errors::{to_py, OrRaise};
 
@@ -18,55 +19,46 @@ pub struct CorePlanner {
 
 #[pymethods]
 impl CorePlanner {
+    /// The defaults are `MCTSPolicy`'s; `threads` is the size of the
+    /// planner's own pool (the trees, and so the decisions, do not depend
+    /// on it).
     #[new]
     #[pyo3(signature = (
-        iterations=1200, time_limit=Some(0.75), c=std::f64::consts::SQRT_2, threads=1, trees=2,
-        depth=2, mode="auto", overlap_weight=10.0, reuse=true, replan_components=Some(5),
-        cleanup_cpr=Some(0.95), terminal_cpr=0.95, terminal_visits=50, joint_limit=81
+        iterations=1200, time_limit=Some(0.75), c=std::f64::consts::SQRT_2, threads=1, depth=2,
+        mode="auto", overlap_weight=10.0, reuse=true, replan_components=Some(5),
+        cleanup_cpr=Some(0.95)
     ))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
-        iterations: u32,
+        #[pyo3(from_py_with = args::iterations)] iterations: u32,
         time_limit: Option<f64>,
         c: f64,
-        threads: usize,
-        trees: usize,
-        depth: u32,
+        #[pyo3(from_py_with = args::threads)] threads: usize,
+        #[pyo3(from_py_with = args::depth)] depth: u32,
         mode: &str,
         overlap_weight: f64,
         reuse: bool,
-        replan_components: Option<usize>,
+        #[pyo3(from_py_with = args::replan_components)] replan_components: Option<usize>,
         cleanup_cpr: Option<f64>,
-        terminal_cpr: f64,
-        terminal_visits: u32,
-        joint_limit: usize,
     ) -> PyResult<Self> {
-        let mode = match mode {
-            "auto" => TreeMode::Auto,
-            "joint" => TreeMode::Joint,
-            "decoupled" => TreeMode::Decoupled,
-            other => {
-                return Err(to_py(
-                    py,
-                    Error::Config(format!(
-                        "mode must be \"auto\", \"joint\" or \"decoupled\", got {other:?}"
-                    )),
-                ))
-            }
-        };
+        let mode = args::pick(
+            "mode",
+            mode,
+            &[
+                ("auto", TreeMode::Auto),
+                ("joint", TreeMode::Joint),
+                ("decoupled", TreeMode::Decoupled),
+            ],
+        )
+        .map_err(|m| to_py(py, Error::Config(m)))?;
         let cfg = MctsConfig {
             iterations,
             time_limit,
             c,
-            trees,
-            seed: 0,
             depth,
             overlap_weight,
-            terminal_cpr,
-            terminal_visits,
             mode,
-            joint_limit,
             reuse,
             replan_components,
             cleanup_cpr,

@@ -7,10 +7,23 @@ use pyo3::types::PyDict;
 use robocover_core::vector::{Outputs, VectorEnv};
 use robocover_core::Error;
 
-use crate::config;
+use crate::args;
+use crate::config::{self, ObsMode};
 use crate::env::{env_spec, thread_pool};
 use crate::errors::{to_py, OrRaise};
 use crate::map::PyMap;
+
+/// Observations (num_envs, N, obs_len) and masks (num_envs, N, actions).
+type Observed<'py> = (Bound<'py, PyArray3<f32>>, Bound<'py, PyArray3<i8>>);
+
+/// Observations, masks, rewards, terminations and truncations.
+type Stepped<'py> = (
+    Bound<'py, PyArray3<f32>>,
+    Bound<'py, PyArray3<i8>>,
+    Bound<'py, PyArray2<f32>>,
+    Bound<'py, PyArray2<bool>>,
+    Bound<'py, PyArray2<bool>>,
+);
 
 type Buffers = (
     Py<PyArray3<f32>>,
@@ -22,9 +35,9 @@ type Buffers = (
 
 /// A writable borrow of one of the env's buffers, or a ValueError when
 /// Python code has made it read-only or holds it borrowed.
-fn writable<'a, 'py, T: numpy::Element, D: numpy::ndarray::Dimension>(
+fn writable<'py, T: numpy::Element, D: numpy::ndarray::Dimension>(
     py: Python<'py>,
-    arr: &'a Bound<'py, numpy::PyArray<T, D>>,
+    arr: &Bound<'py, numpy::PyArray<T, D>>,
 ) -> PyResult<numpy::PyReadwriteArray<'py, T, D>> {
     arr.try_readwrite().map_err(|e| {
         to_py(
@@ -62,16 +75,23 @@ impl CoreVectorEnv {
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
-        num_envs: usize,
-        scenario: Option<String>,
+        #[pyo3(from_py_with = args::num_envs)] num_envs: usize,
+        #[pyo3(from_py_with = args::scenario)] scenario: Option<String>,
         map: Option<PyRef<'_, PyMap>>,
-        n_robots: Option<usize>,
+        #[pyo3(from_py_with = args::n_robots)] n_robots: Option<usize>,
         starts: Option<Vec<(f64, f64, f64)>>,
-        seed: u64,
-        threads: usize,
+        #[pyo3(from_py_with = args::seed)] seed: u64,
+        #[pyo3(from_py_with = args::threads)] threads: usize,
         config: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
-        let (cfg, max_cycles) = config::parse(py, config)?;
+        let parsed = config::parse(py, config)?;
+        if parsed.obs_mode != ObsMode::Vector {
+            return Err(to_py(
+                py,
+                Error::Config("vector envs put masks in infos; obs_mode must be \"vector\"".into()),
+            ));
+        }
+        let (cfg, max_cycles) = (parsed.cfg, parsed.max_cycles);
         let spec = env_spec(scenario, map, n_robots, starts, max_cycles);
         let pool = thread_pool(py, threads)?;
         let mut inner = py
@@ -108,8 +128,8 @@ impl CoreVectorEnv {
     fn reset<'py>(
         &mut self,
         py: Python<'py>,
-        seed: Option<u64>,
-    ) -> PyResult<(Bound<'py, PyArray3<f32>>, Bound<'py, PyArray3<i8>>)> {
+        #[pyo3(from_py_with = args::optional_seed)] seed: Option<u64>,
+    ) -> PyResult<Observed<'py>> {
         let (obs, masks) = (
             self.buffers.0.bind(py).clone(),
             self.buffers.1.bind(py).clone(),
@@ -126,18 +146,11 @@ impl CoreVectorEnv {
 
     /// Steps every env with an int64 (num_envs, N) action array; returns
     /// (observations, masks, rewards, terminations, truncations).
-    #[allow(clippy::type_complexity)]
     fn step<'py>(
         &mut self,
         py: Python<'py>,
         actions: PyReadonlyArray2<'py, i64>,
-    ) -> PyResult<(
-        Bound<'py, PyArray3<f32>>,
-        Bound<'py, PyArray3<i8>>,
-        Bound<'py, PyArray2<f32>>,
-        Bound<'py, PyArray2<bool>>,
-        Bound<'py, PyArray2<bool>>,
-    )> {
+    ) -> PyResult<Stepped<'py>> {
         let (e, n) = (self.inner.num_envs(), self.inner.n_robots());
         let view = actions.as_array();
         if view.dim() != (e, n) {
@@ -243,16 +256,11 @@ impl CoreVectorEnv {
     }
 
     /// Metrics of env `i`'s episode so far.
-    fn metrics<'py>(&self, py: Python<'py>, i: usize) -> PyResult<Bound<'py, PyDict>> {
-        if i >= self.inner.num_envs() {
-            return Err(to_py(
-                py,
-                Error::Config(format!(
-                    "env {i} does not exist ({} envs)",
-                    self.inner.num_envs()
-                )),
-            ));
-        }
+    fn metrics<'py>(&self, py: Python<'py>, i: &Bound<'_, PyAny>) -> PyResult<Bound<'py, PyDict>> {
+        let last = self.inner.num_envs() - 1;
+        let i = args::integer("env index", i, 0, last)
+            .map_err(Error::Config)
+            .or_raise(py)?;
         crate::env::metrics_dict(py, &self.inner.env(i).world().metrics())
     }
 }
