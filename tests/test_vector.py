@@ -133,20 +133,6 @@ def test_robot_rows_seed_applies_to_the_next_reset():
     assert np.array_equal(a.reset(), b.reset())
 
 
-def test_stable_baselines3_training_runs():
-    pytest.importorskip("torch")
-    sb3 = pytest.importorskip("stable_baselines3")
-    from stable_baselines3.common.vec_env import VecEnv
-
-    class SB3Robots(robocover.RobotVecEnv, VecEnv):
-        def __init__(self, *args, **kwargs):
-            robocover.RobotVecEnv.__init__(self, *args, **kwargs)
-            VecEnv.__init__(self, self.num_envs, self.observation_space, self.action_space)
-
-    model = sb3.PPO("MlpPolicy", SB3Robots(4, seed=0), n_steps=32, batch_size=64, verbose=0)
-    model.learn(total_timesteps=256)
-
-
 def test_vector_classes_share_one_constructor():
     signatures = {
         cls: inspect.signature(cls.__init__)

@@ -16,84 +16,109 @@ from .maps import MapLike
 
 
 class CoverageEnv(EnvBase, ParallelEnv):
-    """Multi-robot area coverage: N differential-drive robots with LiDARs
-    must see every coverable cell of a map at least k times.
+    """Multi-robot area coverage: N differential-drive robots with 270-degree
+    LiDARs must see every coverable cell of a map at least `k` times.
 
-    ==================== =====================================================
-    Agents               ``robot_0`` ... ``robot_{N-1}`` (N = ``n_robots``,
-                         1 to 64; scenario default 3)
-    Action space         ``Discrete(3)``: the robot's three best-scored
-                         feasible candidate trajectories for the next second
-                         (``Discrete(15)``, every candidate, with
-                         ``action_set="raw"``)
-    Observation space    ``Box(0, 1, (256 + 5N + 15,), float32)``; 286 for
-                         N = 3. With ``obs_mode="dict"``:
-                         ``{"observation": Box, "action_mask": Box(0, 1,
-                         (3,), int8)}``
-    State space          the same Box, robot 0 first (``state()``)
-    Reward               team reward, the same for every agent:
-                         ``100 * (CPR_t - CPR_{t-1}) - 0.1 - 1.0 * contacts``
-                         (weights ``reward_coverage``, ``time_penalty``,
-                         ``contact_penalty``)
-    Termination          CPR >= ``target`` (default 1.0): every agent
-    Truncation           ``max_cycles`` steps (scenario default): every agent
-    Render modes         ``ansi`` (text), ``rgb_array`` (frames drawn in the
-                         engine, ``render_scale`` = 8 pixels per cell),
-                         ``human`` (matplotlib window)
-    Import               ``robocover.parallel_env(...)``
-    ==================== =====================================================
+    | | |
+    |---|---|
+    | Import | `robocover.parallel_env(...)`; AEC: `robocover.env(...)`, `robocover.raw_env(...)` |
+    | Agents | `robot_0` ... `robot_{N-1}`; N = `n_robots`, 1 to 64 (scenario default 3) |
+    | Action space | `Discrete(3)`: the robot's three best-scored feasible candidate trajectories for the next second; `Discrete(15)` (all candidates) with `action_set="raw"` |
+    | Observation space | `Box(0, 1, (256 + 5N + 15,), float32)`: 286 for N = 3; with `obs_mode="dict"` `{"observation": Box, "action_mask": Box(0, 1, (n_actions,), int8)}` |
+    | State space | the same Box, robot 0 first (`env.state()`) |
+    | Reward | team reward, equal for all agents: `100 * (CPR_t - CPR_{t-1}) - 0.1 - 1.0 * contacts` (weights `reward_coverage`, `time_penalty`, `contact_penalty`); each term is in `infos[agent]` |
+    | Termination | CPR reaches `target` (default 1.0): every agent |
+    | Truncation | `max_cycles` steps (scenario default): every agent |
+    | Render modes | `rgb_array` (frames drawn in the engine, `render_scale` = 8 px per cell, over 3,000 frames/s on the warehouse), `human` (the same in a matplotlib window), `ansi` (text) |
+    | Step | one action lasts `dt` = 1 s, integrated in 10 sub-steps |
 
-    **Observation** (per agent, float32, every entry in [0, 1]):
+    **Observation** (per agent, every entry in [0, 1]):
 
-    ================ ==========================================================
-    slice            content
-    ================ ==========================================================
-    ``0:256``        16 x 16 coverage heatmap over the map, row-major from the
-                     lower-left block: mean over the block's coverable cells of
-                     ``min(count, 5) / 5``; 1.0 for a block without coverable
-                     cells
-    ``256:256+5N``   robot poses, this agent's first, the others in index
-                     order: ``(x - ox) / width``, ``(y - oy) / height``,
-                     ``theta mod 2pi / 2pi``, ``v / v_max``,
-                     ``(omega + omega_max) / (2 omega_max)``
-    last 15          up to 5 uncovered components (4-connected coverable
-                     cells seen fewer than k times, area > 2 m^2), largest
-                     first: centroid x and y over the map size, major-axis
-                     angle mod pi / pi; zeros where absent
-    ================ ==========================================================
+    | slice | content | normalisation |
+    |---|---|---|
+    | `0:256` | 16 x 16 coverage heatmap over the map, row-major from the lower-left block | mean over the block's coverable cells of `min(count, 5) / 5`; 1.0 for a block without coverable cells |
+    | `256:256+5N` | robot poses, this agent's first, the others in index order | `(x - ox) / width`, `(y - oy) / height`, `theta mod 2pi / 2pi`, `v / v_max`, `(omega + omega_max) / (2 omega_max)` |
+    | last 15 | up to 5 uncovered components, largest first: `(cx, cy, angle)` | 4-connected coverable cells with count < k and area > 2 m²; centroid over the map size; major-axis angle (PCA) mod pi, / pi; zeros where absent |
 
-    **Actions.** Each robot has 15 candidates (five forward speeds, five
-    turn rates in place with 7 = hold, five arcs). A candidate is feasible
-    when it stays on the map and clear of obstacles at every sub-step, is
-    reachable within the acceleration limits and, with ``comm_range`` set,
-    ends within radio reach of a teammate. Feasible candidates are scored by
-    the not-yet-covered cells visible from their end pose per unit cost and
-    sorted; action i is the i-th best (with ``action_set="raw"``, action i
-    is candidate i). ``infos[agent]["action_mask"]`` (int8, 1 = legal) marks
-    the legal ones; in ``top3`` action 0 is always legal (hold when nothing
-    is feasible), with ``action_set="raw"`` hold (candidate 7) is. A masked action runs as hold and sets
-    ``infos[agent]["masked_action"]``; an index outside the space, an
-    unknown agent or a non-integer action raises ``ActionError`` (a
-    ``ValueError``).
+    **Candidates** (per robot, as (v m/s, omega rad/s) for one step; they scale
+    with `v_max` / 0.7 and `omega_max` / 0.8):
 
-    **Info** per agent: ``action_mask``, ``masked_action``,
-    ``reward_coverage``, ``reward_time``, ``reward_contact``, ``contacts``
-    (robot pairs in contact this step), ``cpr``.
+    | index | kind | commands |
+    |---|---|---|
+    | 0-4 | forward | v = 0.3, 0.4, 0.5, 0.6, 0.7 |
+    | 5-9 | turn in place | omega = -0.8, -0.4, 0 (7 = hold), 0.4, 0.8 |
+    | 10-14 | arc | (0.3, 0.8), (0.3, -0.8), (0.5, 0.4), (0.5, -0.4), (0.6, 0.2) |
 
-    **Arguments.** ``scenario`` (see ``robocover.scenarios()``), ``n_robots``,
-    ``render_mode`` (``"ansi"``), ``max_cycles``, ``map`` (a path to a ROS
-    YAML, PNG/PGM or .npy file, a 2-D array of 0/1/255, or a
-    ``robocover.Map``; replaces the scenario's map), ``starts`` (``[(x, y,
-    theta), ...]`` in metres; otherwise drawn in the scenario's start zone
-    at every reset) and engine keys: ``sensor`` ("lidar" | "footprint"),
-    ``sensor_range`` (10.0 m), ``fov_deg`` (270), ``k`` (2), ``target``
-    (1.0), ``robot_radius`` (0.25 m), ``v_max`` (0.7), ``omega_max`` (0.8),
-    ``accel_table``, ``decel``, ``alpha``, ``dt`` (1.0 s), ``substeps``
-    (10), ``comm_range`` (None), ``comm_wall_loss_db``, ``obs_mode``
-    ("vector" | "dict"), ``action_set`` ("top3" | "raw"),
-    ``reward_coverage``, ``time_penalty``, ``contact_penalty``,
-    ``cost_length``, ``cost_turn``.
-    """
+    A candidate is feasible when the acceleration limits let the robot reach it
+    within the step, when at every sub-step it stays on the map, clear of
+    occupied and unknown cells and clear of every teammate's current disc, and
+    (with `comm_range`) when at every sub-step it is within radio reach of a
+    teammate. Candidates are scored by the not-yet-covered cells visible from
+    their end pose per unit cost, `cost = 1 + 0.5 * path / (v_max dt) + 0.25 *
+    |turn| / (omega_max dt)` (never zero), then checked for feasibility best
+    first. In `top3` action i is the i-th best feasible one; with
+    `action_set="raw"` action i is candidate i.
+
+    **Guidance.** When none of a robot's moves would see an uncovered cell, its
+    coverage scores all tie at zero and say nothing about where to go. The
+    uncovered components (the largest N + 1) are then shared out, nearest pairs
+    first, one robot per component while they last; each robot's moves are
+    scored by how much closer they bring it to a point four cells down a
+    breadth-first distance field toward the cells that see its component (plus a
+    quarter of how well the move ends facing that point). So the best-ranked
+    action (action 0 in `top3`) always means "the most useful move", even in the
+    last few percent; with it alone (the greedy policy) every warehouse seed
+    reaches 100 %.
+
+    **Masks.** `infos[agent]["action_mask"]` (int8, 1 = legal) marks the legal
+    actions. In `top3` action 0 is always legal (hold when nothing is feasible);
+    with `action_set="raw"` hold (candidate 7) is. A masked action runs as hold
+    and sets `infos[agent]["masked_action"]`; an index outside the space, an
+    unknown agent or a non-integer raises `robocover.ActionError`, a
+    `ValueError` that names the agent and what was expected.
+
+    **Info** per agent: `action_mask`, `masked_action`, `reward_coverage`,
+    `reward_time`, `reward_contact`, `contacts` (robot pairs in contact this
+    step), `cpr`.
+
+    **Arguments**: `scenario` (a name from `robocover.scenarios()`), `n_robots`,
+    `render_mode`, `max_cycles`, `map` (a ROS YAML, a PNG/PGM or `.npy` path, a
+    2-D array of 0/1/255 or a `robocover.Map`; it replaces the scenario's map),
+    `starts` (`[(x, y, theta), ...]` in metres and radians; otherwise drawn in
+    the scenario's start zone at every reset), `render_scale` (pixels per cell,
+    1 to 64), and the configuration keys:
+
+    | key | default | domain |
+    |---|---|---|
+    | `sensor` | `"lidar"` | `"lidar"`, or `"footprint"` (the robot's disc, no occlusion) |
+    | `sensor_range` | 10.0 m | > 0, at most 127 cells |
+    | `fov_deg` | 270 | (0, 360] |
+    | `k` | 2 | [1, 254]: the detections a cell needs to count as covered |
+    | `target` | 1.0 | (0, 1]: the CPR that ends the episode |
+    | `robot_radius` | 0.25 m | > 0 |
+    | `v_max` | 0.7 m/s | > 0 |
+    | `omega_max` | 0.8 rad/s | > 0 |
+    | `accel_table` | `[(0, 0.7), (0.7, 0.4)]` | (speed m/s, acceleration limit m/s²) points, speeds >= 0 and increasing, limits > 0 |
+    | `decel` | 1.0 m/s² | > 0 |
+    | `alpha` | 1.2 rad/s² | > 0 |
+    | `dt` | 1.0 s | > 0 |
+    | `substeps` | 10 | [1, 1000] |
+    | `comm_range` | None | None (no radio) or > 0 m |
+    | `comm_wall_loss_db` | 3.0 dB | >= 0 per blocked cell on the line; needs `comm_range` |
+    | `obs_mode` | `"vector"` | `"vector"` or `"dict"` |
+    | `action_set` | `"top3"` | `"top3"` or `"raw"` |
+    | `reward_coverage` | 100.0 | any |
+    | `time_penalty` | 0.1 | any |
+    | `contact_penalty` | 1.0 | any |
+    | `cost_length` | 0.5 | >= 0 |
+    | `cost_turn` | 0.25 | >= 0 |
+    | `max_cycles` | the scenario's | [1, 2^32 - 1] |
+
+    Every number is finite. A value out of its domain (NaN, negative, unknown
+    key, wrong type) raises `robocover.ConfigError`; a malformed map
+    `MapError`; bad start poses `StartError`. All are `ValueError`s and
+    `robocover.RobocoverError`s.
+    """  # noqa: E501 (the card's Markdown table rows)
 
     metadata = {
         "name": "robocover_coverage_v0",
