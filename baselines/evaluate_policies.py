@@ -32,20 +32,12 @@ def parse() -> Args:
     return Args(**vars(p.parse_args()))
 
 
-def make(name: str, seed: int, iterations: int):
-    return {
-        "mcts": lambda: robocover.MCTSPolicy(iterations=iterations, seed=seed),
-        "greedy": robocover.GreedyPolicy,
-        "random": lambda: robocover.RandomPolicy(seed),
-    }[name]()
-
-
 def evaluate(args: Args, name: str) -> list[dict]:
     results = []
     for seed in range(args.seeds):
         env = robocover.parallel_env(scenario=args.scenario, n_robots=args.robots, max_cycles=args.steps)
         env.reset(seed=seed)
-        policy = make(name, seed, args.iterations)
+        policy = robocover.make_policy(name, seed=seed, iterations=args.iterations)
         while env.agents:
             env.step(policy.act(env))
         results.append(env.metrics())

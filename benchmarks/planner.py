@@ -48,12 +48,9 @@ def parse() -> Args:
 def episode(args: Args, name: str, seed: int) -> dict:
     env = robocover.parallel_env(scenario=args.scenario, n_robots=args.robots)
     env.reset(seed=seed)
-    if name == "mcts":
-        policy = robocover.MCTSPolicy(iterations=args.iterations, time_limit=args.time_limit, seed=seed)
-    elif name == "greedy":
-        policy = robocover.GreedyPolicy()
-    else:
-        policy = robocover.RandomPolicy(seed)
+    policy = robocover.make_policy(
+        name, seed=seed, iterations=args.iterations, time_limit=args.time_limit
+    )
     curve, latency = [env.metrics()["cpr"]], []
     while env.agents:
         env.step(policy.act(env))
@@ -69,7 +66,7 @@ def episode(args: Args, name: str, seed: int) -> dict:
 def quality(args: Args) -> list[dict]:
     checkpoints = [int(c) for c in args.checkpoints.split(",")]
     rows = []
-    for name in ("mcts", "greedy", "random"):
+    for name in robocover.POLICIES:
         runs = [episode(args, name, seed) for seed in range(args.seeds)]
         full = [r["steps_to_full"] for r in runs if r["steps_to_full"] is not None]
         lat = [x for r in runs for x in r["latency_ms"]]

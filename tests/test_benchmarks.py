@@ -42,3 +42,13 @@ def test_harness_smoke(tmp_path):
     assert result["world_step_per_s"] > 0 and result["parallel_env_step_per_s"] > 0
     assert {(r["num_envs"], r["threads"]) for r in result["vector"]} == {(1, 1), (1, 2), (16, 1), (16, 2)}
     assert result["machine"]["cpus"] >= 1 and result["memory"]["engine_bytes_per_env"] > 0
+
+
+def test_baseline_evaluation_smoke():
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "baselines" / "evaluate_policies.py"), "--seeds", "1", "--steps", "10",
+         "--iterations", "20", "--scenario", "open"],
+        capture_output=True, text=True, timeout=600,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert [line.split()[0] for line in proc.stdout.splitlines()[2:]] == ["mcts", "greedy", "random"]

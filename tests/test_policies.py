@@ -1,6 +1,7 @@
 """The built-in policies in both action sets."""
 
 import numpy as np
+import pytest
 
 import robocover
 
@@ -45,3 +46,18 @@ def test_random_raw_plays_only_legal_actions():
     assert env.metrics()["masked_actions"] == 0
     assert chosen - {0, 1, 2}, "raw random draws from all 15 candidates"
     assert env.metrics()["cpr"] > 0.5
+
+
+def test_make_policy_names_every_builtin_policy():
+    assert robocover.POLICIES == ("mcts", "greedy", "random")
+    mcts = robocover.make_policy("mcts", seed=1, iterations=30, time_limit=None)
+    assert isinstance(mcts, robocover.MCTSPolicy)
+    # One set of options serves every name; greedy and random ignore them.
+    assert isinstance(robocover.make_policy("greedy", seed=1, iterations=30), robocover.GreedyPolicy)
+    a = robocover.make_policy("random", seed=4, iterations=30)
+    b = robocover.RandomPolicy(seed=4)
+    env = robocover.parallel_env()
+    env.reset(seed=0)
+    assert [a.act(env) for _ in range(5)] == [b.act(env) for _ in range(5)]
+    with pytest.raises(robocover.ConfigError, match="policy must be one of mcts, greedy, random"):
+        robocover.make_policy("sweep")

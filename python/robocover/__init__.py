@@ -15,7 +15,7 @@ from . import _core
 from .errors import ActionError, ConfigError, MapError, RobocoverError, StartError
 from .maps import Map, load_map
 from .parallel import CoverageEnv, env, parallel_env, raw_env
-from .policies import GreedyPolicy, MCTSPolicy, RandomPolicy
+from .policies import POLICIES, GreedyPolicy, MCTSPolicy, RandomPolicy, make_policy
 from .vector import CoverageVectorEnv, RobotVecEnv, VectorEnv
 
 __version__ = _core.__version__
@@ -46,6 +46,7 @@ __all__ = [
     "MCTSPolicy",
     "Map",
     "MapError",
+    "POLICIES",
     "RandomPolicy",
     "RobocoverError",
     "RobotVecEnv",
@@ -54,6 +55,7 @@ __all__ = [
     "CoverageVectorEnv",
     "env",
     "load_map",
+    "make_policy",
     "parallel_env",
     "raw_env",
     "scenario_info",

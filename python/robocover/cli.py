@@ -12,18 +12,11 @@ from typing import Any, Sequence
 from . import _core
 from .errors import RobocoverError
 from .parallel import CoverageEnv, parallel_env
-from .policies import GreedyPolicy, MCTSPolicy, RandomPolicy
+from .policies import POLICIES, make_policy
 from .record import VIDEO_KINDS, Recorder, mp4_available, replay, write_video
 from .summary import extent_of, summary_figure
 
-POLICIES = ("mcts", "greedy", "random")
 FPS = 5
-
-
-def make_policy(name: str, seed: int, iterations: int, time_limit: float) -> Any:
-    if name == "mcts":
-        return MCTSPolicy(iterations=iterations, time_limit=time_limit, seed=seed)
-    return GreedyPolicy() if name == "greedy" else RandomPolicy(seed)
 
 
 def episode(env: CoverageEnv, policy: Any, seed: int, quiet: bool, record: bool = True) -> tuple[dict, Recorder]:
@@ -101,7 +94,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     env = parallel_env(**env_args)
     source = args.map if args.map else args.scenario
     print(f"robocover: {args.policy} policy, {len(env.possible_agents)} robots, {source}, seed {args.seed}")
-    policy = make_policy(args.policy, args.seed, args.iterations, args.time_limit)
+    policy = make_policy(
+        args.policy, seed=args.seed, iterations=args.iterations, time_limit=args.time_limit
+    )
     metrics, rec = episode(env, policy, args.seed, args.quiet)
     metrics.update(policy=args.policy, scenario=None if args.map else args.scenario, map=args.map, seed=args.seed)
     print(table(metrics, args.k))
@@ -116,7 +111,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         written.append(write_video(rec.frames, video, FPS))
     curves = {args.policy: rec.cpr}
     if args.compare and args.policy != "greedy":
-        greedy, _ = episode(parallel_env(**env_args), GreedyPolicy(), args.seed, quiet=True, record=False)
+        greedy, _ = episode(
+            parallel_env(**env_args), make_policy("greedy"), args.seed, quiet=True, record=False
+        )
         curves["greedy"] = greedy["cpr_curve"]
     title = f"{source}: {len(env.possible_agents)} robots, {args.policy}, seed {args.seed}"
     import numpy as np

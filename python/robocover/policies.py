@@ -10,7 +10,24 @@ from typing import Any
 import numpy as np
 
 from . import _core, convert
+from .errors import ConfigError
 from .plan import Plan, make_plan
+
+
+POLICIES = ("mcts", "greedy", "random")
+
+
+def make_policy(name: str, seed: int | None = None, **options: Any) -> Any:
+    """The built-in policy called ``name`` (one of ``POLICIES``). ``options``
+    are ``MCTSPolicy``'s keywords; greedy and random have none and take no
+    notice of them, so that one set of options serves every name."""
+    if name == "mcts":
+        return MCTSPolicy(seed=seed, **options)
+    if name == "greedy":
+        return GreedyPolicy()
+    if name == "random":
+        return RandomPolicy(seed)
+    raise ConfigError(f"policy must be one of {', '.join(POLICIES)}, got {name!r}")
 
 
 def _per_agent(base: Any, actions: list[int]) -> dict[str, int]:
