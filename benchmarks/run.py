@@ -3,7 +3,8 @@
 1. the engine's world step (one core, no Python), ``parallel_env.step``
    through Python, and ``VectorEnv.step`` for several batch sizes and thread
    counts (env-steps/s and robot-steps/s);
-2. PettingZoo MPE ``simple_spread_v3`` (package mpe2, if installed) as the
+2. PettingZoo MPE ``simple_spread`` (package mpe2, if installed: v4 from
+   mpe2 1.2, v3 before; the version measured is printed and saved) as the
    reference a user would otherwise pick, and the ratio;
 3. MCTS iterations per second and decision latency;
 4. memory per env of a large VectorEnv.
@@ -18,6 +19,7 @@ runs can be compared.
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import os
 import platform
@@ -48,17 +50,27 @@ def vector_rate(num_envs: int, threads: int, steps: int) -> float:
     return num_envs * steps / (time.perf_counter() - t0)
 
 
-def mpe_rate(steps: int) -> float | None:
+def mpe_rate(steps: int) -> dict | None:
+    """Steps per second of MPE's simple_spread, in whichever version the
+    installed mpe2 ships (v3 up to mpe2 1.1, v4 from 1.2), and which one."""
     try:
-        from mpe2 import simple_spread_v3
+        import mpe2
     except ImportError:
         return None
-    env = simple_spread_v3.parallel_env(max_cycles=10**9)
-    env.reset(seed=0)
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        env.step({a: env.action_space(a).sample() for a in env.agents})
-    return steps / (time.perf_counter() - t0)
+    for version in ("v4", "v3"):
+        name = f"simple_spread_{version}"
+        try:
+            module = importlib.import_module(f"mpe2.{name}")
+        except ImportError:
+            continue
+        env = module.parallel_env(max_cycles=10**9)
+        env.reset(seed=0)
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            env.step({a: env.action_space(a).sample() for a in env.agents})
+        rate = steps / (time.perf_counter() - t0)
+        return {"env": name, "mpe2": getattr(mpe2, "__version__", None), "steps_per_s": rate}
+    return None
 
 
 def mcts_speed(decisions: int) -> dict:
@@ -121,14 +133,14 @@ def main() -> None:
             rows.append({"num_envs": n, "threads": threads, "env_steps_per_s": rate, "robot_steps_per_s": 3 * rate})
             print(f"{n:>8} {threads:>7} {rate:>13,.0f} {3 * rate:>14,.0f}")
     result["vector"] = rows
-    mpe = mpe_rate(300 if quick else 20_000)
-    result["mpe_simple_spread_v3_per_s"] = mpe
+    mpe = result["mpe"] = mpe_rate(300 if quick else 20_000)
     if mpe:
         best = max(r["env_steps_per_s"] for r in rows)
-        result["ratio_vector_best_to_mpe"] = best / mpe
-        print(f"\nMPE simple_spread_v3             {mpe:12,.0f} steps/s  (best VectorEnv is {best / mpe:.0f}x)")
+        result["ratio_vector_best_to_mpe"] = best / mpe["steps_per_s"]
+        label = f"MPE {mpe['env']} (mpe2 {mpe['mpe2']})"
+        print(f"\n{label:<32} {mpe['steps_per_s']:12,.0f} steps/s  (best VectorEnv is {best / mpe['steps_per_s']:.0f}x)")
     else:
-        print("\nMPE simple_spread_v3: not installed (pip install mpe2) - no reference ratio")
+        print("\nMPE simple_spread: not installed (pip install mpe2) - no reference ratio")
     result["mcts"] = mcts_speed(2 if quick else 20)
     for k, v in result["mcts"].items():
         print(f"MCTS 1200 iterations, {k:>9}: {v['iterations_per_s']:9,.0f} it/s, p50 {v['latency_p50_ms']:.1f} ms, p99 {v['latency_p99_ms']:.1f} ms")

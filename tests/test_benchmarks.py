@@ -42,6 +42,9 @@ def test_harness_smoke(tmp_path):
     assert result["world_step_per_s"] > 0 and result["parallel_env_step_per_s"] > 0
     assert {(r["num_envs"], r["threads"]) for r in result["vector"]} == {(1, 1), (1, 2), (16, 1), (16, 2)}
     assert result["machine"]["cpus"] >= 1 and result["memory"]["engine_bytes_per_env"] > 0
+    # MPE is optional; where mpe2 is installed, the version measured is named.
+    mpe = result["mpe"]
+    assert mpe is None or (mpe["env"].startswith("simple_spread_v") and mpe["env"] in proc.stdout)
 
 
 def test_baseline_evaluation_smoke():
