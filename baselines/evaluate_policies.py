@@ -35,7 +35,9 @@ def parse() -> Args:
 def evaluate(args: Args, name: str) -> list[dict]:
     results = []
     for seed in range(args.seeds):
-        env = robocover.parallel_env(scenario=args.scenario, n_robots=args.robots, max_cycles=args.steps)
+        env = robocover.parallel_env(
+            scenario=args.scenario, n_robots=args.robots, max_cycles=args.steps
+        )
         env.reset(seed=seed)
         policy = robocover.make_policy(name, seed=seed, iterations=args.iterations)
         while env.agents:
@@ -47,7 +49,10 @@ def evaluate(args: Args, name: str) -> list[dict]:
 def main() -> None:
     args = parse()
     print(f"{args.scenario}, {args.robots} robots, {args.seeds} seeds, {args.steps} steps")
-    print(f"{'policy':<8} {'CPR':>14} {'full':>6} {'steps to full':>14} {'overlap_max':>12} {'contacts':>9}")
+    print(
+        f"{'policy':<8} {'CPR':>14} {'full':>6} {'steps to full':>14} "
+        f"{'overlap_max':>12} {'contacts':>9}"
+    )
     for name in args.policies.split(","):
         runs = evaluate(args, name)
         cpr = [r["cpr"] for r in runs]
@@ -57,8 +62,8 @@ def main() -> None:
         overlap = statistics.mean(r["overlap_max"] for r in runs)
         contacts = statistics.mean(r["contacts"] for r in runs)
         print(
-            f"{name:<8} {100 * statistics.mean(cpr):6.1f} ± {100 * spread:4.1f} % {len(full):>3}/{len(runs):<2} "
-            f"{steps:>14} {overlap:>12.3f} {contacts:>9.1f}"
+            f"{name:<8} {100 * statistics.mean(cpr):6.1f} ± {100 * spread:4.1f} % "
+            f"{len(full):>3}/{len(runs):<2} {steps:>14} {overlap:>12.3f} {contacts:>9.1f}"
         )
 
 

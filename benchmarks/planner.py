@@ -19,7 +19,6 @@ from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
 import numpy as np
-
 import robocover
 
 
@@ -81,7 +80,9 @@ def quality(args: Args) -> list[dict]:
             "latency_p99_ms": float(np.percentile(lat, 99)) if lat else None,
         }
         for c in checkpoints:
-            row[f"cpr@{c}"] = float(np.mean([r["curve"][min(c, len(r["curve"]) - 1)] for r in runs]))
+            row[f"cpr@{c}"] = float(
+                np.mean([r["curve"][min(c, len(r["curve"]) - 1)] for r in runs])
+            )
         rows.append(row)
     return rows
 
@@ -93,7 +94,9 @@ def speed(args: Args) -> list[dict]:
         for threads in (1, 2):
             env = robocover.parallel_env(scenario=args.scenario, n_robots=n)
             env.reset(seed=0)
-            policy = robocover.MCTSPolicy(iterations=args.iterations, time_limit=None, threads=threads, seed=0, reuse=False)
+            policy = robocover.MCTSPolicy(
+                iterations=args.iterations, time_limit=None, threads=threads, seed=0, reuse=False
+            )
             walls, its, nbytes = [], 0, 0
             for _ in range(3 if args.quick else 10):
                 actions = policy.act(env)
@@ -118,7 +121,13 @@ def speed(args: Args) -> list[dict]:
 
 def show(rows: list[dict]) -> None:
     keys = list(rows[0])
-    cells = [[("-" if r[k] is None else f"{r[k]:.3f}" if isinstance(r[k], float) else str(r[k])) for k in keys] for r in rows]
+    cells = [
+        [
+            ("-" if r[k] is None else f"{r[k]:.3f}" if isinstance(r[k], float) else str(r[k]))
+            for k in keys
+        ]
+        for r in rows
+    ]
     widths = [max(len(k), *(len(c[i]) for c in cells)) for i, k in enumerate(keys)]
     print("  ".join(k.rjust(w) for k, w in zip(keys, widths)))
     for c in cells:
@@ -128,7 +137,10 @@ def show(rows: list[dict]) -> None:
 def main() -> None:
     args = parse()
     t0 = time.perf_counter()
-    print(f"{args.scenario}, {args.robots} robots, {args.seeds} seeds, MCTS {args.iterations} iterations / {args.time_limit} s")
+    print(
+        f"{args.scenario}, {args.robots} robots, {args.seeds} seeds, "
+        f"MCTS {args.iterations} iterations / {args.time_limit} s"
+    )
     q = quality(args)
     show(q)
     print(f"\nMCTS speed ({args.iterations} iterations, no time limit)")
@@ -136,7 +148,11 @@ def main() -> None:
     show(s)
     result = {
         "args": asdict(args),
-        "machine": {"cpus": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version()},
+        "machine": {
+            "cpus": os.cpu_count(),
+            "platform": platform.platform(),
+            "python": platform.python_version(),
+        },
         "quality": q,
         "speed": s,
         "seconds": time.perf_counter() - t0,

@@ -29,7 +29,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-
 import robocover
 from robocover import _core
 
@@ -78,7 +77,9 @@ def mcts_speed(decisions: int) -> dict:
     env.reset(seed=0)
     out = {}
     for threads in (1, 2):
-        policy = robocover.MCTSPolicy(iterations=1200, time_limit=None, threads=threads, seed=0, reuse=False)
+        policy = robocover.MCTSPolicy(
+            iterations=1200, time_limit=None, threads=threads, seed=0, reuse=False
+        )
         walls, its = [], 0
         for _ in range(decisions):
             env.step(policy.act(env))
@@ -97,13 +98,21 @@ def memory_per_env(num_envs: int) -> dict:
     v = robocover.VectorEnv(num_envs, seed=0, threads=1)
     v.reset(seed=0)
     after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    return {"num_envs": num_envs, "engine_bytes_per_env": v._core.bytes_per_env, "rss_kb_per_env": (after - before) / num_envs}
+    return {
+        "num_envs": num_envs,
+        "engine_bytes_per_env": v._core.bytes_per_env,
+        "rss_kb_per_env": (after - before) / num_envs,
+    }
 
 
 def main() -> None:
     p = argparse.ArgumentParser(description="robocover's performance harness")
-    p.add_argument("--quick", action="store_true", help="a few hundred steps of each, for a smoke run")
-    p.add_argument("--out", default=None, help="JSON file (default benchmarks/results/run-<time>.json)")
+    p.add_argument(
+        "--quick", action="store_true", help="a few hundred steps of each, for a smoke run"
+    )
+    p.add_argument(
+        "--out", default=None, help="JSON file (default benchmarks/results/run-<time>.json)"
+    )
     args = p.parse_args()
     quick = args.quick
     result: dict = {
@@ -130,7 +139,14 @@ def main() -> None:
         for threads in (1, 2):
             steps = 20 if quick else max(20, min(2000, 200_000 // n))
             rate = vector_rate(n, threads, steps)
-            rows.append({"num_envs": n, "threads": threads, "env_steps_per_s": rate, "robot_steps_per_s": 3 * rate})
+            rows.append(
+                {
+                    "num_envs": n,
+                    "threads": threads,
+                    "env_steps_per_s": rate,
+                    "robot_steps_per_s": 3 * rate,
+                }
+            )
             print(f"{n:>8} {threads:>7} {rate:>13,.0f} {3 * rate:>14,.0f}")
     result["vector"] = rows
     mpe = result["mpe"] = mpe_rate(300 if quick else 20_000)
@@ -138,15 +154,28 @@ def main() -> None:
         best = max(r["env_steps_per_s"] for r in rows)
         result["ratio_vector_best_to_mpe"] = best / mpe["steps_per_s"]
         label = f"MPE {mpe['env']} (mpe2 {mpe['mpe2']})"
-        print(f"\n{label:<32} {mpe['steps_per_s']:12,.0f} steps/s  (best VectorEnv is {best / mpe['steps_per_s']:.0f}x)")
+        print(
+            f"\n{label:<32} {mpe['steps_per_s']:12,.0f} steps/s  "
+            f"(best VectorEnv is {best / mpe['steps_per_s']:.0f}x)"
+        )
     else:
         print("\nMPE simple_spread: not installed (pip install mpe2) - no reference ratio")
     result["mcts"] = mcts_speed(2 if quick else 20)
     for k, v in result["mcts"].items():
-        print(f"MCTS 1200 iterations, {k:>9}: {v['iterations_per_s']:9,.0f} it/s, p50 {v['latency_p50_ms']:.1f} ms, p99 {v['latency_p99_ms']:.1f} ms")
+        print(
+            f"MCTS 1200 iterations, {k:>9}: {v['iterations_per_s']:9,.0f} it/s, "
+            f"p50 {v['latency_p50_ms']:.1f} ms, p99 {v['latency_p99_ms']:.1f} ms"
+        )
     m = result["memory"]
-    print(f"memory per env: {m['engine_bytes_per_env'] / 1024:.1f} KB of engine state, {m['rss_kb_per_env']:.1f} KB resident")
-    out = Path(args.out) if args.out else Path(__file__).parent / "results" / f"run-{time.strftime('%Y%m%d-%H%M%S')}.json"
+    print(
+        f"memory per env: {m['engine_bytes_per_env'] / 1024:.1f} KB of engine state, "
+        f"{m['rss_kb_per_env']:.1f} KB resident"
+    )
+    out = (
+        Path(args.out)
+        if args.out
+        else Path(__file__).parent / "results" / f"run-{time.strftime('%Y%m%d-%H%M%S')}.json"
+    )
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result, indent=2) + "\n")
     print(f"\nwrote {out}")

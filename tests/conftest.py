@@ -1,6 +1,5 @@
 import numpy as np
 import pytest
-
 import robocover
 
 
@@ -14,4 +13,6 @@ def warehouse():
 def random_legal_actions(env, rng):
     """One uniformly drawn legal action per live agent."""
     masks = env.action_masks()
-    return {a: int(rng.choice(np.flatnonzero(masks[env.possible_agents.index(a)]))) for a in env.agents}
+    return {
+        a: int(rng.choice(np.flatnonzero(masks[env.possible_agents.index(a)]))) for a in env.agents
+    }

@@ -4,7 +4,6 @@ import math
 
 import numpy as np
 import pytest
-
 import robocover
 from robocover import ActionError, ConfigError, MapError, StartError
 
@@ -75,7 +74,9 @@ def test_bad_map_files(tmp_path):
         robocover.load_map(tmp_path / "junk.png")
     with pytest.raises(MapError, match="file type"):
         robocover.load_map(tmp_path / "map.bmp")
-    (tmp_path / "m.yaml").write_text("image: m.pgm\nresolution: 0.5\norigin: [0, 0, 0]\nmode: scale\n")
+    (tmp_path / "m.yaml").write_text(
+        "image: m.pgm\nresolution: 0.5\norigin: [0, 0, 0]\nmode: scale\n"
+    )
     with pytest.raises(MapError, match="trinary"):
         robocover.load_map(tmp_path / "m.yaml")
     with pytest.raises(MapError, match="robocover.Map"):
@@ -159,14 +160,23 @@ def test_bad_seeds():
     "actions, message",
     [
         ({"robot_0": 0, "robot_1": 0, "robot_2": 3}, r"robot_2: action 3 is outside Discrete\(3\)"),
-        ({"robot_0": -1, "robot_1": 0, "robot_2": 0}, r"robot_0: action -1 is outside Discrete\(3\)"),
-        ({"robot_0": 0, "robot_1": 0, "robot_2": 0, "robot_9": 0}, "unknown agents \\['robot_9'\\]"),
+        (
+            {"robot_0": -1, "robot_1": 0, "robot_2": 0},
+            r"robot_0: action -1 is outside Discrete\(3\)",
+        ),
+        (
+            {"robot_0": 0, "robot_1": 0, "robot_2": 0, "robot_9": 0},
+            "unknown agents \\['robot_9'\\]",
+        ),
         ({"robot_0": 0, "robot_1": 0}, "no action for \\['robot_2'\\]"),
         ({"robot_0": 0.0, "robot_1": 0, "robot_2": 0}, "robot_0: action must be an integer"),
         ({"robot_0": "0", "robot_1": 0, "robot_2": 0}, "robot_0: action must be an integer"),
         ({"robot_0": None, "robot_1": 0, "robot_2": 0}, "robot_0: action must be an integer"),
         ({"robot_0": True, "robot_1": 0, "robot_2": 0}, "robot_0: action must be an integer"),
-        ({"robot_0": 2**70, "robot_1": 0, "robot_2": 0}, r"robot_0: action 1180591620717411303424 is outside Discrete\(3\)"),
+        (
+            {"robot_0": 2**70, "robot_1": 0, "robot_2": 0},
+            r"robot_0: action 1180591620717411303424 is outside Discrete\(3\)",
+        ),
         ([0, 0, 0], "must be a dict"),
     ],
 )
@@ -212,7 +222,7 @@ def test_masked_action_runs_as_hold_and_is_flagged():
         (lambda: robocover.parallel_env(max_cycles=2**70), r"max_cycles must be in \[1, "),
         (lambda: robocover.VectorEnv(2, threads=2000), r"threads must be in \[1, 1024\]"),
         (lambda: robocover.VectorEnv(0), "num_envs must be an integer >= 1"),
-        (lambda: robocover.VectorEnv(2, obs_mode="dict"), "obs_mode must be \"vector\""),
+        (lambda: robocover.VectorEnv(2, obs_mode="dict"), 'obs_mode must be "vector"'),
         (lambda: robocover.VectorEnv(2).metrics(2), r"env index must be in \[0, 1\]"),
         (lambda: robocover.VectorEnv(2).reset(seed=-1), "seed must be in"),
         (lambda: robocover.parallel_env().reset(seed=True), "seed must be an integer"),

@@ -11,9 +11,22 @@ ROOT = Path(__file__).resolve().parents[1]
 def test_planner_benchmark_smoke(tmp_path):
     out = tmp_path / "planner.json"
     proc = subprocess.run(
-        [sys.executable, str(ROOT / "benchmarks" / "planner.py"), "--seeds", "1", "--iterations", "40", "--quick",
-         "--scenario", "open", "--out", str(out)],
-        capture_output=True, text=True, timeout=600,
+        [
+            sys.executable,
+            str(ROOT / "benchmarks" / "planner.py"),
+            "--seeds",
+            "1",
+            "--iterations",
+            "40",
+            "--quick",
+            "--scenario",
+            "open",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
     )
     assert proc.returncode == 0, proc.stderr
     result = json.loads(out.read_text())
@@ -25,7 +38,9 @@ def test_planner_benchmark_smoke(tmp_path):
 def test_step_rate_smoke():
     proc = subprocess.run(
         [sys.executable, str(ROOT / "benchmarks" / "step_rate.py"), "--steps", "300"],
-        capture_output=True, text=True, timeout=600,
+        capture_output=True,
+        text=True,
+        timeout=600,
     )
     assert proc.returncode == 0, proc.stderr
     assert "steps/s" in proc.stdout
@@ -35,12 +50,19 @@ def test_harness_smoke(tmp_path):
     out = tmp_path / "run.json"
     proc = subprocess.run(
         [sys.executable, str(ROOT / "benchmarks" / "run.py"), "--quick", "--out", str(out)],
-        capture_output=True, text=True, timeout=600,
+        capture_output=True,
+        text=True,
+        timeout=600,
     )
     assert proc.returncode == 0, proc.stderr
     result = json.loads(out.read_text())
     assert result["world_step_per_s"] > 0 and result["parallel_env_step_per_s"] > 0
-    assert {(r["num_envs"], r["threads"]) for r in result["vector"]} == {(1, 1), (1, 2), (16, 1), (16, 2)}
+    assert {(r["num_envs"], r["threads"]) for r in result["vector"]} == {
+        (1, 1),
+        (1, 2),
+        (16, 1),
+        (16, 2),
+    }
     assert result["machine"]["cpus"] >= 1 and result["memory"]["engine_bytes_per_env"] > 0
     # MPE is optional; where mpe2 is installed, the version measured is named.
     mpe = result["mpe"]
@@ -49,9 +71,25 @@ def test_harness_smoke(tmp_path):
 
 def test_baseline_evaluation_smoke():
     proc = subprocess.run(
-        [sys.executable, str(ROOT / "baselines" / "evaluate_policies.py"), "--seeds", "1", "--steps", "10",
-         "--iterations", "20", "--scenario", "open"],
-        capture_output=True, text=True, timeout=600,
+        [
+            sys.executable,
+            str(ROOT / "baselines" / "evaluate_policies.py"),
+            "--seeds",
+            "1",
+            "--steps",
+            "10",
+            "--iterations",
+            "20",
+            "--scenario",
+            "open",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
     )
     assert proc.returncode == 0, proc.stderr
-    assert [line.split()[0] for line in proc.stdout.splitlines()[2:]] == ["mcts", "greedy", "random"]
+    assert [line.split()[0] for line in proc.stdout.splitlines()[2:]] == [
+        "mcts",
+        "greedy",
+        "random",
+    ]

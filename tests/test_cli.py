@@ -3,14 +3,37 @@ import subprocess
 import sys
 
 import pytest
-
 from robocover.cli import main
 
-SECTION_8 = {"cpr", "coverage_k1", "steps_to_full", "overlap_max", "path_length", "makespan", "contacts"}
+SECTION_8 = {
+    "cpr",
+    "coverage_k1",
+    "steps_to_full",
+    "overlap_max",
+    "path_length",
+    "makespan",
+    "contacts",
+}
 
 
 def test_run_writes_metrics(tmp_path, capsys):
-    assert main(["run", "--scenario", "open", "--policy", "random", "--steps", "15", "--out", str(tmp_path), "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "run",
+                "--scenario",
+                "open",
+                "--policy",
+                "random",
+                "--steps",
+                "15",
+                "--out",
+                str(tmp_path),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     assert SECTION_8 <= metrics.keys()
     assert metrics["steps"] == 15 and len(metrics["cpr_curve"]) == 16
@@ -28,7 +51,9 @@ def test_run_writes_metrics(tmp_path, capsys):
 )
 def test_bad_input_is_one_line_and_exit_2(argv, message, tmp_path):
     proc = subprocess.run(
-        [sys.executable, "-m", "robocover.cli", *argv, "--out", str(tmp_path)], capture_output=True, text=True
+        [sys.executable, "-m", "robocover.cli", *argv, "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
     )
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()

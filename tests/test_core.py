@@ -1,7 +1,6 @@
 """What the binding hands back."""
 
 import numpy as np
-
 import robocover
 
 

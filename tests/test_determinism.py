@@ -1,5 +1,4 @@
 import numpy as np
-
 import robocover
 from conftest import random_legal_actions
 

@@ -1,9 +1,8 @@
 import gymnasium
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env
-
 import robocover  # noqa: F401  (registers robocover/Coverage-v0)
+from gymnasium.utils.env_checker import check_env
 
 
 def test_registered_env_passes_the_checker():
@@ -13,7 +12,9 @@ def test_registered_env_passes_the_checker():
 
 @pytest.mark.parametrize("obs_mode", ["vector", "dict"])
 def test_spaces_and_a_short_episode(obs_mode):
-    env = gymnasium.make("robocover/Coverage-v0", scenario="open", n_robots=4, obs_mode=obs_mode, max_cycles=20)
+    env = gymnasium.make(
+        "robocover/Coverage-v0", scenario="open", n_robots=4, obs_mode=obs_mode, max_cycles=20
+    )
     assert env.action_space == gymnasium.spaces.MultiDiscrete([3] * 4)
     obs, info = env.reset(seed=5)
     assert env.observation_space.contains(obs)
@@ -30,7 +31,9 @@ def test_spaces_and_a_short_episode(obs_mode):
 
 
 def test_check_env_with_dict_observations():
-    check_env(gymnasium.make("robocover/Coverage-v0", obs_mode="dict").unwrapped, skip_render_check=True)
+    check_env(
+        gymnasium.make("robocover/Coverage-v0", obs_mode="dict").unwrapped, skip_render_check=True
+    )
 
 
 def test_bad_joint_actions_are_rejected():

@@ -3,13 +3,14 @@ import zlib
 
 import numpy as np
 import pytest
-
 import robocover
 
 
 def write_pgm(path, pixels):
     h, w = pixels.shape
-    path.write_bytes(b"P5\n# written by the test\n%d %d\n255\n" % (w, h) + pixels.astype(np.uint8).tobytes())
+    path.write_bytes(
+        b"P5\n# written by the test\n%d %d\n255\n" % (w, h) + pixels.astype(np.uint8).tobytes()
+    )
 
 
 def write_png(path, pixels):
@@ -18,10 +19,20 @@ def write_png(path, pixels):
     raw = b"".join(b"\x00" + row.astype(np.uint8).tobytes() for row in pixels)
 
     def chunk(tag, data):
-        return struct.pack(">I", len(data)) + tag + data + struct.pack(">I", zlib.crc32(tag + data) & 0xFFFFFFFF)
+        return (
+            struct.pack(">I", len(data))
+            + tag
+            + data
+            + struct.pack(">I", zlib.crc32(tag + data) & 0xFFFFFFFF)
+        )
 
     ihdr = struct.pack(">IIBBBBB", w, h, 8, 0, 0, 0, 0)
-    path.write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", zlib.compress(raw)) + chunk(b"IEND", b""))
+    path.write_bytes(
+        b"\x89PNG\r\n\x1a\n"
+        + chunk(b"IHDR", ihdr)
+        + chunk(b"IDAT", zlib.compress(raw))
+        + chunk(b"IEND", b"")
+    )
 
 
 def room_pixels(h=24, w=30):
@@ -56,7 +67,9 @@ def test_ros_yaml_and_pgm(tmp_path):
 def test_negate_flips_the_shades(tmp_path):
     px = room_pixels()
     write_pgm(tmp_path / "neg.pgm", 255 - px)
-    (tmp_path / "neg.yaml").write_text("image: neg.pgm\nresolution: 0.5\norigin: [0, 0, 0]\nnegate: 1\n")
+    (tmp_path / "neg.yaml").write_text(
+        "image: neg.pgm\nresolution: 0.5\norigin: [0, 0, 0]\nnegate: 1\n"
+    )
     plain = tmp_path / "plain.pgm"
     write_pgm(plain, px)
     assert robocover.load_map(tmp_path / "neg.yaml") == robocover.load_map(plain)

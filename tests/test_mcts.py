@@ -1,6 +1,5 @@
 import numpy as np
 import pytest
-
 import robocover
 from conftest import random_legal_actions
 
@@ -80,11 +79,17 @@ def test_plan_is_timestamped_and_smoothed():
     assert np.allclose(plan.knots[:, 0], env.poses()[:, :3])
     assert np.allclose(np.diff(plan.times), 0.02) and plan.times[0] == 3.0
     assert np.isclose(plan.times[-1], 3.0 + steps)
-    assert plan.poses.shape == (n, len(plan.times), 3) and plan.velocities.shape == (n, len(plan.times), 2)
+    assert plan.poses.shape == (n, len(plan.times), 3) and plan.velocities.shape == (
+        n,
+        len(plan.times),
+        2,
+    )
     # The smoothed reference passes through the planned poses.
     idx = np.searchsorted(plan.times, plan.knot_times[-1] - 1e-9)
     assert np.allclose(plan.poses[:, idx], plan.knots[:, -1], atol=1e-6)
-    assert plan.actions[0] == {a: plan.stats["actions"][i] for i, a in enumerate(env.possible_agents)}
+    assert plan.actions[0] == {
+        a: plan.stats["actions"][i] for i, a in enumerate(env.possible_agents)
+    }
 
 
 def test_smoothing_lowers_peak_accelerations():

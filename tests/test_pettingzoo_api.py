@@ -1,7 +1,6 @@
 import pytest
-from pettingzoo.test import api_test, parallel_api_test
-
 import robocover
+from pettingzoo.test import api_test, parallel_api_test
 
 SCENARIOS = robocover.scenarios()
 
@@ -44,7 +43,12 @@ def test_raw_env_is_the_unordered_aec_wrapper():
 def test_metadata_and_cached_spaces():
     env = robocover.parallel_env()
     md = env.metadata
-    assert md["name"] and md["is_parallelizable"] is True and "ansi" in md["render_modes"] and md["render_fps"] > 0
+    assert (
+        md["name"]
+        and md["is_parallelizable"] is True
+        and "ansi" in md["render_modes"]
+        and md["render_fps"] > 0
+    )
     assert env.observation_space("robot_1") is env.observation_space("robot_1")
     assert env.action_space("robot_2") is env.action_space("robot_2")
     assert env.possible_agents == ["robot_0", "robot_1", "robot_2"]

@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-
 import robocover
 
 
@@ -53,7 +52,9 @@ def test_make_policy_names_every_builtin_policy():
     mcts = robocover.make_policy("mcts", seed=1, iterations=30, time_limit=None)
     assert isinstance(mcts, robocover.MCTSPolicy)
     # One set of options serves every name; greedy and random ignore them.
-    assert isinstance(robocover.make_policy("greedy", seed=1, iterations=30), robocover.GreedyPolicy)
+    assert isinstance(
+        robocover.make_policy("greedy", seed=1, iterations=30), robocover.GreedyPolicy
+    )
     a = robocover.make_policy("random", seed=4, iterations=30)
     b = robocover.RandomPolicy(seed=4)
     env = robocover.parallel_env()

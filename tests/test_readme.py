@@ -66,7 +66,9 @@ def test_readme_block_runs(code):
     needs = NEEDS.fullmatch(first)
     if needs:
         missing = [
-            m for m in (n.strip() for n in needs.group(1).split(",")) if not importlib.util.find_spec(m)
+            m
+            for m in (n.strip() for n in needs.group(1).split(","))
+            if not importlib.util.find_spec(m)
         ]
         if missing:
             pytest.skip(f"the block needs {', '.join(missing)}")

@@ -5,9 +5,8 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 import imageio.v3 as iio
 import numpy as np
 import pytest
-from pettingzoo.test import render_test
-
 import robocover
+from pettingzoo.test import render_test
 from robocover.cli import main
 from robocover.render_colours import ROBOT_COLOURS
 
@@ -39,7 +38,18 @@ def test_bad_render_scale():
 
 def test_run_writes_a_video_that_render_reproduces(tmp_path, capsys):
     out = tmp_path / "run"
-    argv = ["run", "--scenario", "open", "--policy", "greedy", "--steps", "12", "--out", str(out), "--quiet"]
+    argv = [
+        "run",
+        "--scenario",
+        "open",
+        "--policy",
+        "greedy",
+        "--steps",
+        "12",
+        "--out",
+        str(out),
+        "--quiet",
+    ]
     assert main(argv) == 0
     for name in ("metrics.json", "episode.npz", "run.json", "coverage.gif", "summary.png"):
         assert (out / name).exists(), name
@@ -59,8 +69,26 @@ def test_render_refuses_a_folder_that_is_no_run(tmp_path):
 
 def test_matplotlib_animation_of_a_run(tmp_path):
     out = tmp_path / "run"
-    assert main(["run", "--scenario", "open", "--policy", "random", "--steps", "6", "--out", str(out), "--quiet",
-                 "--video", "none", "--no-compare"]) == 0
+    assert (
+        main(
+            [
+                "run",
+                "--scenario",
+                "open",
+                "--policy",
+                "random",
+                "--steps",
+                "6",
+                "--out",
+                str(out),
+                "--quiet",
+                "--video",
+                "none",
+                "--no-compare",
+            ]
+        )
+        == 0
+    )
     assert not (out / "coverage.gif").exists()
     assert main(["render", str(out), "--style", "matplotlib"]) == 0
     frames = iio.imread(out / "animation.gif", index=None)

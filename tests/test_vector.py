@@ -3,9 +3,8 @@ import inspect
 import gymnasium
 import numpy as np
 import pytest
-from gymnasium.vector import AutoresetMode
-
 import robocover
+from gymnasium.vector import AutoresetMode
 
 
 def test_shapes_dtypes_and_spaces():
@@ -36,7 +35,9 @@ def test_env_i_matches_a_single_env_of_its_seed():
         if not single.agents:
             sobs, _ = single.reset()
         else:
-            sobs, srew, *_ = single.step({a: int(acts[2, i]) for i, a in enumerate(single.possible_agents)})
+            sobs, srew, *_ = single.step(
+                {a: int(acts[2, i]) for i, a in enumerate(single.possible_agents)}
+            )
             assert rew[2, 0] == np.float32(srew["robot_0"])
         assert np.array_equal(obs[2], np.stack([sobs[a] for a in single.possible_agents])), t
 
@@ -75,7 +76,9 @@ def test_same_results_for_any_thread_count(scenario):
 
 
 def test_gymnasium_make_vec():
-    env = gymnasium.make_vec("robocover/Coverage-v0", num_envs=3, vectorization_mode="vector_entry_point")
+    env = gymnasium.make_vec(
+        "robocover/Coverage-v0", num_envs=3, vectorization_mode="vector_entry_point"
+    )
     obs, info = env.reset(seed=2)
     assert obs.shape == (3, 286) and env.single_observation_space.shape == (286,)
     assert env.single_action_space == gymnasium.spaces.MultiDiscrete([3, 3, 3])
@@ -97,7 +100,11 @@ def test_robot_rows_adapter():
 
 @pytest.mark.parametrize(
     "kwargs, message",
-    [({"num_envs": 0}, "num_envs"), ({"num_envs": 2, "threads": 0}, "threads"), ({"num_envs": 2, "n_robots": 0}, "n_robots")],
+    [
+        ({"num_envs": 0}, "num_envs"),
+        ({"num_envs": 2, "threads": 0}, "threads"),
+        ({"num_envs": 2, "n_robots": 0}, "n_robots"),
+    ],
 )
 def test_bad_construction(kwargs, message):
     with pytest.raises(ValueError, match=message):

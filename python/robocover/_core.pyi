@@ -127,7 +127,7 @@ class CoreEnv:
     def map(self) -> Map: ...
     @property
     def obs_mode(self) -> str:
-        """"vector" or "dict" (the ``obs_mode`` key)."""
+        """ "vector" or "dict" (the ``obs_mode`` key)."""
     @property
     def dt(self) -> float: ...
     @property
@@ -170,7 +170,9 @@ class CorePlanner:
     def plan(self, env: CoreEnv, seed: int) -> tuple[list[int], dict[str, Any]]: ...
     def clear(self) -> None: ...
 
-def bench_world_steps(steps: int, scenario: str = "warehouse", n_robots: int = 3, seed: int = 0) -> float:
+def bench_world_steps(
+    steps: int, scenario: str = "warehouse", n_robots: int = 3, seed: int = 0
+) -> float:
     """Steps per second of the engine alone, random legal actions."""
 
 class CoreVectorEnv:
@@ -187,7 +189,9 @@ class CoreVectorEnv:
         threads: int = 1,
         **config: Any,
     ) -> None: ...
-    def reset(self, seed: int | None = None) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.int8]]: ...
+    def reset(
+        self, seed: int | None = None
+    ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.int8]]: ...
     def step(
         self, actions: npt.NDArray[np.int64]
     ) -> tuple[

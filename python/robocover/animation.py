@@ -20,7 +20,9 @@ from ._core import MIN_COMPONENT_AREA
 from .render_colours import HEX
 
 
-def uncovered_boxes(counts: np.ndarray, coverable: np.ndarray, k: int, resolution: float) -> list[tuple[int, int, int, int]]:
+def uncovered_boxes(
+    counts: np.ndarray, coverable: np.ndarray, k: int, resolution: float
+) -> list[tuple[int, int, int, int]]:
     """Bounding boxes (row0, col0, row1, col1) of the 4-connected coverable
     components seen fewer than k times, larger than 2 m^2."""
     from scipy import ndimage
@@ -53,14 +55,30 @@ def animate(run_dir: Path, path: Path, fps: float = 5.0, k: int = 2) -> Path:
 
     fig, ax = plt.subplots(figsize=(6.4, 6.4))
     heat = np.ma.masked_where(~coverable, np.minimum(counts[0], 5))
-    image = ax.imshow(heat, origin="lower", extent=extent, cmap="YlGn", vmin=0, vmax=5, interpolation="nearest")
+    image = ax.imshow(
+        heat, origin="lower", extent=extent, cmap="YlGn", vmin=0, vmax=5, interpolation="nearest"
+    )
     walls = np.ma.masked_where(grid == 0, np.where(grid == 1, 1.0, 0.5))
-    ax.imshow(walls, origin="lower", extent=extent, cmap="Greys", vmin=0, vmax=1.2, interpolation="nearest")
+    ax.imshow(
+        walls,
+        origin="lower",
+        extent=extent,
+        cmap="Greys",
+        vmin=0,
+        vmax=1.2,
+        interpolation="nearest",
+    )
     fig.colorbar(image, ax=ax, fraction=0.046, pad=0.04, label="detections (clipped at 5)")
     trails = [ax.plot([], [], color=HEX[i % len(HEX)], lw=1.5)[0] for i in range(n)]
     arrows = ax.quiver(
-        poses[0, :, 0], poses[0, :, 1], np.cos(poses[0, :, 2]), np.sin(poses[0, :, 2]),
-        color=[HEX[i % len(HEX)] for i in range(n)], scale=18, width=0.012, zorder=5,
+        poses[0, :, 0],
+        poses[0, :, 1],
+        np.cos(poses[0, :, 2]),
+        np.sin(poses[0, :, 2]),
+        color=[HEX[i % len(HEX)] for i in range(n)],
+        scale=18,
+        width=0.012,
+        zorder=5,
     )
     boxes: list[Any] = []
     title = ax.set_title("")
@@ -79,8 +97,12 @@ def animate(run_dir: Path, path: Path, fps: float = 5.0, k: int = 2) -> Path:
         boxes.clear()
         for r0, c0, r1, c1 in uncovered_boxes(counts[t], coverable, k, res):
             rect = patches.Rectangle(
-                (ox + c0 * res, oy + r0 * res), (c1 - c0 + 1) * res, (r1 - r0 + 1) * res,
-                fill=False, ec="#c81e2d", lw=1.2,
+                (ox + c0 * res, oy + r0 * res),
+                (c1 - c0 + 1) * res,
+                (r1 - r0 + 1) * res,
+                fill=False,
+                ec="#c81e2d",
+                lw=1.2,
             )
             boxes.append(ax.add_patch(rect))
         covered = (counts[t] >= k)[coverable].mean()

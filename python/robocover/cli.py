@@ -6,8 +6,9 @@ import argparse
 import json
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 from . import _core
 from .errors import RobocoverError
@@ -19,7 +20,9 @@ from .summary import extent_of, summary_figure
 FPS = 5
 
 
-def episode(env: CoverageEnv, policy: Any, seed: int, quiet: bool, record: bool = True) -> tuple[dict, Recorder]:
+def episode(
+    env: CoverageEnv, policy: Any, seed: int, quiet: bool, record: bool = True
+) -> tuple[dict, Recorder]:
     """Runs one episode; returns its metrics and recording."""
     env.reset(seed=seed)
     rec = Recorder(env, frames=record)
@@ -42,7 +45,8 @@ def episode(env: CoverageEnv, policy: Any, seed: int, quiet: bool, record: bool 
             continue
         done = int(width * t / limit)
         plan = f"  plan {latency[-1]:5.1f} ms" if latency else ""
-        line = f"  [{'#' * done}{'.' * (width - done)}] step {t:4d}/{limit}  CPR {100 * rec.cpr[-1]:5.1f} %{plan}"
+        bar = "#" * done + "." * (width - done)
+        line = f"  [{bar}] step {t:4d}/{limit}  CPR {100 * rec.cpr[-1]:5.1f} %{plan}"
         # A terminal gets one line redrawn in place, a log one line per report.
         print(f"\r{line}" if live else line, end="\n" if last or not live else "", flush=True)
         if not env.agents:
@@ -72,7 +76,10 @@ def table(metrics: dict[str, Any], k: int) -> str:
         ("overlap_max", f"{metrics['overlap_max']:.3f}"),
         ("path length per robot", ", ".join(f"{p:.1f} m" for p in metrics["path_length"])),
         ("contacts", str(metrics["contacts"])),
-        ("planning latency p50 / p99", "-" if lat is None else f"{lat['p50']:.1f} / {lat['p99']:.1f} ms"),
+        (
+            "planning latency p50 / p99",
+            "-" if lat is None else f"{lat['p50']:.1f} / {lat['p99']:.1f} ms",
+        ),
         ("steps run", str(metrics["steps"])),
         ("wall time", f"{metrics['wall_time_s']:.2f} s"),
     ]
@@ -90,15 +97,29 @@ def video_path(out: Path, kind: str) -> Path | None:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    env_args = {"scenario": args.scenario, "n_robots": args.robots, "map": args.map, "max_cycles": args.steps, "k": args.k}
+    env_args = {
+        "scenario": args.scenario,
+        "n_robots": args.robots,
+        "map": args.map,
+        "max_cycles": args.steps,
+        "k": args.k,
+    }
     env = parallel_env(**env_args)
     source = args.map if args.map else args.scenario
-    print(f"robocover: {args.policy} policy, {len(env.possible_agents)} robots, {source}, seed {args.seed}")
+    print(
+        f"robocover: {args.policy} policy, {len(env.possible_agents)} robots, {source}, "
+        f"seed {args.seed}"
+    )
     policy = make_policy(
         args.policy, seed=args.seed, iterations=args.iterations, time_limit=args.time_limit
     )
     metrics, rec = episode(env, policy, args.seed, args.quiet)
-    metrics.update(policy=args.policy, scenario=None if args.map else args.scenario, map=args.map, seed=args.seed)
+    metrics.update(
+        policy=args.policy,
+        scenario=None if args.map else args.scenario,
+        map=args.map,
+        seed=args.seed,
+    )
     print(table(metrics, args.k))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -119,7 +140,15 @@ def cmd_run(args: argparse.Namespace) -> int:
     import numpy as np
 
     written.append(
-        summary_figure(rec.frames[-1], np.stack(rec.poses), extent_of(env), curves, args.k, title, out / "summary.png")
+        summary_figure(
+            rec.frames[-1],
+            np.stack(rec.poses),
+            extent_of(env),
+            curves,
+            args.k,
+            title,
+            out / "summary.png",
+        )
     )
     print("  wrote " + ", ".join(str(p) for p in written))
     return 0
@@ -147,7 +176,9 @@ def cmd_render(args: argparse.Namespace) -> int:
 
 
 def cmd_scenarios(args: argparse.Namespace) -> int:
-    header = f"  {'name':<10} {'size':>13} {'robots':>6} {'coverable':>10} {'max steps':>9}  description"
+    header = (
+        f"  {'name':<10} {'size':>13} {'robots':>6} {'coverable':>10} {'max steps':>9}  description"
+    )
     print(header)
     for name in _core.scenario_names():
         info = _core.scenario_info(name)
@@ -164,32 +195,77 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="robocover",
-        description="Multi-robot area coverage: plan three robots over a warehouse, an office or your own ROS map.",
+        description="Multi-robot area coverage: plan three robots over a warehouse, an office "
+        "or your own ROS map.",
     )
     sub = p.add_subparsers(dest="command", metavar="COMMAND", required=True)
 
     def add_run_options(sp: argparse.ArgumentParser, out: str) -> None:
-        sp.add_argument("--scenario", default="warehouse", help="built-in scenario (see `robocover scenarios`)")
-        sp.add_argument("--map", default=None, help="a ROS map YAML, PNG/PGM image or .npy grid instead of a scenario")
+        sp.add_argument(
+            "--scenario", default="warehouse", help="built-in scenario (see `robocover scenarios`)"
+        )
+        sp.add_argument(
+            "--map",
+            default=None,
+            help="a ROS map YAML, PNG/PGM image or .npy grid instead of a scenario",
+        )
         sp.add_argument("--robots", type=int, default=None, help="team size (scenario default: 3)")
-        sp.add_argument("--policy", choices=POLICIES, default="mcts", help="policy that drives the robots (default mcts)")
-        sp.add_argument("--seed", type=int, default=0, help="episode seed: start poses, procedural maps, planner")
+        sp.add_argument(
+            "--policy",
+            choices=POLICIES,
+            default="mcts",
+            help="policy that drives the robots (default mcts)",
+        )
+        sp.add_argument(
+            "--seed",
+            type=int,
+            default=0,
+            help="episode seed: start poses, procedural maps, planner",
+        )
         sp.add_argument("--steps", type=int, default=None, help="step budget (scenario default)")
-        sp.add_argument("--k", type=int, default=2, help="detections a cell needs to count as covered (default 2)")
-        sp.add_argument("--iterations", type=int, default=1200, help="MCTS simulations per decision (default 1200)")
-        sp.add_argument("--time-limit", type=float, default=0.75, help="MCTS seconds per decision at most (default 0.75)")
-        sp.add_argument("--video", choices=VIDEO_KINDS, default="gif", help="video of the run (default gif)")
-        sp.add_argument("--no-compare", dest="compare", action="store_false", help="no greedy curve in the summary")
+        sp.add_argument(
+            "--k",
+            type=int,
+            default=2,
+            help="detections a cell needs to count as covered (default 2)",
+        )
+        sp.add_argument(
+            "--iterations",
+            type=int,
+            default=1200,
+            help="MCTS simulations per decision (default 1200)",
+        )
+        sp.add_argument(
+            "--time-limit",
+            type=float,
+            default=0.75,
+            help="MCTS seconds per decision at most (default 0.75)",
+        )
+        sp.add_argument(
+            "--video", choices=VIDEO_KINDS, default="gif", help="video of the run (default gif)"
+        )
+        sp.add_argument(
+            "--no-compare",
+            dest="compare",
+            action="store_false",
+            help="no greedy curve in the summary",
+        )
         sp.add_argument("--out", default=out, help=f"output folder (default {out})")
         sp.add_argument("--quiet", action="store_true", help="no progress bar")
 
-    demo = sub.add_parser("demo", help="MCTS drives three robots over the warehouse; writes robocover-demo/")
+    demo = sub.add_parser(
+        "demo", help="MCTS drives three robots over the warehouse; writes robocover-demo/"
+    )
     add_run_options(demo, "robocover-demo")
     run = sub.add_parser("run", help="any scenario or map, any built-in policy")
     add_run_options(run, "robocover-run")
-    render = sub.add_parser("render", help="re-render the video of a run directory from its recording")
+    render = sub.add_parser(
+        "render", help="re-render the video of a run directory from its recording"
+    )
     render.add_argument("run_dir", help="a folder written by `robocover run` or `robocover demo`")
-    render.add_argument("--video", choices=("gif", "mp4"), default="gif", help="video kind (default gif)")
+    render.add_argument(
+        "--video", choices=("gif", "mp4"), default="gif", help="video kind (default gif)"
+    )
     render.add_argument("--fps", type=float, default=FPS, help=f"frames per second (default {FPS})")
     render.add_argument(
         "--style",

@@ -81,7 +81,9 @@ class EnvBase:
         (``render_scale`` pixels per cell, drawn in the engine); ``human``:
         the same frame in a matplotlib window."""
         if self.render_mode is None:
-            gymnasium.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'ansi'")
+            gymnasium.logger.warn(
+                "render() called without a render_mode; pass render_mode='rgb_array' or 'ansi'"
+            )
             return None
         if self.render_mode == "ansi":
             return self._core.render_ansi()

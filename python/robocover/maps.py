@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Union
 
 import numpy as np
 
@@ -18,7 +17,7 @@ from .errors import MapError
 
 Map = _core.Map
 
-MapLike = Union[str, os.PathLike, np.ndarray, Map]
+MapLike = str | os.PathLike | np.ndarray | Map
 
 _CELL_VALUES = (0, 1, 255)
 
@@ -34,7 +33,9 @@ def grid_from_array(array: object) -> np.ndarray:
         raise MapError(f"map array is empty (shape {a.shape})")
     if a.dtype.kind == "f":
         if np.isnan(a).any():
-            raise MapError("map array contains NaN; cells must be 0 (free), 1 (occupied) or 255 (unknown)")
+            raise MapError(
+                "map array contains NaN; cells must be 0 (free), 1 (occupied) or 255 (unknown)"
+            )
         if not np.isfinite(a).all():
             raise MapError("map array contains infinite values")
     bad = ~np.isin(a, _CELL_VALUES)
@@ -48,7 +49,7 @@ def grid_from_array(array: object) -> np.ndarray:
 
 
 def load_map(
-    path: Union[str, os.PathLike],
+    path: str | os.PathLike,
     *,
     resolution: float | None = None,
     origin: tuple[float, float, float] = (0.0, 0.0, 0.0),
@@ -85,7 +86,9 @@ def load_map(
             raise FileNotFoundError(f"{p}: no such file")
         grid = grid_from_array(np.load(p, allow_pickle=False))
         return Map(grid, 0.5 if resolution is None else resolution, origin)
-    raise MapError(f"{p}: unknown map file type {suffix!r}; expected .yaml, .yml, .png, .pgm or .npy")
+    raise MapError(
+        f"{p}: unknown map file type {suffix!r}; expected .yaml, .yml, .png, .pgm or .npy"
+    )
 
 
 def as_map(value: MapLike | None) -> Map | None:

@@ -148,7 +148,9 @@ class CoverageEnv(EnvBase, ParallelEnv):
             vector = spaces.Box(0.0, 1.0, (length,), np.float32)
             if self.obs_mode == "vector":
                 return vector
-            return spaces.Dict({"observation": vector, "action_mask": spaces.Box(0, 1, (n_actions,), np.int8)})
+            return spaces.Dict(
+                {"observation": vector, "action_mask": spaces.Box(0, 1, (n_actions,), np.int8)}
+            )
 
         self.observation_spaces = {a: obs_space() for a in self.possible_agents}
         self.action_spaces = {a: spaces.Discrete(n_actions) for a in self.possible_agents}
@@ -221,11 +223,12 @@ class CoverageEnv(EnvBase, ParallelEnv):
     def _observations(self, obs: np.ndarray, masks: np.ndarray) -> dict[str, Any]:
         if self.obs_mode == "vector":
             return {a: obs[i] for i, a in enumerate(self.agents)}
-        return {a: {"observation": obs[i], "action_mask": masks[i]} for i, a in enumerate(self.agents)}
+        return {
+            a: {"observation": obs[i], "action_mask": masks[i]} for i, a in enumerate(self.agents)
+        }
 
     def state(self) -> np.ndarray:
         return self._core.state()
-
 
 
 def parallel_env(

@@ -18,8 +18,9 @@ the smoothed reference, and reports tracking error and peak accelerations.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 from scipy.interpolate import CubicSpline
@@ -91,14 +92,23 @@ class Plan:
                 ref_pose, ref_vel = self.poses[i], self.velocities[i]
             else:
                 ref_pose = _linear(self.knot_times, self.knots[i], self.times)
-                steps = np.minimum(((self.times - self.start_time) / self.step).astype(int), len(self.actions) - 1)
+                steps = np.minimum(
+                    ((self.times - self.start_time) / self.step).astype(int), len(self.actions) - 1
+                )
                 ref_vel = self.commands[i][steps]
-            out.append(_track(self.times, ref_pose, ref_vel, self.knots[i, 0], self.start_velocity[i], gains))
+            out.append(
+                _track(
+                    self.times, ref_pose, ref_vel, self.knots[i, 0], self.start_velocity[i], gains
+                )
+            )
         return out
 
 
 def make_plan(
-    env: Any, line: Sequence[Sequence[int]], start_time: float | None = None, stats: dict | None = None
+    env: Any,
+    line: Sequence[Sequence[int]],
+    start_time: float | None = None,
+    stats: dict | None = None,
 ) -> Plan:
     """The plan of following joint actions ``line`` from the env's state."""
     base = env.unwrapped
@@ -121,7 +131,9 @@ def make_plan(
         # curvature, so the reference joins what the robot is doing now.
         v0, w0 = now[i, 3], now[i, 4]
         leave = [v0 * np.cos(now[i, 2]), v0 * np.sin(now[i, 2]), w0]
-        spline = CubicSpline(knot_times, knots[i], axis=0, bc_type=((1, leave), (2, [0.0, 0.0, 0.0])))
+        spline = CubicSpline(
+            knot_times, knots[i], axis=0, bc_type=((1, leave), (2, [0.0, 0.0, 0.0]))
+        )
         poses[i] = spline(times)
         d = spline(times, 1)
         heading = poses[i, :, 2]
@@ -130,7 +142,18 @@ def make_plan(
     agents = list(base.possible_agents)
     actions = [dict(zip(agents, map(int, joint))) for joint in line[:steps]]
     return Plan(
-        agents, start, dt, actions, knot_times, knots, commands, now[:, 3:5].copy(), times, poses, velocities, dict(stats or {})
+        agents,
+        start,
+        dt,
+        actions,
+        knot_times,
+        knots,
+        commands,
+        now[:, 3:5].copy(),
+        times,
+        poses,
+        velocities,
+        dict(stats or {}),
     )
 
 
@@ -139,7 +162,12 @@ def _linear(t: np.ndarray, values: np.ndarray, at: np.ndarray) -> np.ndarray:
 
 
 def _track(
-    times: np.ndarray, ref_pose: np.ndarray, ref_vel: np.ndarray, start: np.ndarray, velocity: np.ndarray, g: Gains
+    times: np.ndarray,
+    ref_pose: np.ndarray,
+    ref_vel: np.ndarray,
+    start: np.ndarray,
+    velocity: np.ndarray,
+    g: Gains,
 ) -> Tracking:
     dt = 1.0 / RATE_HZ
     x, y, th = (float(v) for v in start)
@@ -171,4 +199,6 @@ def _track(
         th += w * dt
         errors.append(np.hypot(dx, dy))
     e = np.asarray(errors)
-    return Tracking(float(np.sqrt(np.mean(e**2))), float(e.max()), float(max(accels)), float(max(alphas)))
+    return Tracking(
+        float(np.sqrt(np.mean(e**2))), float(e.max()), float(max(accels)), float(max(alphas))
+    )

@@ -13,7 +13,6 @@ from . import _core, convert
 from .errors import ConfigError
 from .plan import Plan, make_plan
 
-
 POLICIES = ("mcts", "greedy", "random")
 
 
@@ -126,4 +125,3 @@ class MCTSPolicy:
             self._planner.clear()
         actions, self.last_stats = self._planner.plan(core, int(self._rng.integers(2**63)))
         return actions
-

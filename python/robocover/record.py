@@ -11,8 +11,9 @@ that the poses agree.
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -51,7 +52,9 @@ class Recorder:
         m = self.env.map
         np.savez_compressed(
             out / "episode.npz",
-            actions=np.asarray(self.actions, np.int16).reshape(len(self.actions), len(self.env.possible_agents)),
+            actions=np.asarray(self.actions, np.int16).reshape(
+                len(self.actions), len(self.env.possible_agents)
+            ),
             poses=np.stack(self.poses),
             counts=np.stack(self.counts),
             cpr=np.asarray(self.cpr),
@@ -105,7 +108,9 @@ def replay(run_dir: Path) -> Recorder:
     check(0)
     for t, joint in enumerate(episode["actions"], start=1):
         if not env.agents:
-            raise RuntimeError(f"{run_dir}: the replayed episode ended at step {t - 1}, before the recording did")
+            raise RuntimeError(
+                f"{run_dir}: the replayed episode ended at step {t - 1}, before the recording did"
+            )
         actions = dict(zip(env.possible_agents, map(int, joint)))
         env.step(actions)
         rec.step(actions)

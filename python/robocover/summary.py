@@ -42,7 +42,13 @@ def summary_figure(
     if poses.shape[1] <= 9:
         ax_map.legend(loc="upper right", fontsize=8, framealpha=0.85)
     for j, (name, curve) in enumerate(curves.items()):
-        ax_cpr.plot(np.arange(len(curve)), 100 * np.asarray(curve), color=colours[j % len(colours)], lw=2, label=name)
+        ax_cpr.plot(
+            np.arange(len(curve)),
+            100 * np.asarray(curve),
+            color=colours[j % len(colours)],
+            lw=2,
+            label=name,
+        )
     ax_cpr.axhline(100, color="0.6", lw=0.8, ls="--")
     ax_cpr.set_xlabel("step (s)")
     ax_cpr.set_ylabel(f"coverage at k = {k} (%)")

@@ -140,7 +140,13 @@ class CoverageVectorEnv(_Batch, gymnasium.vector.VectorEnv):
     def step(self, actions: Any):
         acts = convert.int_array(actions, (self.num_envs, self.n_robots))
         obs, masks, rewards, terminated, truncated = self._core.step(acts)
-        return obs[:, 0, :], rewards[:, 0].astype(np.float64), terminated[:, 0], truncated[:, 0], {"action_mask": masks}
+        return (
+            obs[:, 0, :],
+            rewards[:, 0].astype(np.float64),
+            terminated[:, 0],
+            truncated[:, 0],
+            {"action_mask": masks},
+        )
 
 
 class RobotVecEnv(_Batch):
@@ -174,7 +180,9 @@ class RobotVecEnv(_Batch):
         if done.any():
             for i in np.flatnonzero(done):
                 infos[i]["terminal_observation"] = flat[i].copy()
-                infos[i]["TimeLimit.truncated"] = bool(truncated.reshape(-1)[i] and not terminated.reshape(-1)[i])
+                infos[i]["TimeLimit.truncated"] = bool(
+                    truncated.reshape(-1)[i] and not terminated.reshape(-1)[i]
+                )
             self._core.reset_finished()
         return flat.copy(), rewards.reshape(-1).copy(), done, infos
 
