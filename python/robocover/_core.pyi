@@ -1,24 +1,45 @@
 """Type stubs of the compiled engine, ``robocover._core``."""
 
 from os import PathLike
-from typing import Any
+from typing import Any, final
 
 import numpy as np
 import numpy.typing as npt
+from typing_extensions import Self
+
+# Every class is a pyo3 class: built by __new__, and final.
+
+__all__ = [
+    "Map",
+    "CoreEnv",
+    "StepResult",
+    "CorePlanner",
+    "CoreVectorEnv",
+    "load_image",
+    "load_ros_yaml",
+    "scenario_names",
+    "scenario_info",
+    "config_keys",
+    "bench_world_steps",
+    "__version__",
+    "ROBOT_COLOURS",
+    "MIN_COMPONENT_AREA",
+]
 
 __version__: str
 ROBOT_COLOURS: list[tuple[int, int, int]]
 MIN_COMPONENT_AREA: float
 
+@final
 class Map:
     """An occupancy grid: 0 free, 1 occupied, 255 unknown; row 0 = lowest y."""
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         grid: npt.NDArray[np.uint8],
         resolution: float = 0.5,
         origin: tuple[float, float, float] = (0.0, 0.0, 0.0),
-    ) -> None: ...
+    ) -> Self: ...
     @property
     def grid(self) -> npt.NDArray[np.uint8]: ...
     @property
@@ -32,16 +53,19 @@ class Map:
     @property
     def height(self) -> float: ...
     def coarsen(self, resolution: float) -> Map: ...
-    def __eq__(self, other: object) -> bool: ...
+    def __eq__(self, other: object, /) -> bool: ...
 
 def load_image(
     path: str | PathLike[str],
-    resolution: float = 0.5,
-    origin: tuple[float, float, float] = (0.0, 0.0, 0.0),
-    negate: bool = False,
-    occupied_thresh: float = 0.65,
-    free_thresh: float = 0.196,
-) -> Map: ...
+    *,
+    resolution: float,
+    origin: tuple[float, float, float],
+    negate: bool,
+    occupied_thresh: float,
+    free_thresh: float,
+) -> Map:
+    """A PGM or PNG occupancy image, read with map_server's trinary rule."""
+
 def load_ros_yaml(path: str | PathLike[str]) -> Map: ...
 def scenario_names() -> list[str]: ...
 def scenario_info(name: str) -> dict[str, Any]: ...
@@ -54,6 +78,7 @@ def config_keys() -> list[str]: ...
 # too. Other arguments must have the annotated types (the Python package
 # converts user input to them).
 
+@final
 class StepResult:
     """What ``CoreEnv.step`` returns (read-only)."""
 
@@ -86,11 +111,12 @@ class StepResult:
     def cpr(self) -> float:
         """CPR after the step."""
 
+@final
 class CoreEnv:
     """One episode source: scenario or map, robots, counts."""
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         scenario: str | None = None,
         map: Map | None = None,
         n_robots: int | None = None,
@@ -98,7 +124,7 @@ class CoreEnv:
         seed: int = 0,
         render_scale: int = 8,
         **config: Any,
-    ) -> None:
+    ) -> Self:
         """``config``: the keys of ``config_keys()``; ``render_scale``:
         pixels per cell of ``render_rgb``, in [1, 64]."""
     def reset(
@@ -147,26 +173,28 @@ class CoreEnv:
     @property
     def cpr(self) -> float: ...
 
+@final
 class CorePlanner:
     """The MCTS planner; its trees carry over between decisions."""
 
-    def __init__(
-        self,
-        iterations: int = 1200,
-        time_limit: float | None = 0.75,
-        c: float = 1.4142135623730951,
-        threads: int = 1,
-        depth: int = 2,
-        mode: str = "auto",
-        overlap_weight: float = 10.0,
-        reuse: bool = True,
-        replan_components: int | None = 5,
-        cleanup_cpr: float | None = 0.95,
-    ) -> None:
-        """Domains: iterations [1, 2**32), time_limit > 0 or None, c >= 0,
-        threads [1, 1024], depth [0, 1000], mode "auto" | "joint" |
-        "decoupled", overlap_weight >= 0, replan_components >= 0 or None,
-        cleanup_cpr [0, 1] or None."""
+    def __new__(
+        cls,
+        *,
+        iterations: int,
+        time_limit: float | None,
+        c: float,
+        threads: int,
+        depth: int,
+        mode: str,
+        overlap_weight: float,
+        reuse: bool,
+        replan_components: int | None,
+        cleanup_cpr: float | None,
+    ) -> Self:
+        """``MCTSPolicy`` holds the defaults. Domains: iterations [1, 2**32),
+        time_limit > 0 or None, c >= 0, threads [1, 1024], depth [0, 1000],
+        mode "auto" | "joint" | "decoupled", overlap_weight >= 0,
+        replan_components >= 0 or None, cleanup_cpr [0, 1] or None."""
     def plan(self, env: CoreEnv, seed: int) -> tuple[list[int], dict[str, Any]]: ...
     def clear(self) -> None: ...
 
@@ -175,11 +203,12 @@ def bench_world_steps(
 ) -> float:
     """Steps per second of the engine alone, random legal actions."""
 
+@final
 class CoreVectorEnv:
     """A batch of environments; step and reset overwrite the same arrays."""
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         num_envs: int,
         scenario: str | None = None,
         map: Map | None = None,
@@ -188,7 +217,7 @@ class CoreVectorEnv:
         seed: int = 0,
         threads: int = 1,
         **config: Any,
-    ) -> None: ...
+    ) -> Self: ...
     def reset(
         self, seed: int | None = None
     ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.int8]]: ...

@@ -22,6 +22,9 @@ pub struct PyMap {
 impl PyMap {
     #[new]
     #[pyo3(signature = (grid, resolution=0.5, origin=(0.0, 0.0, 0.0)))]
+    // Spelled out because pyo3 shows only literal defaults, and the stub
+    // check compares them.
+    #[pyo3(text_signature = "(grid, resolution=0.5, origin=(0.0, 0.0, 0.0))")]
     fn new(
         py: Python<'_>,
         grid: &Bound<'_, PyAny>,
@@ -118,7 +121,8 @@ impl PyMap {
 
 /// Loads a PGM or PNG occupancy image with map_server's trinary rule.
 #[pyfunction]
-#[pyo3(signature = (path, resolution=0.5, origin=(0.0, 0.0, 0.0), negate=false, occupied_thresh=0.65, free_thresh=0.196))]
+// Every argument is required: `robocover.load_map` holds the defaults.
+#[pyo3(signature = (path, *, resolution, origin, negate, occupied_thresh, free_thresh))]
 pub fn load_image(
     py: Python<'_>,
     path: PathBuf,

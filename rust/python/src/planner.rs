@@ -19,14 +19,13 @@ pub struct CorePlanner {
 
 #[pymethods]
 impl CorePlanner {
-    /// The defaults are `MCTSPolicy`'s; `threads` is the size of the
-    /// planner's own pool (the trees, and so the decisions, do not depend
-    /// on it).
+    // Every argument is required: `MCTSPolicy` holds the defaults. `threads`
+    // sizes the planner's own pool (the trees, and so the decisions, do not
+    // depend on it).
     #[new]
     #[pyo3(signature = (
-        iterations=1200, time_limit=Some(0.75), c=std::f64::consts::SQRT_2, threads=1, depth=2,
-        mode="auto", overlap_weight=10.0, reuse=true, replan_components=Some(5),
-        cleanup_cpr=Some(0.95)
+        *, iterations, time_limit, c, threads, depth, mode, overlap_weight, reuse,
+        replan_components, cleanup_cpr
     ))]
     #[allow(clippy::too_many_arguments)]
     fn new(
