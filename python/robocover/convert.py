@@ -17,12 +17,8 @@ import numpy as np
 
 from .errors import ActionError, ConfigError, StartError
 
-_SEED_LIMIT = 2**64
-
-
-def is_integer(value: Any) -> bool:
-    """An integer of Python or numpy, a bool excepted."""
-    return isinstance(value, numbers.Integral) and not isinstance(value, (bool, np.bool_))
+# The engine's seeds are u64; a policy's seed is held to the same domain.
+_SEED_MAX = 2**64 - 1
 
 
 def number(name: str, value: Any) -> float:
@@ -37,13 +33,14 @@ def optional_number(name: str, value: Any) -> float | None:
 
 
 def policy_seed(seed: Any) -> int | None:
-    """A policy's seed: None or an integer in [0, 2**64), the engine's seed domain."""
+    """A policy's seed: None or an integer in [0, 2**64), worded as the
+    engine words its own seeds' domain."""
     if seed is None:
         return None
-    if not is_integer(seed):
-        raise ConfigError(f"seed must be an integer or None, got {seed!r}")
-    if not 0 <= int(seed) < _SEED_LIMIT:
-        raise ConfigError(f"seed must be in [0, 2**64), got {seed}")
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, numbers.Integral):
+        raise ConfigError(f"seed must be an integer, got {seed!r}")
+    if not 0 <= int(seed) <= _SEED_MAX:
+        raise ConfigError(f"seed must be in [0, {_SEED_MAX}], got {seed!r}")
     return int(seed)
 
 
