@@ -8,7 +8,7 @@
 
 use pyo3::exceptions::PyOverflowError;
 use pyo3::prelude::*;
-use pyo3::types::{PyBool, PyString};
+use pyo3::types::PyBool;
 use robocover_core::world::MAX_ROBOTS;
 use robocover_core::Error;
 
@@ -36,6 +36,8 @@ pub enum Int<T> {
     NotAnInteger,
 }
 
+/// `v` as an integer of type `T`: 64-bit Python and numpy integers are
+/// read exactly, larger ones are outside every `T` the binding uses.
 pub fn int<T: TryFrom<i128>>(v: &Bound<'_, PyAny>) -> Int<T> {
     if v.is_instance_of::<PyBool>() {
         return Int::NotAnInteger;
@@ -93,7 +95,7 @@ where
 
 /// A finite number (an int or a float, not a bool).
 pub fn number(name: &str, v: &Bound<'_, PyAny>) -> Result<f64, String> {
-    if v.is_instance_of::<PyBool>() || v.is_instance_of::<PyString>() {
+    if v.is_instance_of::<PyBool>() {
         return Err(wrong(name, "a number", v));
     }
     let x: f64 = v.extract().map_err(|_| wrong(name, "a number", v))?;
@@ -139,7 +141,8 @@ pub const MAX_THREADS: usize = 1024;
 /// The longest rollout: longer than the longest episode of any scenario
 /// (600 steps), so a deeper one would only end with its episode.
 pub const MAX_DEPTH: u32 = 1000;
-/// The finest frame: 64 pixels per cell.
+/// Pixels per cell at most: a frame's size grows with its square, and 64
+/// already draws the 40-cell warehouse 2,560 pixels wide.
 pub const MAX_RENDER_SCALE: usize = 64;
 
 fn raise<'py>(py: Python<'py>, kind: fn(String) -> Error) -> impl FnOnce(String) -> PyErr + 'py {
