@@ -17,13 +17,15 @@ from .maps import MapLike
 class CoverageGymEnv(EnvBase, gymnasium.Env):
     """Centralised multi-robot coverage (``gymnasium.make("robocover/Coverage-v0")``).
 
-    The same world as :class:`robocover.parallel.CoverageEnv`, seen by one
-    controller: the observation is the state (``Box(0, 1, (256 + 5N + 15,),
-    float32)``, robot 0 first), the action is ``MultiDiscrete([3] * N)``
-    (one candidate index per robot), the reward is the team reward, and
-    ``info["action_mask"]`` is an ``(N, 3)`` int8 array. ``obs_mode="dict"``
-    puts the mask into the observation as ``{"observation", "action_mask"}``.
-    Arguments and engine keys are those of ``robocover.parallel_env``.
+    The same world as :class:`robocover.CoverageEnv`, whose docstring is the
+    env card (arguments, configuration keys, observation, actions, reward),
+    seen by one controller: the observation is the state (``Box(0, 1, (256 +
+    5N + 15,), float32)``, robot 0 first), the action is
+    ``MultiDiscrete([n_actions] * N)`` (one action per robot: 3 in ``top3``,
+    15 with ``action_set="raw"``), the reward is the team reward, and
+    ``info["action_mask"]`` is an ``(N, n_actions)`` int8 array.
+    ``obs_mode="dict"`` puts the mask into the observation as
+    ``{"observation", "action_mask"}``.
     """
 
     metadata = {"render_modes": RENDER_MODES, "render_fps": 5}
