@@ -19,7 +19,6 @@ from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
 import numpy as np
-
 import robocover
 
 
@@ -48,12 +47,9 @@ def parse() -> Args:
 def episode(args: Args, name: str, seed: int) -> dict:
     env = robocover.parallel_env(scenario=args.scenario, n_robots=args.robots)
     env.reset(seed=seed)
-    if name == "mcts":
-        policy = robocover.MCTSPolicy(iterations=args.iterations, time_limit=args.time_limit, seed=seed)
-    elif name == "greedy":
-        policy = robocover.GreedyPolicy()
-    else:
-        policy = robocover.RandomPolicy(seed)
+    policy = robocover.make_policy(
+        name, seed=seed, iterations=args.iterations, time_limit=args.time_limit
+    )
     curve, latency = [env.metrics()["cpr"]], []
     while env.agents:
         env.step(policy.act(env))
@@ -69,7 +65,7 @@ def episode(args: Args, name: str, seed: int) -> dict:
 def quality(args: Args) -> list[dict]:
     checkpoints = [int(c) for c in args.checkpoints.split(",")]
     rows = []
-    for name in ("mcts", "greedy", "random"):
+    for name in robocover.POLICIES:
         runs = [episode(args, name, seed) for seed in range(args.seeds)]
         full = [r["steps_to_full"] for r in runs if r["steps_to_full"] is not None]
         lat = [x for r in runs for x in r["latency_ms"]]
@@ -84,7 +80,9 @@ def quality(args: Args) -> list[dict]:
             "latency_p99_ms": float(np.percentile(lat, 99)) if lat else None,
         }
         for c in checkpoints:
-            row[f"cpr@{c}"] = float(np.mean([r["curve"][min(c, len(r["curve"]) - 1)] for r in runs]))
+            row[f"cpr@{c}"] = float(
+                np.mean([r["curve"][min(c, len(r["curve"]) - 1)] for r in runs])
+            )
         rows.append(row)
     return rows
 
@@ -96,7 +94,9 @@ def speed(args: Args) -> list[dict]:
         for threads in (1, 2):
             env = robocover.parallel_env(scenario=args.scenario, n_robots=n)
             env.reset(seed=0)
-            policy = robocover.MCTSPolicy(iterations=args.iterations, time_limit=None, threads=threads, seed=0, reuse=False)
+            policy = robocover.MCTSPolicy(
+                iterations=args.iterations, time_limit=None, threads=threads, seed=0, reuse=False
+            )
             walls, its, nbytes = [], 0, 0
             for _ in range(3 if args.quick else 10):
                 actions = policy.act(env)
@@ -121,7 +121,13 @@ def speed(args: Args) -> list[dict]:
 
 def show(rows: list[dict]) -> None:
     keys = list(rows[0])
-    cells = [[("-" if r[k] is None else f"{r[k]:.3f}" if isinstance(r[k], float) else str(r[k])) for k in keys] for r in rows]
+    cells = [
+        [
+            ("-" if r[k] is None else f"{r[k]:.3f}" if isinstance(r[k], float) else str(r[k]))
+            for k in keys
+        ]
+        for r in rows
+    ]
     widths = [max(len(k), *(len(c[i]) for c in cells)) for i, k in enumerate(keys)]
     print("  ".join(k.rjust(w) for k, w in zip(keys, widths)))
     for c in cells:
@@ -131,7 +137,10 @@ def show(rows: list[dict]) -> None:
 def main() -> None:
     args = parse()
     t0 = time.perf_counter()
-    print(f"{args.scenario}, {args.robots} robots, {args.seeds} seeds, MCTS {args.iterations} iterations / {args.time_limit} s")
+    print(
+        f"{args.scenario}, {args.robots} robots, {args.seeds} seeds, "
+        f"MCTS {args.iterations} iterations / {args.time_limit} s"
+    )
     q = quality(args)
     show(q)
     print(f"\nMCTS speed ({args.iterations} iterations, no time limit)")
@@ -139,7 +148,11 @@ def main() -> None:
     show(s)
     result = {
         "args": asdict(args),
-        "machine": {"cpus": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version()},
+        "machine": {
+            "cpus": os.cpu_count(),
+            "platform": platform.platform(),
+            "python": platform.python_version(),
+        },
         "quality": q,
         "speed": s,
         "seconds": time.perf_counter() - t0,

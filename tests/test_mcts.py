@@ -1,6 +1,5 @@
 import numpy as np
 import pytest
-
 import robocover
 from conftest import random_legal_actions
 
@@ -47,20 +46,16 @@ def test_bad_config(kwargs, message):
         robocover.MCTSPolicy(**kwargs)
 
 
-def test_mcts_beats_random_after_40_steps():
-    cpr = {"mcts": [], "random": []}
+def test_mcts_finishes_where_greedy_does():
+    # Footprint coverage of the open room by two robots: long episodes of
+    # small gains, where a search that strays from the guidance would stall.
     for seed in (0, 1):
-        for name in cpr:
-            env = robocover.parallel_env(scenario="warehouse")
-            env.reset(seed=seed)
-            policy = robocover.MCTSPolicy(iterations=150, seed=seed) if name == "mcts" else None
-            rng = np.random.default_rng(seed)
-            for _ in range(40):
-                if not env.agents:
-                    break
-                env.step(policy.act(env) if policy else random_legal_actions(env, rng))
-            cpr[name].append(env.metrics()["cpr"])
-    assert np.mean(cpr["mcts"]) > np.mean(cpr["random"]) + 0.05, cpr
+        env = robocover.parallel_env(scenario="open", n_robots=2, sensor="footprint", k=1)
+        env.reset(seed=seed)
+        policy = robocover.MCTSPolicy(iterations=150, seed=seed, time_limit=None)
+        while env.agents:
+            env.step(policy.act(env))
+        assert env.metrics()["cpr"] == 1.0, (seed, env.metrics())
 
 
 def test_plan_is_timestamped_and_smoothed():
@@ -80,11 +75,17 @@ def test_plan_is_timestamped_and_smoothed():
     assert np.allclose(plan.knots[:, 0], env.poses()[:, :3])
     assert np.allclose(np.diff(plan.times), 0.02) and plan.times[0] == 3.0
     assert np.isclose(plan.times[-1], 3.0 + steps)
-    assert plan.poses.shape == (n, len(plan.times), 3) and plan.velocities.shape == (n, len(plan.times), 2)
+    assert plan.poses.shape == (n, len(plan.times), 3) and plan.velocities.shape == (
+        n,
+        len(plan.times),
+        2,
+    )
     # The smoothed reference passes through the planned poses.
     idx = np.searchsorted(plan.times, plan.knot_times[-1] - 1e-9)
     assert np.allclose(plan.poses[:, idx], plan.knots[:, -1], atol=1e-6)
-    assert plan.actions[0] == {a: plan.stats["actions"][i] for i, a in enumerate(env.possible_agents)}
+    assert plan.actions[0] == {
+        a: plan.stats["actions"][i] for i, a in enumerate(env.possible_agents)
+    }
 
 
 def test_smoothing_lowers_peak_accelerations():
@@ -116,3 +117,20 @@ def test_more_bad_config():
         robocover.MCTSPolicy(mode="wide")
     with pytest.raises(ValueError, match="overlap_weight"):
         robocover.MCTSPolicy(overlap_weight=-1.0)
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"cleanup_cpr": 1.5}, r"cleanup_cpr must be in \[0, 1\]"),
+        ({"depth": 1001}, r"depth must be in \[0, 1000\]"),
+        ({"threads": 2000}, r"threads must be in \[1, 1024\]"),
+        ({"replan_components": -1}, "replan_components must be an integer >= 0"),
+        ({"iterations": True}, "iterations must be an integer"),
+        ({"c": "1"}, "c must be a number"),
+        ({"time_limit": -1.0}, "time_limit"),
+    ],
+)
+def test_planner_domains_are_the_engines(kwargs, message):
+    with pytest.raises(robocover.ConfigError, match=message):
+        robocover.MCTSPolicy(**kwargs)

@@ -1,6 +1,5 @@
 import numpy as np
 import pytest
-
 import robocover
 
 
@@ -11,6 +10,8 @@ def test_length_and_range_for_three_robots(warehouse):
         assert o.min() >= 0.0 and o.max() <= 1.0
     rng = np.random.default_rng(0)
     for _ in range(50):
+        if not warehouse.agents:
+            break
         obs, *_ = warehouse.step({a: int(rng.integers(3)) for a in warehouse.agents})
         for o in obs.values():
             assert o.min() >= 0.0 and o.max() <= 1.0

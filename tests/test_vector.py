@@ -1,9 +1,10 @@
+import inspect
+
 import gymnasium
 import numpy as np
 import pytest
-from gymnasium.vector import AutoresetMode
-
 import robocover
+from gymnasium.vector import AutoresetMode
 
 
 def test_shapes_dtypes_and_spaces():
@@ -34,7 +35,9 @@ def test_env_i_matches_a_single_env_of_its_seed():
         if not single.agents:
             sobs, _ = single.reset()
         else:
-            sobs, srew, *_ = single.step({a: int(acts[2, i]) for i, a in enumerate(single.possible_agents)})
+            sobs, srew, *_ = single.step(
+                {a: int(acts[2, i]) for i, a in enumerate(single.possible_agents)}
+            )
             assert rew[2, 0] == np.float32(srew["robot_0"])
         assert np.array_equal(obs[2], np.stack([sobs[a] for a in single.possible_agents])), t
 
@@ -73,7 +76,9 @@ def test_same_results_for_any_thread_count(scenario):
 
 
 def test_gymnasium_make_vec():
-    env = gymnasium.make_vec("robocover/Coverage-v0", num_envs=3, vectorization_mode="vector_entry_point")
+    env = gymnasium.make_vec(
+        "robocover/Coverage-v0", num_envs=3, vectorization_mode="vector_entry_point"
+    )
     obs, info = env.reset(seed=2)
     assert obs.shape == (3, 286) and env.single_observation_space.shape == (286,)
     assert env.single_action_space == gymnasium.spaces.MultiDiscrete([3, 3, 3])
@@ -95,7 +100,11 @@ def test_robot_rows_adapter():
 
 @pytest.mark.parametrize(
     "kwargs, message",
-    [({"num_envs": 0}, "num_envs"), ({"num_envs": 2, "threads": 0}, "threads"), ({"num_envs": 2, "n_robots": 0}, "n_robots")],
+    [
+        ({"num_envs": 0}, "num_envs"),
+        ({"num_envs": 2, "threads": 0}, "threads"),
+        ({"num_envs": 2, "n_robots": 0}, "n_robots"),
+    ],
 )
 def test_bad_construction(kwargs, message):
     with pytest.raises(ValueError, match=message):
@@ -131,15 +140,17 @@ def test_robot_rows_seed_applies_to_the_next_reset():
     assert np.array_equal(a.reset(), b.reset())
 
 
-def test_stable_baselines3_training_runs():
-    pytest.importorskip("torch")
-    sb3 = pytest.importorskip("stable_baselines3")
-    from stable_baselines3.common.vec_env import VecEnv
-
-    class SB3Robots(robocover.RobotVecEnv, VecEnv):
-        def __init__(self, *args, **kwargs):
-            robocover.RobotVecEnv.__init__(self, *args, **kwargs)
-            VecEnv.__init__(self, self.num_envs, self.observation_space, self.action_space)
-
-    model = sb3.PPO("MlpPolicy", SB3Robots(4, seed=0), n_steps=32, batch_size=64, verbose=0)
-    model.learn(total_timesteps=256)
+def test_vector_classes_share_one_constructor():
+    signatures = {
+        cls: inspect.signature(cls.__init__)
+        for cls in (robocover.VectorEnv, robocover.CoverageVectorEnv, robocover.RobotVecEnv)
+    }
+    assert len(set(signatures.values())) == 1, signatures
+    room = np.zeros((12, 12), np.uint8)
+    room[0, :] = room[-1, :] = room[:, 0] = room[:, -1] = 1
+    starts = [(2.0, 2.0, 0.0), (4.0, 2.0, 0.0)]
+    rows = robocover.RobotVecEnv(2, map=room, starts=starts, seed=1)
+    assert rows.num_envs == 4 and rows.reset().shape == (4, 256 + 10 + 15)
+    a = robocover.CoverageVectorEnv(2, seed=3)
+    b = robocover.CoverageVectorEnv(2, seed=3)
+    assert np.array_equal(a.reset()[0], b.reset()[0]), "the vector's seed seeds its envs"

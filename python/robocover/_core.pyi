@@ -1,24 +1,45 @@
 """Type stubs of the compiled engine, ``robocover._core``."""
 
 from os import PathLike
-from typing import Any
+from typing import Any, final
 
 import numpy as np
 import numpy.typing as npt
+from typing_extensions import Self
+
+# Every class is a pyo3 class: built by __new__, and final.
+
+__all__ = [
+    "Map",
+    "CoreEnv",
+    "StepResult",
+    "CorePlanner",
+    "CoreVectorEnv",
+    "load_image",
+    "load_ros_yaml",
+    "scenario_names",
+    "scenario_info",
+    "config_keys",
+    "bench_world_steps",
+    "__version__",
+    "ROBOT_COLOURS",
+    "MIN_COMPONENT_AREA",
+]
 
 __version__: str
 ROBOT_COLOURS: list[tuple[int, int, int]]
 MIN_COMPONENT_AREA: float
 
+@final
 class Map:
     """An occupancy grid: 0 free, 1 occupied, 255 unknown; row 0 = lowest y."""
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         grid: npt.NDArray[np.uint8],
         resolution: float = 0.5,
         origin: tuple[float, float, float] = (0.0, 0.0, 0.0),
-    ) -> None: ...
+    ) -> Self: ...
     @property
     def grid(self) -> npt.NDArray[np.uint8]: ...
     @property
@@ -32,62 +53,107 @@ class Map:
     @property
     def height(self) -> float: ...
     def coarsen(self, resolution: float) -> Map: ...
-    def __eq__(self, other: object) -> bool: ...
+    def __eq__(self, other: object, /) -> bool: ...
 
 def load_image(
     path: str | PathLike[str],
-    resolution: float = 0.5,
-    origin: tuple[float, float, float] = (0.0, 0.0, 0.0),
-    negate: bool = False,
-    occupied_thresh: float = 0.65,
-    free_thresh: float = 0.196,
-) -> Map: ...
+    *,
+    resolution: float,
+    origin: tuple[float, float, float],
+    negate: bool,
+    occupied_thresh: float,
+    free_thresh: float,
+) -> Map:
+    """A PGM or PNG occupancy image, read with map_server's trinary rule."""
+
 def load_ros_yaml(path: str | PathLike[str]) -> Map: ...
-def scenario_map(name: str, seed: int = 0) -> Map: ...
 def scenario_names() -> list[str]: ...
 def scenario_info(name: str) -> dict[str, Any]: ...
 def config_keys() -> list[str]: ...
 
-StepResult = tuple[
-    npt.NDArray[np.float32],
-    npt.NDArray[np.int8],
-    tuple[float, float, float, float],
-    int,
-    int,
-    bool,
-    bool,
-]
+# The module checks the domain of every value it takes and raises the
+# robocover error naming it (ConfigError, StartError, ActionError: all
+# ValueErrors). Integer arguments and config keys may be any Python object:
+# a wrong type, or an integer too large for the Rust type, is that error
+# too. Other arguments must have the annotated types (the Python package
+# converts user input to them).
 
+@final
+class StepResult:
+    """What ``CoreEnv.step`` returns (read-only)."""
+
+    @property
+    def observations(self) -> npt.NDArray[np.float32]:
+        """(N, obs_len): robot i's observation (its pose block first) in row i."""
+    @property
+    def masks(self) -> npt.NDArray[np.int8]:
+        """(N, n_actions): 1 where an action is legal at the next step."""
+    @property
+    def reward(self) -> float:
+        """The team reward: the sum of the three terms."""
+    @property
+    def reward_coverage(self) -> float: ...
+    @property
+    def reward_time(self) -> float: ...
+    @property
+    def reward_contact(self) -> float: ...
+    @property
+    def contacts(self) -> int:
+        """Robot pairs that came into contact this step."""
+    @property
+    def masked(self) -> list[bool]:
+        """Per robot: its action was masked and ran as hold."""
+    @property
+    def terminated(self) -> bool: ...
+    @property
+    def truncated(self) -> bool: ...
+    @property
+    def cpr(self) -> float:
+        """CPR after the step."""
+
+@final
 class CoreEnv:
     """One episode source: scenario or map, robots, counts."""
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         scenario: str | None = None,
         map: Map | None = None,
         n_robots: int | None = None,
         starts: list[tuple[float, float, float]] | None = None,
         seed: int = 0,
+        render_scale: int = 8,
         **config: Any,
-    ) -> None: ...
-    def reset(self, seed: int | None = None) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.int8]]: ...
+    ) -> Self:
+        """``config``: the keys of ``config_keys()``; ``render_scale``:
+        pixels per cell of ``render_rgb``, in [1, 64]."""
+    def reset(
+        self, seed: int | None = None
+    ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.int8]]:
+        """Starts a new episode; returns (observations, masks)."""
     def step(self, actions: list[int]) -> StepResult:
-        """(observations, masks, (reward, coverage, time, contact terms),
-        contacts, masked-robot bits, terminated, truncated)."""
+        """Executes one joint action, one integer per robot."""
     def state(self) -> npt.NDArray[np.float32]: ...
     def counts(self) -> npt.NDArray[np.uint8]: ...
     def coverable(self) -> npt.NDArray[np.bool_]: ...
     def poses(self) -> npt.NDArray[np.float64]: ...
     def components(self) -> list[tuple[int, float, float, float, tuple[int, int, int, int]]]: ...
     def metrics(self) -> dict[str, Any]: ...
-    def candidate_scores(self) -> npt.NDArray[np.float32]: ...
-    def preview(self, line: list[list[int]]) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    def best_actions(self) -> list[int]:
+        """Each robot's most useful legal action (what the greedy policy plays)."""
+    def preview(
+        self, line: list[list[int]]
+    ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
         """Replays joint actions on a copy: ((N, steps*substeps, 5) states,
         (N, steps, 2) executed (v, omega))."""
     def render_ansi(self) -> str: ...
-    def render_rgb(self, scale: int = 8) -> npt.NDArray[np.uint8]: ...
+    def render_rgb(self) -> npt.NDArray[np.uint8]:
+        """An (H, W, 3) frame, ``render_scale`` pixels per cell."""
     @property
     def map(self) -> Map: ...
+    @property
+    def obs_mode(self) -> str:
+        """ "vector" or "dict" (the ``obs_mode`` key)."""
     @property
     def dt(self) -> float: ...
     @property
@@ -106,42 +172,43 @@ class CoreEnv:
     def done(self) -> bool: ...
     @property
     def cpr(self) -> float: ...
-    @property
-    def sensor(self) -> tuple[str, float, float, float, int]: ...
-    @property
-    def scenario(self) -> str | None: ...
 
+@final
 class CorePlanner:
     """The MCTS planner; its trees carry over between decisions."""
 
-    def __init__(
-        self,
-        iterations: int = 1200,
-        time_limit: float | None = 0.75,
-        c: float = 1.4142135623730951,
-        threads: int = 1,
-        trees: int = 2,
-        depth: int = 2,
-        mode: str = "auto",
-        overlap_weight: float = 10.0,
-        reuse: bool = True,
-        replan_components: int | None = 5,
-        cleanup_cpr: float | None = 0.95,
-        terminal_cpr: float = 0.95,
-        terminal_visits: int = 50,
-        joint_limit: int = 81,
-    ) -> None: ...
+    def __new__(
+        cls,
+        *,
+        iterations: int,
+        time_limit: float | None,
+        c: float,
+        threads: int,
+        depth: int,
+        mode: str,
+        overlap_weight: float,
+        reuse: bool,
+        replan_components: int | None,
+        cleanup_cpr: float | None,
+    ) -> Self:
+        """``MCTSPolicy`` holds the defaults. Domains: iterations [1, 2**32),
+        time_limit > 0 or None, c >= 0, threads [1, 1024], depth [0, 1000],
+        mode "auto" | "joint" | "decoupled", overlap_weight >= 0,
+        replan_components >= 0 or None, cleanup_cpr [0, 1] or None."""
     def plan(self, env: CoreEnv, seed: int) -> tuple[list[int], dict[str, Any]]: ...
     def clear(self) -> None: ...
 
-def bench_world_steps(steps: int, scenario: str = "warehouse", n_robots: int = 3, seed: int = 0) -> float:
+def bench_world_steps(
+    steps: int, scenario: str = "warehouse", n_robots: int = 3, seed: int = 0
+) -> float:
     """Steps per second of the engine alone, random legal actions."""
 
+@final
 class CoreVectorEnv:
     """A batch of environments; step and reset overwrite the same arrays."""
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         num_envs: int,
         scenario: str | None = None,
         map: Map | None = None,
@@ -150,8 +217,10 @@ class CoreVectorEnv:
         seed: int = 0,
         threads: int = 1,
         **config: Any,
-    ) -> None: ...
-    def reset(self, seed: int | None = None) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.int8]]: ...
+    ) -> Self: ...
+    def reset(
+        self, seed: int | None = None
+    ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.int8]]: ...
     def step(
         self, actions: npt.NDArray[np.int64]
     ) -> tuple[

@@ -2,98 +2,148 @@
 
 from __future__ import annotations
 
-import numbers
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec, parallel_to_aec_wrapper
 
-from . import _core
-from .errors import ActionError, ConfigError
+from .env_base import RENDER_MODES, EnvBase, step_terms
+from .errors import ActionError
 from .maps import MapLike
-from .world import RENDER_MODES, WorldView, check_seed
 
 
-class CoverageEnv(WorldView, ParallelEnv):
-    """Multi-robot area coverage: N differential-drive robots with LiDARs
-    must see every coverable cell of a map at least k times.
+class CoverageEnv(EnvBase, ParallelEnv):
+    """Multi-robot area coverage: N differential-drive robots with 270-degree
+    LiDARs must see every coverable cell of a map at least `k` times.
 
-    ==================== =====================================================
-    Agents               ``robot_0`` ... ``robot_{N-1}`` (N = ``n_robots``,
-                         1 to 64; scenario default 3)
-    Action space         ``Discrete(3)``: the robot's three best-scored
-                         feasible candidate trajectories for the next second
-                         (``Discrete(15)``, every candidate, with
-                         ``action_set="raw"``)
-    Observation space    ``Box(0, 1, (256 + 5N + 15,), float32)``; 286 for
-                         N = 3. With ``obs_mode="dict"``:
-                         ``{"observation": Box, "action_mask": Box(0, 1,
-                         (3,), int8)}``
-    State space          the same Box, robot 0 first (``state()``)
-    Reward               team reward, the same for every agent:
-                         ``100 * (CPR_t - CPR_{t-1}) - 0.1 - 1.0 * contacts``
-                         (weights ``reward_coverage``, ``time_penalty``,
-                         ``contact_penalty``)
-    Termination          CPR >= ``target`` (default 1.0): every agent
-    Truncation           ``max_cycles`` steps (scenario default): every agent
-    Render modes         ``ansi`` (text), ``rgb_array`` (frames drawn in the
-                         engine, ``render_scale`` = 8 pixels per cell),
-                         ``human`` (matplotlib window)
-    Import               ``robocover.parallel_env(...)``
-    ==================== =====================================================
+    | | |
+    |---|---|
+    | Import | `robocover.parallel_env(...)`; AEC: `robocover.env(...)`, `robocover.raw_env(...)` |
+    | Agents | `robot_0` ... `robot_{N-1}`; N = `n_robots`, 1 to 64 (scenario default 3) |
+    | Action space | `Discrete(3)`: the robot's three best-scored feasible candidate trajectories for the next second; `Discrete(15)` (all candidates) with `action_set="raw"` |
+    | Observation space | `Box(0, 1, (256 + 5N + 15,), float32)`: 286 for N = 3; with `obs_mode="dict"` `{"observation": Box, "action_mask": Box(0, 1, (n_actions,), int8)}` |
+    | State space | the same Box, robot 0 first (`env.state()`) |
+    | Reward | team reward, equal for all agents: `100 * (CPR_t - CPR_{t-1}) - 0.1 - 1.0 * contacts` (weights `reward_coverage`, `time_penalty`, `contact_penalty`); each term is in `infos[agent]` |
+    | Termination | CPR reaches `target` (default 1.0): every agent |
+    | Truncation | `max_cycles` steps (default: from the task, see below): every agent |
+    | Render modes | `rgb_array` (frames drawn in the engine, `render_scale` = 8 px per cell, over 3,000 frames/s on the warehouse), `human` (the same in a matplotlib window), `ansi` (text) |
+    | Step | one action lasts `dt` = 1 s, integrated in 10 sub-steps |
 
-    **Observation** (per agent, float32, every entry in [0, 1]):
+    **Observation** (per agent, every entry in [0, 1]):
 
-    ================ ==========================================================
-    slice            content
-    ================ ==========================================================
-    ``0:256``        16 x 16 coverage heatmap over the map, row-major from the
-                     lower-left block: mean over the block's coverable cells of
-                     ``min(count, 5) / 5``; 1.0 for a block without coverable
-                     cells
-    ``256:256+5N``   robot poses, this agent's first, the others in index
-                     order: ``(x - ox) / width``, ``(y - oy) / height``,
-                     ``theta mod 2pi / 2pi``, ``v / v_max``,
-                     ``(omega + omega_max) / (2 omega_max)``
-    last 15          up to 5 uncovered components (4-connected coverable
-                     cells seen fewer than k times, area > 2 m^2), largest
-                     first: centroid x and y over the map size, major-axis
-                     angle mod pi / pi; zeros where absent
-    ================ ==========================================================
+    | slice | content | normalisation |
+    |---|---|---|
+    | `0:256` | 16 x 16 coverage heatmap over the map, row-major from the lower-left block | mean over the block's coverable cells of `min(count, 5) / 5`; 1.0 for a block without coverable cells |
+    | `256:256+5N` | robot poses, this agent's first, the others in index order | `(x - ox) / width`, `(y - oy) / height`, `theta mod 2pi / 2pi`, `v / v_max`, `(omega + omega_max) / (2 omega_max)` |
+    | last 15 | up to 5 uncovered components, largest first: `(cx, cy, angle)` | 4-connected coverable cells with count < k and area > 2 m²; centroid over the map size; major-axis angle (PCA) mod pi, / pi; zeros where absent |
 
-    **Actions.** Each robot has 15 candidates (five forward speeds, five
-    turn rates in place with 7 = hold, five arcs). A candidate is feasible
-    when it stays on the map and clear of obstacles at every sub-step, is
-    reachable within the acceleration limits and, with ``comm_range`` set,
-    ends within radio reach of a teammate. Feasible candidates are scored by
-    the not-yet-covered cells visible from their end pose per unit cost and
-    sorted; action i is the i-th best. ``infos[agent]["action_mask"]``
-    (int8, 1 = legal) marks the legal ones; action 0 is always legal (hold
-    when nothing is feasible). A masked action runs as hold and sets
-    ``infos[agent]["masked_action"]``; an index outside the space, an
-    unknown agent or a non-integer action raises ``ActionError`` (a
-    ``ValueError``).
+    **Candidates** (per robot, as (v m/s, omega rad/s) for one step; they scale
+    with `v_max` / 0.7 and `omega_max` / 0.8):
 
-    **Info** per agent: ``action_mask``, ``masked_action``,
-    ``reward_coverage``, ``reward_time``, ``reward_contact``, ``contacts``
-    (robot pairs in contact this step), ``cpr``.
+    | index | kind | commands |
+    |---|---|---|
+    | 0-4 | forward | v = 0.3, 0.4, 0.5, 0.6, 0.7 |
+    | 5-9 | turn in place | omega = -0.8, -0.4, 0 (7 = hold), 0.4, 0.8 |
+    | 10-14 | arc | (0.3, 0.8), (0.3, -0.8), (0.5, 0.4), (0.5, -0.4), (0.6, 0.2) |
 
-    **Arguments.** ``scenario`` (see ``robocover.scenarios()``), ``n_robots``,
-    ``render_mode`` (``"ansi"``), ``max_cycles``, ``map`` (a path to a ROS
-    YAML, PNG/PGM or .npy file, a 2-D array of 0/1/255, or a
-    ``robocover.Map``; replaces the scenario's map), ``starts`` (``[(x, y,
-    theta), ...]`` in metres; otherwise drawn in the scenario's start zone
-    at every reset) and engine keys: ``sensor`` ("lidar" | "footprint"),
-    ``sensor_range`` (10.0 m), ``fov_deg`` (270), ``k`` (2), ``target``
-    (1.0), ``robot_radius`` (0.25 m), ``v_max`` (0.7), ``omega_max`` (0.8),
-    ``accel_table``, ``decel``, ``alpha``, ``dt`` (1.0 s), ``substeps``
-    (10), ``comm_range`` (None), ``comm_wall_loss_db``, ``obs_mode``
-    ("vector" | "dict"), ``action_set`` ("top3" | "raw"),
-    ``reward_coverage``, ``time_penalty``, ``contact_penalty``,
-    ``cost_length``, ``cost_turn``.
-    """
+    A candidate is feasible when the acceleration limits let the robot reach it
+    within the step, when at every sub-step it stays on the map, clear of
+    occupied and unknown cells and clear of every teammate's current disc, and
+    (with `comm_range`) when at every sub-step it is within radio reach of a
+    teammate. Candidates are scored by what they would add to the counts of
+    not-yet-covered cells (LiDAR: the cells visible from the end pose;
+    footprint: the cells the disc sweeps along the whole path) per unit cost,
+    `cost = 1 + 0.5 * path / (v_max dt) + 0.25 * |turn| / (omega_max dt)`
+    (never zero), then checked for feasibility best first. In `top3` action i
+    is the i-th best feasible one; with `action_set="raw"` action i is
+    candidate i.
+
+    **Counting.** `reset()` takes a first scan from the start poses; during a
+    step each robot adds at most 1 to every cell it saw from any sub-step, and
+    only from a new viewpoint (`count_rule="new_viewpoint"`, the default): a
+    robot counts a cell again only after it has moved to another cell since
+    it last counted it, so `k` means k viewpoints and standing still never
+    raises coverage or its reward. Another robot's view always counts.
+    `count_rule="every_step"` is the rule of robocover 0.1 (every step that
+    sees a cell counts it), kept to reproduce earlier results.
+
+    **Guidance.** When none of a robot's feasible moves would add to a count,
+    its coverage scores all tie at zero and say nothing about where to go. The
+    uncovered components (every size, the largest N + 1) are then shared out,
+    nearest pairs first by travel distance, one robot per component while they
+    last. Each robot follows a breadth-first distance field to the cells from
+    which its component would count (LiDAR: cells in line of sight of it, other
+    than the one the robot has just looked from; footprint: the uncovered cells
+    themselves): a move scores how many metres nearer along the field it ends,
+    plus a quarter of how well it ends facing the way on. A field whose end
+    has stopped paying is computed again. **Standoffs**: a guided robot within
+    four radii of a teammate of higher priority pays for every metre inside
+    that circle and faces away, so it backs off or steps aside; priority goes
+    by robot index, in an order that rotates every 25 steps, so a robot backed
+    into a dead end is given way to in its turn. So the best-ranked action
+    (action 0 in `top3`) always means "the most useful move", and with it alone
+    (the greedy policy) every scenario, team size and sensor reaches 100 %
+    (see the README's completion table).
+
+    **Episode length.** Unless `max_cycles` is given, each episode's is three
+    times an estimate of the time its team needs: the coverable area swept with
+    a swath of 3 m / k (LiDAR) or the robot's diameter / k (footprint) at
+    `v_max`, shared by the robots, plus the time to cross the map (width plus
+    height) twice at `v_max`.
+
+    **Masks.** `infos[agent]["action_mask"]` (int8, 1 = legal) marks the legal
+    actions. In `top3` action 0 is always legal (hold when nothing is feasible);
+    with `action_set="raw"` hold (candidate 7) is. A masked action runs as hold
+    and sets `infos[agent]["masked_action"]`; an index outside the space, an
+    unknown agent or a non-integer raises `robocover.ActionError`, a
+    `ValueError` that names the agent and what was expected.
+
+    **Info** per agent: `action_mask`, `masked_action`, `reward_coverage`,
+    `reward_time`, `reward_contact`, `contacts` (robot pairs in contact this
+    step), `cpr`.
+
+    **Arguments**: `scenario` (a name from `robocover.scenarios()`), `n_robots`,
+    `render_mode`, `max_cycles`, `map` (a ROS YAML, a PNG/PGM or `.npy` path, a
+    2-D array of 0/1/255 or a `robocover.Map`; it replaces the scenario's map),
+    `starts` (`[(x, y, theta), ...]` in metres and radians; otherwise drawn in
+    the scenario's start zone at every reset), `render_scale` (pixels per cell,
+    1 to 64), and the configuration keys:
+
+    | key | default | domain |
+    |---|---|---|
+    | `sensor` | `"lidar"` | `"lidar"`, or `"footprint"` (the robot's disc, no occlusion) |
+    | `sensor_range` | 10.0 m | > 0, at most 127 cells |
+    | `fov_deg` | 270 | (0, 360] |
+    | `k` | 2 | [1, 254]: the detections a cell needs to count as covered |
+    | `count_rule` | `"new_viewpoint"` | `"new_viewpoint"` or `"every_step"` (see Counting) |
+    | `target` | 1.0 | (0, 1]: the CPR that ends the episode |
+    | `robot_radius` | 0.25 m | > 0 |
+    | `v_max` | 0.7 m/s | > 0 |
+    | `omega_max` | 0.8 rad/s | > 0 |
+    | `accel_table` | `[(0, 0.7), (0.7, 0.4)]` | (speed m/s, acceleration limit m/s²) points, speeds >= 0 and increasing, limits > 0 |
+    | `decel` | 1.0 m/s² | > 0 |
+    | `alpha` | 1.2 rad/s² | > 0 |
+    | `dt` | 1.0 s | > 0 |
+    | `substeps` | 10 | [1, 1000] |
+    | `comm_range` | None | None (no radio) or > 0 m |
+    | `comm_wall_loss_db` | 3.0 dB | >= 0 per blocked cell on the line; needs `comm_range` |
+    | `obs_mode` | `"vector"` | `"vector"` or `"dict"` |
+    | `action_set` | `"top3"` | `"top3"` or `"raw"` |
+    | `reward_coverage` | 100.0 | any |
+    | `time_penalty` | 0.1 | any |
+    | `contact_penalty` | 1.0 | any |
+    | `cost_length` | 0.5 | >= 0 |
+    | `cost_turn` | 0.25 | >= 0 |
+    | `max_cycles` | from the task (see Episode length) | [1, 2^32 - 1] |
+
+    Every number is finite. A value out of its domain (NaN, negative, unknown
+    key, wrong type) raises `robocover.ConfigError`; a malformed map
+    `MapError`; bad start poses `StartError`. All are `ValueError`s and
+    `robocover.RobocoverError`s.
+    """  # noqa: E501 (the card's Markdown table rows)
 
     metadata = {
         "name": "robocover_coverage_v0",
@@ -118,13 +168,14 @@ class CoverageEnv(WorldView, ParallelEnv):
         self.agents: list[str] = []
         self._index = {a: i for i, a in enumerate(self.possible_agents)}
         length, n_actions = self._core.obs_len, self._core.n_actions
-        self._n_actions = n_actions
 
         def obs_space() -> spaces.Space:
             vector = spaces.Box(0.0, 1.0, (length,), np.float32)
             if self.obs_mode == "vector":
                 return vector
-            return spaces.Dict({"observation": vector, "action_mask": spaces.Box(0, 1, (n_actions,), np.int8)})
+            return spaces.Dict(
+                {"observation": vector, "action_mask": spaces.Box(0, 1, (n_actions,), np.int8)}
+            )
 
         self.observation_spaces = {a: obs_space() for a in self.possible_agents}
         self.action_spaces = {a: spaces.Discrete(n_actions) for a in self.possible_agents}
@@ -142,12 +193,10 @@ class CoverageEnv(WorldView, ParallelEnv):
 
     @max_cycles.setter
     def max_cycles(self, value: int) -> None:
-        if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-            raise ConfigError(f"max_cycles must be an integer, got {value!r}")
-        self._core.max_cycles = int(value)
+        self._core.max_cycles = value
 
     def reset(self, seed: int | None = None, options: dict | None = None):
-        obs, masks = self._core.reset(check_seed(seed))
+        obs, masks = self._core.reset(seed)
         self.agents = self.possible_agents[:]
         self._masks = masks
         cpr = self._core.cpr
@@ -160,65 +209,51 @@ class CoverageEnv(WorldView, ParallelEnv):
     def step(self, actions: dict[str, Any]):
         if not self.agents:
             raise ActionError("the episode is over (every agent is done); call reset()")
-        joint = self._joint_action(actions)
-        try:
-            step = self._core.step(joint)
-        except OverflowError:
-            raise ActionError(f"actions {joint} must be integers in [0, {self._n_actions})") from None
-        obs, masks, (reward, r_cov, r_time, r_contact), contacts, masked, terminated, truncated = step
-        self._masks = masks
+        step = self._core.step(self._joint_action(actions))
+        masks = self._masks = step.masks
         agents = self.agents
-        cpr = self._core.cpr
-        observations = self._observations(obs, masks)
-        rewards = dict.fromkeys(agents, reward)
-        terminations = dict.fromkeys(agents, terminated)
-        truncations = dict.fromkeys(agents, truncated)
+        observations = self._observations(step.observations, masks)
+        rewards = dict.fromkeys(agents, step.reward)
+        terminations = dict.fromkeys(agents, step.terminated)
+        truncations = dict.fromkeys(agents, step.truncated)
+        masked, terms = step.masked, step_terms(step)
         infos = {
-            a: {
-                "action_mask": masks[i],
-                "masked_action": bool(masked >> i & 1),
-                "reward_coverage": r_cov,
-                "reward_time": r_time,
-                "reward_contact": r_contact,
-                "contacts": contacts,
-                "cpr": cpr,
-            }
+            a: {"action_mask": masks[i], "masked_action": masked[i], **terms}
             for i, a in enumerate(agents)
         }
-        if terminated or truncated:
+        if step.terminated or step.truncated:
             self.agents = []
         return observations, rewards, terminations, truncations, infos
 
-    def _joint_action(self, actions: dict[str, Any]) -> list[int]:
+    def _joint_action(self, actions: dict[str, Any]) -> list[Any]:
+        """One action per agent, in agent order; the engine checks each."""
         if not isinstance(actions, dict):
-            raise ActionError(f"actions must be a dict {{agent: int}}, got {type(actions).__name__}")
+            raise ActionError(
+                f"actions must be a dict {{agent: int}}, got {type(actions).__name__}"
+            )
         try:
             joint = [actions[a] for a in self.agents]
         except KeyError:
             missing = [a for a in self.agents if a not in actions]
-            raise ActionError(f"no action for {missing}; expected one per agent in env.agents") from None
+            raise ActionError(
+                f"no action for {missing}; expected one per agent in env.agents"
+            ) from None
         if len(actions) != len(joint):
             unknown = [a for a in actions if a not in self._index]
-            raise ActionError(f"unknown agents {unknown}; expected names among {self.possible_agents}")
-        for i, a in enumerate(joint):
-            if type(a) is not int and not isinstance(a, np.integer):
-                if isinstance(a, np.ndarray) and a.shape == () and a.dtype.kind in "iu":
-                    joint[i] = int(a)
-                    continue
-                raise ActionError(
-                    f"{self.agents[i]}: action must be an integer in [0, {self._n_actions}), "
-                    f"got {a!r} ({type(a).__name__})"
-                )
+            raise ActionError(
+                f"unknown agents {unknown}; expected names among {self.possible_agents}"
+            )
         return joint
 
     def _observations(self, obs: np.ndarray, masks: np.ndarray) -> dict[str, Any]:
         if self.obs_mode == "vector":
             return {a: obs[i] for i, a in enumerate(self.agents)}
-        return {a: {"observation": obs[i], "action_mask": masks[i]} for i, a in enumerate(self.agents)}
+        return {
+            a: {"observation": obs[i], "action_mask": masks[i]} for i, a in enumerate(self.agents)
+        }
 
     def state(self) -> np.ndarray:
         return self._core.state()
-
 
 
 def parallel_env(

@@ -4,30 +4,50 @@ one)."""
 
 from __future__ import annotations
 
-import numbers
 import os
 from typing import Any
 
 import numpy as np
 
-from . import _core
+from . import _core, convert
 from .errors import ConfigError
 from .plan import Plan, make_plan
-from .world import check_seed
+
+POLICIES = ("mcts", "greedy", "random")
+
+
+def make_policy(name: str, seed: int | None = None, **options: Any) -> Any:
+    """The built-in policy called ``name`` (one of ``POLICIES``). ``options``
+    are ``MCTSPolicy``'s keywords; greedy and random have none and take no
+    notice of them, so that one set of options serves every name."""
+    if name == "mcts":
+        return MCTSPolicy(seed=seed, **options)
+    if name == "greedy":
+        return GreedyPolicy()
+    if name == "random":
+        return RandomPolicy(seed)
+    raise ConfigError(f"policy must be one of {', '.join(POLICIES)}, got {name!r}")
+
+
+def _per_agent(base: Any, actions: list[int]) -> dict[str, int]:
+    """A joint action (robot 0 first) as the dict ``step`` takes."""
+    return {a: actions[base.possible_agents.index(a)] for a in base.agents}
 
 
 class GreedyPolicy:
-    """Always the best-scored feasible candidate (action 0)."""
+    """Every robot's best-scored feasible candidate: action 0 in ``top3``,
+    that candidate's own index with ``action_set="raw"``."""
 
     def act(self, env: Any) -> dict[str, int]:
-        return dict.fromkeys(env.unwrapped.agents, 0)
+        base = env.unwrapped
+        return _per_agent(base, base._core.best_actions())
 
 
 class RandomPolicy:
     """Uniform over each robot's legal actions, from a seeded generator."""
 
     def __init__(self, seed: int | None = None) -> None:
-        self._rng = np.random.default_rng(check_seed(seed))
+        self._rng = np.random.default_rng(convert.policy_seed(seed))
 
     def act(self, env: Any) -> dict[str, int]:
         base = env.unwrapped
@@ -69,38 +89,25 @@ class MCTSPolicy:
         replan_components: int | None = 5,
         cleanup_cpr: float | None = 0.95,
     ) -> None:
-        _integer("iterations", iterations, 1, 2**32 - 1)
-        _integer("depth", depth, 0, 1000)
-        if time_limit is not None:
-            _number("time_limit", time_limit, lower_open=0.0)
-        _number("c", c, lower=0.0)
-        _number("overlap_weight", overlap_weight, lower=0.0)
-        if threads is not None:
-            _integer("threads", threads, 1, 1024)
-        if replan_components is not None:
-            _integer("replan_components", replan_components, 0, 2**32 - 1)
-        if cleanup_cpr is not None:
-            _number("cleanup_cpr", cleanup_cpr, lower=0.0)
-        self.threads = int(threads) if threads is not None else (os.cpu_count() or 1)
+        self.threads = (os.cpu_count() or 1) if threads is None else threads
         self._planner = _core.CorePlanner(
-            iterations=int(iterations),
-            time_limit=None if time_limit is None else float(time_limit),
-            c=float(c),
+            iterations=iterations,
+            time_limit=convert.optional_number("time_limit", time_limit),
+            c=convert.number("c", c),
             threads=self.threads,
-            depth=int(depth),
+            depth=depth,
             mode=mode,
-            overlap_weight=float(overlap_weight),
+            overlap_weight=convert.number("overlap_weight", overlap_weight),
             reuse=bool(reuse),
             replan_components=replan_components,
-            cleanup_cpr=cleanup_cpr,
+            cleanup_cpr=convert.optional_number("cleanup_cpr", cleanup_cpr),
         )
-        self._rng = np.random.default_rng(check_seed(seed))
+        self._rng = np.random.default_rng(convert.policy_seed(seed))
         self.last_stats: dict[str, Any] | None = None
 
     def act(self, env: Any) -> dict[str, int]:
         base = env.unwrapped
-        actions = self._decide(base)
-        return {a: actions[base.possible_agents.index(a)] for a in base.agents}
+        return _per_agent(base, self._decide(base))
 
     def plan(self, env: Any, start_time: float | None = None) -> Plan:
         """Decides like :meth:`act` and returns the timestamped, smoothed plan
@@ -118,17 +125,3 @@ class MCTSPolicy:
             self._planner.clear()
         actions, self.last_stats = self._planner.plan(core, int(self._rng.integers(2**63)))
         return actions
-
-
-def _integer(name: str, value: Any, low: int, high: int) -> None:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or not low <= value <= high:
-        raise ConfigError(f"{name} must be an integer in [{low}, {high}], got {value!r}")
-
-
-def _number(name: str, value: Any, lower: float | None = None, lower_open: float | None = None) -> None:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not np.isfinite(value):
-        raise ConfigError(f"{name} must be a finite number, got {value!r}")
-    if lower is not None and value < lower:
-        raise ConfigError(f"{name} must be >= {lower}, got {value!r}")
-    if lower_open is not None and value <= lower_open:
-        raise ConfigError(f"{name} must be > {lower_open}, got {value!r}")

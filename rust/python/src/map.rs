@@ -23,6 +23,9 @@ pub struct PyMap {
 impl PyMap {
     #[new]
     #[pyo3(signature = (grid, resolution=0.5, origin=(0.0, 0.0, 0.0)))]
+    // Spelled out because pyo3 shows only literal defaults, and the stub
+    // check compares them.
+    #[pyo3(text_signature = "(grid, resolution=0.5, origin=(0.0, 0.0, 0.0))")]
     fn new(
         py: Python<'_>,
         grid: &Bound<'_, PyAny>,
@@ -119,7 +122,8 @@ impl PyMap {
 
 /// Loads a PGM or PNG occupancy image with map_server's trinary rule.
 #[pyfunction]
-#[pyo3(signature = (path, resolution=0.5, origin=(0.0, 0.0, 0.0), negate=false, occupied_thresh=0.65, free_thresh=0.196))]
+// Every argument is required: `robocover.load_map` holds the defaults.
+#[pyo3(signature = (path, *, resolution, origin, negate, occupied_thresh, free_thresh))]
 pub fn load_image(
     py: Python<'_>,
     path: PathBuf,
@@ -149,15 +153,6 @@ pub fn load_ros_yaml(py: Python<'_>, path: PathBuf) -> PyResult<PyMap> {
     Ok(PyMap { inner })
 }
 
-/// The map of a built-in scenario (`seed` matters for procedural ones).
-#[pyfunction]
-#[pyo3(signature = (name, seed=0))]
-pub fn scenario_map(py: Python<'_>, name: &str, seed: u64) -> PyResult<PyMap> {
-    Ok(PyMap {
-        inner: scenario::build_map(name, seed).or_raise(py)?,
-    })
-}
-
 #[pyfunction]
 pub fn scenario_names() -> Vec<&'static str> {
     scenario::names()
@@ -171,7 +166,6 @@ pub fn scenario_info<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, Py
     d.set_item("name", s.name)?;
     d.set_item("description", s.description)?;
     d.set_item("default_robots", s.default_robots)?;
-    d.set_item("max_cycles", s.max_cycles)?;
     let z = s.start_zone;
     d.set_item("start_zone", (z.x0, z.y0, z.x1, z.y1))?;
     d.set_item("procedural", s.procedural)?;

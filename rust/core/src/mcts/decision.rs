@@ -137,6 +137,17 @@ pub(super) fn decide(
             .max_by(|&a, &b| visits[a].cmp(&visits[b]).then(b.cmp(&a)))
             .unwrap_or(0)
     };
+    // The guidance's own choice, as picks into each robot's legal actions:
+    // the search departs from it only for a line it values higher, so that
+    // where every line looks alike (long stretches with nothing in sight)
+    // the planner follows the guidance instead of drifting.
+    let greedy: Vec<u8> = world
+        .best_actions()
+        .iter()
+        .zip(&legal.0)
+        .map(|(&a, l)| l.iter().position(|&x| x as usize == a).unwrap_or(0) as u8)
+        .collect();
+    let mean = |value: f64, visits: u32| (visits > 0).then(|| value / visits as f64);
     let (picks, root_visits, expected_gain, phase) = match &root.edges {
         Edges::Joint { children, .. } => {
             let mut visits = vec![0u32; children.len()];
@@ -151,13 +162,26 @@ pub(super) fn decide(
                     }
                 }
             }
-            let best = argmax(&visits);
-            let gain = if visits[best] > 0 {
-                values[best] / visits[best] as f64
-            } else {
-                0.0
-            };
-            (legal.decode(best), visits, gain, "joint")
+            let mut best = argmax(&visits);
+            // Robot by robot, the guidance's move wherever swapping it in
+            // does not lower the value of the joint line: a robot whose
+            // move changes nothing the search can see (far from anything
+            // uncovered) keeps following the guidance instead of idling.
+            let mut picks = legal.decode(best);
+            for robot in 0..picks.len() {
+                let mut swapped = picks.clone();
+                swapped[robot] = greedy[robot];
+                let j = legal.encode(&swapped);
+                if let (Some(m), Some(ms)) =
+                    (mean(values[best], visits[best]), mean(values[j], visits[j]))
+                {
+                    if ms >= m {
+                        (best, picks) = (j, swapped);
+                    }
+                }
+            }
+            let gain = mean(values[best], visits[best]).unwrap_or(0.0);
+            (picks, visits, gain, "joint")
         }
         Edges::Decoupled { stats, .. } => {
             let mut picks = Vec::with_capacity(stats.len());
@@ -174,7 +198,15 @@ pub(super) fn decide(
                         }
                     }
                 }
-                let best = argmax(&visits);
+                let mut best = argmax(&visits);
+                let g = greedy[robot] as usize;
+                if let (Some(m), Some(mg)) =
+                    (mean(values[best], visits[best]), mean(values[g], visits[g]))
+                {
+                    if m <= mg {
+                        best = g;
+                    }
+                }
                 if visits[best] > 0 {
                     gain += values[best] / visits[best] as f64 / stats.len() as f64;
                 }

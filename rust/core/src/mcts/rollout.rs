@@ -22,13 +22,16 @@ impl RootValue {
     }
 
     /// CPR gained from the root to the end of a rollout from `leaf`, less
-    /// the overlap penalty.
+    /// the overlap penalty. The penalty never takes the value below zero:
+    /// crossing a teammate's swept cells to reach what is left must not
+    /// look worse than standing still, or a late team would park.
     pub(super) fn value(&self, leaf: &World, cfg: &MctsConfig, rng: &mut Rng) -> Result<f64> {
         let (gain, end) = rollout(leaf, cfg, rng)?;
         let shared = end.map_or(leaf.shared_sweeps(), |w| w.shared_sweeps());
         let overlap =
             cfg.overlap_weight * shared.saturating_sub(self.shared) as f64 / self.coverable;
-        Ok(leaf.cpr() - self.cpr + gain - overlap)
+        let covered = leaf.cpr() - self.cpr + gain;
+        Ok((covered - overlap).max(0.0_f64.min(covered)))
     }
 }
 

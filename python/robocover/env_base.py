@@ -1,0 +1,145 @@
+"""The base class of the single-world env classes (PettingZoo and
+Gymnasium): building the engine from their shared arguments, rendering, and
+the views of the world they all offer."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium
+import numpy as np
+
+from . import _core, convert
+from .errors import ConfigError
+from .maps import MapLike, as_map
+
+RENDER_MODES = ["ansi", "rgb_array", "human"]
+# Matplotlib backends that draw into files, never into a window.
+HEADLESS_BACKENDS = (
+    "agg",
+    "pdf",
+    "ps",
+    "svg",
+    "cairo",
+    "template",
+    "module://matplotlib_inline",
+)
+
+
+def step_terms(step: _core.StepResult) -> dict[str, Any]:
+    """The info entries of a step that every robot shares; the env classes
+    put each robot's mask and masked flag (or the team's) before them."""
+    return {
+        "reward_coverage": step.reward_coverage,
+        "reward_time": step.reward_time,
+        "reward_contact": step.reward_contact,
+        "contacts": step.contacts,
+        "cpr": step.cpr,
+    }
+
+
+class EnvBase:
+    """Builds the engine of an env and shows what it knows; the env classes
+    add their own spaces, reset and step."""
+
+    render_mode: str | None
+    obs_mode: str
+    _core: _core.CoreEnv
+    _masks: np.ndarray
+
+    def _build(
+        self,
+        scenario: str | None,
+        n_robots: int | None,
+        render_mode: str | None,
+        max_cycles: int | None,
+        map: MapLike | None,
+        starts: Sequence[Sequence[float]] | None,
+        config: dict[str, Any],
+    ) -> None:
+        if render_mode is not None and render_mode not in RENDER_MODES:
+            raise ConfigError(
+                f"render_mode must be None or one of {RENDER_MODES}, got {render_mode!r}"
+            )
+        self.render_mode = render_mode
+        self._window = None
+        self._core = _core.CoreEnv(
+            scenario=scenario,
+            map=as_map(map),
+            n_robots=n_robots,
+            starts=convert.starts(starts),
+            seed=convert.fresh_seed(),
+            max_cycles=max_cycles,
+            **config,
+        )
+        self.obs_mode = self._core.obs_mode
+        self._masks = np.ones((self._core.n_robots, self._core.n_actions), np.int8)
+
+    def render(self) -> str | np.ndarray | None:
+        """``ansi``: the map as text; ``rgb_array``: an (H, W, 3) uint8 frame
+        (``render_scale`` pixels per cell, drawn in the engine); ``human``:
+        the same frame in a matplotlib window."""
+        if self.render_mode is None:
+            gymnasium.logger.warn(
+                "render() called without a render_mode; pass render_mode='rgb_array' or 'ansi'"
+            )
+            return None
+        if self.render_mode == "ansi":
+            return self._core.render_ansi()
+        frame = self._core.render_rgb()
+        if self.render_mode == "rgb_array":
+            return frame
+        self._show(frame)
+        return None
+
+    def _show(self, frame: np.ndarray) -> None:
+        import matplotlib
+        import matplotlib.pyplot as plt
+
+        if self._window is None:
+            fig, ax = plt.subplots(figsize=(6, 6))
+            ax.set_axis_off()
+            self._window = (fig, ax.imshow(frame))
+        fig, image = self._window
+        image.set_data(frame)
+        fig.canvas.draw_idle()
+        # A window needs the event loop; headless backends only draw.
+        if not matplotlib.get_backend().lower().startswith(HEADLESS_BACKENDS):
+            plt.pause(1.0 / self.metadata.get("render_fps", 5))
+
+    def close(self) -> None:
+        if self._window is not None:
+            import matplotlib.pyplot as plt
+
+            plt.close(self._window[0])
+            self._window = None
+
+    def metrics(self) -> dict[str, Any]:
+        """The metrics of the episode so far (see the README's metric list)."""
+        return self._core.metrics()
+
+    def counts(self) -> np.ndarray:
+        """Detection counts, uint8, map shape (row 0 = lowest y)."""
+        return self._core.counts()
+
+    def coverable(self) -> np.ndarray:
+        """Coverable cells, bool, map shape."""
+        return self._core.coverable()
+
+    def poses(self) -> np.ndarray:
+        """(N, 5) float64: x, y, theta, v, omega of every robot."""
+        return self._core.poses()
+
+    def action_masks(self) -> np.ndarray:
+        """(N, actions) int8: the current legal actions, robot 0 first."""
+        return self._masks
+
+    @property
+    def map(self) -> _core.Map:
+        return self._core.map
+
+    @property
+    def dt(self) -> float:
+        """Seconds one step lasts."""
+        return self._core.dt
