@@ -1,7 +1,6 @@
 import numpy as np
 import pytest
 import robocover
-from conftest import random_legal_actions
 
 
 def test_act_returns_legal_actions_and_stats(warehouse):

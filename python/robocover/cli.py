@@ -222,7 +222,9 @@ def parser() -> argparse.ArgumentParser:
             default=0,
             help="episode seed: start poses, procedural maps, planner",
         )
-        sp.add_argument("--steps", type=int, default=None, help="step budget (default: derived from the task)")
+        sp.add_argument(
+            "--steps", type=int, default=None, help="step budget (default: derived from the task)"
+        )
         sp.add_argument(
             "--k",
             type=int,
