@@ -1,5 +1,6 @@
-"""Greedy play finishes on procedural maps: every team size, both sensors,
-both action sets (a property test over the `random` scenario's layouts)."""
+"""Greedy play and the sweep planner finish on procedural maps: every team
+size, both sensors, both action sets (a property test over the `random`
+scenario's layouts)."""
 
 import robocover
 from hypothesis import given, settings
@@ -12,16 +13,67 @@ from hypothesis import strategies as st
     n_robots=st.integers(1, 8),
     sensor=st.sampled_from(["lidar", "footprint"]),
     action_set=st.sampled_from(["top3", "raw"]),
+    policy=st.sampled_from(["greedy", "sweep"]),
 )
-def test_greedy_finishes_random_maps(seed, n_robots, sensor, action_set):
+def test_policies_finish_random_maps(seed, n_robots, sensor, action_set, policy):
     k = 2 if sensor == "lidar" else 1
     env = robocover.parallel_env(
         scenario="random", n_robots=n_robots, sensor=sensor, k=k, action_set=action_set
     )
     env.reset(seed=seed)
-    policy = robocover.GreedyPolicy()
+    player = robocover.make_policy(policy)
     while env.agents:
-        env.step(policy.act(env))
+        env.step(player.act(env))
     metrics = env.metrics()
     assert metrics["cpr"] == 1.0, metrics
     assert metrics["masked_actions"] == 0
+
+
+def test_sweep_regions_are_connected_and_balanced():
+    from robocover.policies import _balanced_regions
+
+    env = robocover.parallel_env(scenario="office", n_robots=4)
+    env.reset(seed=3)
+    core = env.unwrapped._core
+    reach = core.reachable()
+    rows, cols = reach.shape
+    m = core.map
+    starts = [
+        (int((y - m.origin[1]) // m.resolution), int((x - m.origin[0]) // m.resolution))
+        for x, y, *_ in core.poses()
+    ]
+    label = _balanced_regions(reach, starts)
+    assert (label >= 0).sum() == reach.sum()
+    sizes = [(label == i).sum() for i in range(4)]
+    # Regions grown from the corridor can wall each other in among the
+    # rooms, so the office's regions differ by up to about 2.3x.
+    assert sum(sizes) == reach.sum() and max(sizes) <= 2.5 * min(sizes), sizes
+    for i, (r0, c0) in enumerate(starts):
+        # Flood the region from its start: it must reach every cell it holds.
+        seen, stack = {(r0, c0)}, [(r0, c0)]
+        while stack:
+            r, c = stack.pop()
+            for nr, nc in ((r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
+                if (
+                    0 <= nr < rows
+                    and 0 <= nc < cols
+                    and label[nr, nc] == i
+                    and (nr, nc) not in seen
+                ):
+                    seen.add((nr, nc))
+                    stack.append((nr, nc))
+        assert len(seen) == sizes[i]
+
+
+def test_sweep_beats_lb1_budget_on_the_warehouse():
+    # Four robots sweeping the warehouse by their footprint: the longest
+    # path stays within 1.3 times LB1 (coverable cells x cell size / N).
+    for seed in (0, 1):
+        env = robocover.parallel_env(n_robots=4, sensor="footprint", k=1, action_set="raw")
+        env.reset(seed=seed)
+        policy = robocover.SweepPolicy()
+        while env.agents:
+            env.step(policy.act(env))
+        m = env.metrics()
+        lb1 = m["coverable_cells"] * 0.5 / 4
+        assert m["cpr"] == 1.0 and max(m["path_length"]) <= 1.3 * lb1, m

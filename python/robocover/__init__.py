@@ -15,7 +15,7 @@ from . import _core
 from .errors import ActionError, ConfigError, MapError, RobocoverError, StartError
 from .maps import Map, load_map
 from .parallel import CoverageEnv, env, parallel_env, raw_env
-from .policies import POLICIES, GreedyPolicy, MCTSPolicy, RandomPolicy, make_policy
+from .policies import POLICIES, GreedyPolicy, MCTSPolicy, RandomPolicy, SweepPolicy, make_policy
 from .vector import CoverageVectorEnv, RobotVecEnv, VectorEnv
 
 __version__ = _core.__version__
@@ -43,6 +43,7 @@ __all__ = [
     "ConfigError",
     "CoverageEnv",
     "GreedyPolicy",
+    "SweepPolicy",
     "MCTSPolicy",
     "Map",
     "MapError",

@@ -5,6 +5,7 @@ one)."""
 from __future__ import annotations
 
 import os
+from collections import deque
 from typing import Any
 
 import numpy as np
@@ -13,7 +14,7 @@ from . import _core, convert
 from .errors import ConfigError
 from .plan import Plan, make_plan
 
-POLICIES = ("mcts", "greedy", "random")
+POLICIES = ("mcts", "greedy", "random", "sweep")
 
 
 def make_policy(name: str, seed: int | None = None, **options: Any) -> Any:
@@ -26,6 +27,8 @@ def make_policy(name: str, seed: int | None = None, **options: Any) -> Any:
         return GreedyPolicy()
     if name == "random":
         return RandomPolicy(seed)
+    if name == "sweep":
+        return SweepPolicy()
     raise ConfigError(f"policy must be one of {', '.join(POLICIES)}, got {name!r}")
 
 
@@ -41,6 +44,110 @@ class GreedyPolicy:
     def act(self, env: Any) -> dict[str, int]:
         base = env.unwrapped
         return _per_agent(base, base._core.best_actions())
+
+
+class SweepPolicy:
+    """A classic multi-robot coverage path planner, as a baseline inside
+    robocover: the reachable cells are split into one connected region per
+    robot, of near-equal size (grown breadth-first from the robots' cells,
+    the smallest region taking the next cell each time); each region is
+    ordered into back-and-forth lanes one cell wide (row by row, alternating
+    direction); and each robot drives its route through the env's own motion
+    model and candidates, the engine steering it toward the next route cell
+    still worth visiting (for the footprint sensor: not yet covered; for the
+    LiDAR: with an uncovered cell in or beside it), by the same scores and
+    standoff rule as the guidance. A robot whose route is done takes its best
+    ranked action, which leads it to what is left. With ``action_set="top3"``
+    it chooses among the three ranked actions only; ``"raw"`` lets it take
+    any candidate. The plan is made at the first decision of each episode."""
+
+    def __init__(self) -> None:
+        self._routes: list[list[int]] = []
+        self._next: list[int] = []
+        self._episode: tuple[int, int] | None = None
+
+    def act(self, env: Any) -> dict[str, int]:
+        base = env.unwrapped
+        core = base._core
+        steps = core.steps
+        if self._episode is None or self._episode[0] != id(core) or steps < self._episode[1]:
+            self._plan(core)
+        self._episode = (id(core), steps)
+        uncovered = core.uncovered().ravel()
+        if core.sensor_kind == "lidar":
+            # A lane cell is worth driving to while it or a neighbour is
+            # uncovered: the LiDAR sees far more than the cell itself.
+            rows, cols = core.uncovered().shape
+            grid = uncovered.reshape(rows, cols)
+            near = grid.copy()
+            near[1:] |= grid[:-1]
+            near[:-1] |= grid[1:]
+            near[:, 1:] |= grid[:, :-1]
+            near[:, :-1] |= grid[:, 1:]
+            pending = near.ravel()
+        else:
+            pending = uncovered
+        targets: list[int | None] = []
+        for i, route in enumerate(self._routes):
+            k = self._next[i]
+            while k < len(route) and not pending[route[k]]:
+                k += 1
+            self._next[i] = k
+            targets.append(route[k] if k < len(route) else None)
+        return _per_agent(base, core.steer(targets))
+
+    def _plan(self, core: Any) -> None:
+        reach = core.reachable()
+        rows, cols = reach.shape
+        m = core.map
+        starts = []
+        for x, y, *_ in core.poses():
+            r = int((y - m.origin[1]) // m.resolution)
+            c = int((x - m.origin[0]) // m.resolution)
+            starts.append((min(max(r, 0), rows - 1), min(max(c, 0), cols - 1)))
+        label = _balanced_regions(reach, starts)
+        self._routes = []
+        for i in range(len(starts)):
+            cells = np.argwhere(label == i)
+            # Lanes: row by row, each row in the other direction.
+            order = np.lexsort(
+                (np.where(cells[:, 0] % 2 == 0, cells[:, 1], -cells[:, 1]), cells[:, 0])
+            )
+            self._routes.append([int(r * cols + c) for r, c in cells[order]])
+        self._next = [0] * len(starts)
+
+
+def _balanced_regions(reach: np.ndarray, starts: list[tuple[int, int]]) -> np.ndarray:
+    """One connected region of ``reach`` per start cell (-1 outside every
+    region): each grows by one 4-neighbour at a time, the smallest region
+    first, up to an equal share of the cells; cells that no region could
+    take within its share (walled in by full regions) then go to the
+    smallest region next to them. Every region stays connected."""
+    rows, cols = reach.shape
+    label = np.full(reach.shape, -1, dtype=np.int64)
+    sizes = [0] * len(starts)
+    for i, (r, c) in enumerate(starts):
+        if label[r, c] == -1:
+            label[r, c] = i
+            sizes[i] = 1
+    share = -(-int(reach.sum()) // len(starts))
+    for cap in (share, None):
+        fronts = [deque(np.argwhere(label == i).tolist()) for i in range(len(starts))]
+        while True:
+            growing = [i for i, f in enumerate(fronts) if f and (cap is None or sizes[i] < cap)]
+            if not growing:
+                break
+            i = min(growing, key=lambda j: (sizes[j], j))
+            r, c = fronts[i][0]
+            for nr, nc in ((r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
+                if 0 <= nr < rows and 0 <= nc < cols and reach[nr, nc] and label[nr, nc] == -1:
+                    label[nr, nc] = i
+                    sizes[i] += 1
+                    fronts[i].append((nr, nc))
+                    break
+            else:
+                fronts[i].popleft()
+    return label
 
 
 class RandomPolicy:

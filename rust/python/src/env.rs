@@ -194,6 +194,35 @@ impl CoreEnv {
         PyArray1::from_vec(py, w.coverage().coverable().to_bools()).reshape([m.rows(), m.cols()])
     }
 
+    /// The sensor: "lidar" or "footprint".
+    #[getter]
+    fn sensor_kind(&self) -> &'static str {
+        match self.env.world().config().sensor {
+            robocover_core::SensorKind::Lidar => "lidar",
+            robocover_core::SensorKind::Footprint => "footprint",
+        }
+    }
+
+    /// Coverable cells not yet seen k times, bool, map shape.
+    fn uncovered<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<bool>>> {
+        let w = self.env.world();
+        let m = &w.model().map;
+        PyArray1::from_vec(py, w.coverage().uncovered().to_bools()).reshape([m.rows(), m.cols()])
+    }
+
+    /// Cells the robots can reach, bool, map shape.
+    fn reachable<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<bool>>> {
+        let w = self.env.world();
+        let m = &w.model().map;
+        PyArray1::from_vec(py, w.reachable().to_bools()).reshape([m.rows(), m.cols()])
+    }
+
+    /// For each robot, the action that best steers it toward its target
+    /// cell (a row-major index, or None for its best-ranked action).
+    fn steer(&self, py: Python<'_>, targets: Vec<Option<usize>>) -> PyResult<Vec<usize>> {
+        self.env.world().steer(&targets).or_raise(py)
+    }
+
     /// (N, 5) float64: x, y, theta, v, omega.
     fn poses<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let robots = self.env.world().robots();

@@ -155,6 +155,15 @@ impl Fields {
     }
 }
 
+/// Steps over the cells of `open` to row-major cell `cell` (FAR where
+/// unreached): the field a route planner steers a robot along.
+pub fn field_to_cell(open: &GridBits, cell: usize) -> Arc<[u16]> {
+    let mut seeds = GridBits::new(open.rows(), open.cols());
+    seeds.set(cell / open.cols(), cell % open.cols());
+    seeds.and_assign(open);
+    Grid::new(open).distances(&seeds)
+}
+
 /// True when row-major cell `i` is set in `bits`.
 fn holds(bits: &GridBits, i: u32) -> bool {
     // u32 operands keep the division narrow.

@@ -188,6 +188,11 @@ impl World {
         &self.coverage
     }
 
+    /// The cells the robots can reach (see [`coverage::reachable`]).
+    pub fn reachable(&self) -> &GridBits {
+        &self.reach
+    }
+
     pub fn rankings(&self) -> &[Ranking] {
         &self.rankings
     }

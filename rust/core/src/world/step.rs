@@ -3,10 +3,10 @@
 
 use std::sync::{Arc, OnceLock};
 
-use super::guidance::Fields;
+use super::guidance::{self, Fields};
 use super::ranking::{self, Context, Ranking};
 use super::{Preview, StepInfo, World, MAX_ROBOTS};
-use crate::config::{CountRule, SensorKind, HOLD};
+use crate::config::{ActionSet, CountRule, SensorKind, HOLD};
 use crate::error::{Error, Result};
 use crate::grid::angle::{heading_bin, wrap_pi};
 use crate::grid::bits::GridBits;
@@ -389,6 +389,64 @@ impl World {
             });
         }
         self.shared_sweeps += mark_swept(&mut self.swept, i, &words[..used]);
+    }
+
+    /// The action, in this world's action set, that best steers each
+    /// robot toward its target cell (row-major index) along the reachable
+    /// cells, by the guidance's scores and the standoff rule; a robot
+    /// without a target, or whose target is off its reach, takes its best
+    /// ranked action. With `Top3` the choice is among the three ranked
+    /// actions (action 0 when the steering move is not one of them).
+    pub fn steer(&self, targets: &[Option<usize>]) -> Result<Vec<usize>> {
+        if targets.len() != self.robots.len() {
+            return Err(Error::Action(format!(
+                "steer needs one target per robot ({}), got {}",
+                self.robots.len(),
+                targets.len()
+            )));
+        }
+        let cells = self.model.map.cells();
+        if let Some(bad) = targets.iter().flatten().find(|&&c| c >= cells) {
+            return Err(Error::Action(format!("target cell {bad} is off the map ({cells} cells)")));
+        }
+        let ctx = Context {
+            model: &self.model,
+            cfg: &self.cfg,
+            motions: &self.motions,
+            coverage: &self.coverage,
+            robots: &self.robots,
+            steps: self.steps,
+            viewpoints: &self.viewpoint,
+            looked: &self.looked,
+        };
+        let set = self.cfg.action_set;
+        let mut traj = Vec::with_capacity(self.cfg.substeps);
+        let mut out = self.best_actions();
+        for (i, target) in targets.iter().enumerate() {
+            let Some(cell) = *target else { continue };
+            let field = guidance::field_to_cell(&self.reach, cell);
+            let target = ranking::Target {
+                field: &field,
+                cells: &[cell as u32],
+            };
+            let moves = ranking::moves(&ctx, i, &mut traj);
+            let Some(scores) = ranking::guided_scores(&ctx, &moves, &target) else {
+                continue;
+            };
+            let steered = ranking::check(&ctx, i, &moves, &scores, &mut traj);
+            if steered.n_feasible == 0 {
+                continue;
+            }
+            let cand = steered.order[0] as usize;
+            let ranked = &self.rankings[i];
+            out[i] = match set {
+                ActionSet::Raw => cand,
+                ActionSet::Top3 => (0..ranked.n_ranked(set))
+                    .find(|&k| ranked.n_feasible as usize > k && ranked.order[k] as usize == cand)
+                    .unwrap_or(0),
+            };
+        }
+        Ok(out)
     }
 
     pub(super) fn rank_all(&mut self) {
