@@ -221,7 +221,7 @@ pub fn guided_scores(ctx: &Context, moves: &Moves, target: &Target) -> Option<[f
         .enumerate()
         .filter(|&(j, _)| outranks(ctx, j, moves.robot))
         .map(|(_, m)| m)
-        .find(|m| (m.x - start.x).hypot(m.y - start.y) < reach)
+        .find(|m| (m.x - start.x).powi(2) + (m.y - start.y).powi(2) < reach * reach)
     {
         goal = (2.0 * start.x - m.x, 2.0 * start.y - m.y);
     }
@@ -474,7 +474,14 @@ fn yielding(ctx: &Context, i: usize, at: &State) -> f64 {
         .iter()
         .enumerate()
         .filter(|&(j, _)| outranks(ctx, j, i))
-        .map(|(_, m)| (reach - (m.x - at.x).hypot(m.y - at.y)).max(0.0))
+        .map(|(_, m)| {
+            let d2 = (m.x - at.x).powi(2) + (m.y - at.y).powi(2);
+            if d2 < reach * reach {
+                reach - d2.sqrt()
+            } else {
+                0.0
+            }
+        })
         .sum::<f64>()
         * 2.0
 }
