@@ -86,8 +86,8 @@ def play(args: Args, policy: str, scenario: str, n: int, sensor: str, k: int, se
 def tables(rows: list[dict], policies: list[str], sizes: list[int]) -> str:
     out = []
     for sensor, k in SENSORS:
-        out.append(f"\n**{sensor}, k = {k}**: episodes at full coverage / played, mean steps to full")
-        out.append("(makespan / LB1 for the footprint sensor)\n")
+        out.append(f"\n**{sensor}, k = {k}**: episodes at full coverage / played,")
+        out.append("mean steps to full coverage (makespan / LB1 for the footprint sensor)\n")
         head = "| scenario | policy | " + " | ".join(f"N = {n}" for n in sizes) + " |"
         out += [head, "|" + "---|" * (2 + len(sizes))]
         for scenario in dict.fromkeys(r["scenario"] for r in rows):

@@ -30,7 +30,7 @@ def test_planner_benchmark_smoke(tmp_path):
     )
     assert proc.returncode == 0, proc.stderr
     result = json.loads(out.read_text())
-    assert [r["policy"] for r in result["quality"]] == ["mcts", "greedy", "random"]
+    assert [r["policy"] for r in result["quality"]] == ["mcts", "greedy", "random", "sweep"]
     assert all(r["iterations_per_s"] > 0 for r in result["speed"])
     assert "steps_to_full_mean" in proc.stdout
 

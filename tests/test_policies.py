@@ -48,7 +48,7 @@ def test_random_raw_plays_only_legal_actions():
 
 
 def test_make_policy_names_every_builtin_policy():
-    assert robocover.POLICIES == ("mcts", "greedy", "random")
+    assert robocover.POLICIES == ("mcts", "greedy", "random", "sweep")
     mcts = robocover.make_policy("mcts", seed=1, iterations=30, time_limit=None)
     assert isinstance(mcts, robocover.MCTSPolicy)
     # One set of options serves every name; greedy and random ignore them.
@@ -60,5 +60,8 @@ def test_make_policy_names_every_builtin_policy():
     env = robocover.parallel_env()
     env.reset(seed=0)
     assert [a.act(env) for _ in range(5)] == [b.act(env) for _ in range(5)]
-    with pytest.raises(robocover.ConfigError, match="policy must be one of mcts, greedy, random"):
-        robocover.make_policy("sweep")
+    assert isinstance(robocover.make_policy("sweep", iterations=30), robocover.SweepPolicy)
+    with pytest.raises(
+        robocover.ConfigError, match="policy must be one of mcts, greedy, random, sweep"
+    ):
+        robocover.make_policy("lawnmower")

@@ -26,20 +26,22 @@ pub enum InSight<'a> {
         r: usize,
         c: usize,
         weights: &'a GridBits,
+        minus: Option<&'a GridBits>,
     },
 }
 
 impl<'a> InSight<'a> {
-    /// The cells of `weights` inside `window` (centred on (r, c)).
-    /// `window` holds only offsets within range and the centre, as every
-    /// visibility window does: a view's count is then the window's total
-    /// less its blind rows.
+    /// The cells of `weights` (less those of `minus`) inside `window`
+    /// (centred on (r, c)). `window` holds only offsets within range and
+    /// the centre, as every visibility window does: a view's count is then
+    /// the window's total less its blind rows.
     pub fn new(
         geo: &Geometry,
         window: &'a [u64],
         r: usize,
         c: usize,
         weights: &'a GridBits,
+        minus: Option<&'a GridBits>,
     ) -> InSight<'a> {
         if geo.words != 1 || weights.words_per_row() != 1 {
             return InSight::Wide {
@@ -47,21 +49,25 @@ impl<'a> InSight<'a> {
                 r,
                 c,
                 weights,
+                minus,
             };
         }
         let rad = geo.radius as isize;
         let col0 = c as isize - rad;
         let (first, last) = geo.rows_on_map(r, weights.rows());
-        let on_map = &weights.words()[(r as isize - rad + first as isize) as usize..];
+        let top = (r as isize - rad + first as isize) as usize;
+        let on_map = &weights.words()[top..];
         let mut rows = [0u64; 64];
         let mut total = 0;
-        for ((out, w), g) in rows[first..last]
+        let align = |g: u64| if col0 >= 0 { g >> col0 } else { g << -col0 };
+        for (k, ((out, w), g)) in rows[first..last]
             .iter_mut()
             .zip(&window[first..last])
             .zip(on_map)
+            .enumerate()
         {
-            let aligned = if col0 >= 0 { g >> col0 } else { g << -col0 };
-            *out = w & aligned;
+            let taken = minus.map_or(0, |m| align(m.words()[top + k]));
+            *out = w & align(*g) & !taken;
             total += out.count_ones();
         }
         InSight::Packed {
@@ -103,13 +109,15 @@ impl<'a> InSight<'a> {
                 r,
                 c,
                 weights,
-            } => count_in_view(geo, window, bin, r, c, weights),
+                minus,
+            } => count_in_view(geo, window, bin, r, c, weights, minus),
         }
     }
 }
 
-/// Number of cells of `weights` inside `window` (centred on (r, c)) and
-/// inside the field-of-view mask of heading bin `bin`.
+/// Number of cells of `weights` (less those of `minus`) inside `window`
+/// (centred on (r, c)) and inside the field-of-view mask of heading bin
+/// `bin`.
 fn count_in_view(
     geo: &Geometry,
     window: &[u64],
@@ -117,6 +125,7 @@ fn count_in_view(
     r: usize,
     c: usize,
     weights: &GridBits,
+    minus: Option<&GridBits>,
 ) -> u32 {
     let rad = geo.radius as isize;
     let col0 = c as isize - rad;
@@ -125,12 +134,15 @@ fn count_in_view(
     let ww = geo.words;
     let mut n = 0;
     for i in first..last {
-        let row = weights.row((r as isize - rad + i as isize) as usize);
+        let gr = (r as isize - rad + i as isize) as usize;
+        let row = weights.row(gr);
         for w in 0..ww {
             let k = i * ww + w;
             let v = window[k] & mask[k];
             if v != 0 {
-                n += (v & read64(row, col0 + 64 * w as isize)).count_ones();
+                let at = col0 + 64 * w as isize;
+                let taken = minus.map_or(0, |m| read64(m.row(gr), at));
+                n += (v & read64(row, at) & !taken).count_ones();
             }
         }
     }

@@ -118,13 +118,26 @@ pub fn or_bin_view(
     or_window(geo, scratch, r, c, out);
 }
 
-/// True when some cell of `bits` lies inside `window` (centred on (r, c)).
-pub fn any_in_window(geo: &Geometry, window: &[u64], r: usize, c: usize, bits: &GridBits) -> bool {
+/// True when some cell of `bits` not in `minus` lies inside `window`
+/// (centred on (r, c)).
+pub fn any_in_window(
+    geo: &Geometry,
+    window: &[u64],
+    r: usize,
+    c: usize,
+    bits: &GridBits,
+    minus: Option<&GridBits>,
+) -> bool {
     let rad = geo.radius as isize;
     let col0 = c as isize - rad;
     let (first, last) = geo.rows_on_map(r, bits.rows());
     (first..last).any(|i| {
-        let row = bits.row((r as isize - rad + i as isize) as usize);
-        (0..geo.words).any(|w| window[i * geo.words + w] & read64(row, col0 + 64 * w as isize) != 0)
+        let gr = (r as isize - rad + i as isize) as usize;
+        let row = bits.row(gr);
+        (0..geo.words).any(|w| {
+            let at = col0 + 64 * w as isize;
+            let taken = minus.map_or(0, |m| read64(m.row(gr), at));
+            window[i * geo.words + w] & read64(row, at) & !taken != 0
+        })
     })
 }

@@ -535,16 +535,10 @@ fn gains(ctx: &Context, moves: &Moves, traj: &mut Vec<State>) -> [u32; N_CANDIDA
     let cols = map.cols();
     let uncovered = ctx.coverage.uncovered();
     let i = moves.robot;
-    let own: Option<GridBits> = (ctx.cfg.count_rule == CountRule::NewViewpoint).then(|| {
-        let mut own = uncovered.clone();
-        own.and_not_assign(&ctx.looked[i]);
-        own
-    });
-    // The bitmap that counts for a move ending in `cell`.
-    let counts_for = |cell: usize| match &own {
-        Some(own) if cell == ctx.viewpoints[i] => own,
-        _ => uncovered,
-    };
+    // What a move ending in `cell` would not count again: what the robot
+    // has looked at from there, under the new-viewpoint rule.
+    let fresh_rule = ctx.cfg.count_rule == CountRule::NewViewpoint;
+    let seen_from = |cell: usize| (fresh_rule && cell == ctx.viewpoints[i]).then(|| &ctx.looked[i]);
     let mut gains = [0u32; N_CANDIDATES];
     let vis = match (ctx.cfg.sensor, &model.visibility) {
         (SensorKind::Lidar, Some(vis)) => vis,
@@ -560,7 +554,11 @@ fn gains(ctx: &Context, moves: &Moves, traj: &mut Vec<State>) -> [u32; N_CANDIDA
                 for p in traj.iter() {
                     footprint_cells(map, p.x, p.y, model.radius, |r, c| disc.set(r, c));
                 }
-                gains[cand] = disc.count_and(counts_for(r * cols + c)) as u32;
+                disc.and_assign(uncovered);
+                if let Some(seen) = seen_from(r * cols + c) {
+                    disc.and_not_assign(seen);
+                }
+                gains[cand] = disc.count() as u32;
             }
             return gains;
         }
@@ -588,7 +586,14 @@ fn gains(ctx: &Context, moves: &Moves, traj: &mut Vec<State>) -> [u32; N_CANDIDA
         let Some(window) = vis.window(cols, r, c) else {
             continue;
         };
-        let sight = InSight::new(&model.geometry, window, r, c, counts_for(cell as usize));
+        let sight = InSight::new(
+            &model.geometry,
+            window,
+            r,
+            c,
+            uncovered,
+            seen_from(cell as usize),
+        );
         let mut by_bin = [None; HEADING_BINS];
         while same != 0 {
             let cand = same.trailing_zeros() as usize;

@@ -407,7 +407,9 @@ impl World {
         }
         let cells = self.model.map.cells();
         if let Some(bad) = targets.iter().flatten().find(|&&c| c >= cells) {
-            return Err(Error::Action(format!("target cell {bad} is off the map ({cells} cells)")));
+            return Err(Error::Action(format!(
+                "target cell {bad} is off the map ({cells} cells)"
+            )));
         }
         let ctx = Context {
             model: &self.model,
@@ -533,11 +535,9 @@ impl World {
                 return true;
             };
             if self.cfg.count_rule == CountRule::EveryStep {
-                return any_in_window(&model.geometry, w, r, c, uncovered);
+                return any_in_window(&model.geometry, w, r, c, uncovered, None);
             }
-            let mut fresh = uncovered.clone();
-            fresh.and_not_assign(&self.looked[i]);
-            any_in_window(&model.geometry, w, r, c, &fresh)
+            any_in_window(&model.geometry, w, r, c, uncovered, Some(&self.looked[i]))
         };
         let assign = |f: &Fields| {
             let alive: Vec<bool> = (0..f.len()).map(|k| f.alive(k, uncovered)).collect();
