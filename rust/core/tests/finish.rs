@@ -1,24 +1,12 @@
 //! Coverage that finishes: the counting rule, the guidance in the cases
 //! that used to stall it, and the default episode length.
 
+mod common;
+use common::text_map;
+
 use robocover_core::config::{ActionSet, Config, CountRule, SensorKind, HOLD};
 use robocover_core::episode::env::{default_max_cycles, Env, EnvSpec};
-use robocover_core::grid::map::{Map, FREE, OCCUPIED};
 use robocover_core::obs::metrics::Metrics;
-
-/// Map from text rows, top row (highest y) first; '#' occupied.
-fn text_map(rows: &[&str]) -> Map {
-    let (h, w) = (rows.len(), rows[0].len());
-    let mut g = vec![FREE; h * w];
-    for (i, line) in rows.iter().enumerate() {
-        for (c, ch) in line.chars().enumerate() {
-            if ch == '#' {
-                g[(h - 1 - i) * w + c] = OCCUPIED;
-            }
-        }
-    }
-    Map::new(h, w, g, 0.5, [0.0; 3]).unwrap()
-}
 
 /// Plays greedy (every robot on its best action) to the end of the
 /// episode and returns the final metrics.

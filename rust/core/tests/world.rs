@@ -1,6 +1,9 @@
 //! Behaviour of whole worlds: line of sight against an independent
 //! reference, counts, encoding, components, masks, contacts, clones.
 
+mod common;
+use common::text_map;
+
 use std::f64::consts::PI;
 use std::sync::Arc;
 
@@ -10,7 +13,7 @@ use robocover_core::episode::env::{Env, EnvSpec};
 use robocover_core::episode::scenario;
 use robocover_core::grid::angle::wrap_pi;
 use robocover_core::grid::bits::GridBits;
-use robocover_core::grid::map::{Map, FREE, OCCUPIED};
+use robocover_core::grid::map::Map;
 use robocover_core::obs::encoding::{obs_len, observations, state};
 use robocover_core::obs::metrics::Metrics;
 use robocover_core::rng::Rng;
@@ -24,20 +27,6 @@ fn warehouse() -> Arc<MapModel> {
         &Config::default(),
     )
     .unwrap()
-}
-
-/// Map from text rows, top row (highest y) first; '#' occupied.
-fn text_map(rows: &[&str]) -> Map {
-    let (h, w) = (rows.len(), rows[0].len());
-    let mut g = vec![FREE; h * w];
-    for (i, line) in rows.iter().enumerate() {
-        for (c, ch) in line.chars().enumerate() {
-            if ch == '#' {
-                g[(h - 1 - i) * w + c] = OCCUPIED;
-            }
-        }
-    }
-    Map::new(h, w, g, 0.5, [0.0; 3]).unwrap()
 }
 
 /// The contract's definition, evaluated directly: from the centre of the

@@ -411,16 +411,7 @@ impl World {
                 "target cell {bad} is off the map ({cells} cells)"
             )));
         }
-        let ctx = Context {
-            model: &self.model,
-            cfg: &self.cfg,
-            motions: &self.motions,
-            coverage: &self.coverage,
-            robots: &self.robots,
-            steps: self.steps,
-            viewpoints: &self.viewpoint,
-            looked: &self.looked,
-        };
+        let ctx = self.context();
         let set = self.cfg.action_set;
         let mut traj = Vec::with_capacity(self.cfg.substeps);
         let mut out = self.best_actions();
@@ -451,8 +442,9 @@ impl World {
         Ok(out)
     }
 
-    pub(super) fn rank_all(&mut self) {
-        let ctx = Context {
+    /// What ranking reads of this world.
+    fn context(&self) -> Context<'_> {
+        Context {
             model: &self.model,
             cfg: &self.cfg,
             motions: &self.motions,
@@ -461,7 +453,11 @@ impl World {
             steps: self.steps,
             viewpoints: &self.viewpoint,
             looked: &self.looked,
-        };
+        }
+    }
+
+    pub(super) fn rank_all(&mut self) {
+        let ctx = self.context();
         let n = self.robots.len();
         let mut traj = Vec::with_capacity(self.cfg.substeps);
         let moves: Vec<_> = (0..n).map(|i| ranking::moves(&ctx, i, &mut traj)).collect();
@@ -484,6 +480,7 @@ impl World {
                 Some(r) => r.n_feasible > 0 && r.scores[r.order[0] as usize] == 0.0,
             })
             .collect();
+        let mut new_fields = None;
         if !idle.is_empty() && self.coverage.n_covered() < self.coverage.n_coverable() {
             let (fields, assigned) = self.targets(&idle);
             for &i in &idle {
@@ -497,17 +494,21 @@ impl World {
                     }
                 }
             }
-            self.fields = Some(fields);
+            new_fields = Some(fields);
         }
         // Robots left unranked (no target, or off its field) rank by their
         // coverage scores, all zero.
-        self.rankings = rankings
+        let rankings = rankings
             .into_iter()
             .enumerate()
             .map(|(i, r)| {
                 r.unwrap_or_else(|| ranking::check(&ctx, i, &moves[i], &scores[i], &mut traj))
             })
             .collect();
+        self.rankings = rankings;
+        if new_fields.is_some() {
+            self.fields = new_fields;
+        }
     }
 
     /// Guide fields, kept or rebuilt, and the component each robot is sent
