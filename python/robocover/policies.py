@@ -172,9 +172,11 @@ class MCTSPolicy:
     Each decision runs ``iterations`` simulations (stopping early after
     ``time_limit`` seconds; None for no limit) over two root-parallel trees
     on ``threads`` threads (default: every core), and plays the most visited
-    action. Teams up to 4 robots search joint actions (3^N per node), larger
-    ones per-robot (decoupled) statistics; ``mode`` forces either. Trees are
-    kept between decisions when the world is where the last plan led.
+    action, unless the guidance's own move (action 0) is valued within 10 %
+    of it. Teams up to 4 robots search joint actions (3^N per node), larger
+    ones per-robot (decoupled) statistics; ``mode`` forces either. With
+    ``reuse=True`` trees are kept between decisions when the world is where
+    the last plan led.
     With ``time_limit=None`` and a ``seed`` the decisions do not depend on
     the thread count or the machine's speed; with a time limit that cuts a
     search short they can. ``last_stats`` holds the last decision's phase,
@@ -192,7 +194,7 @@ class MCTSPolicy:
         depth: int = 2,
         mode: str = "auto",
         overlap_weight: float = 10.0,
-        reuse: bool = True,
+        reuse: bool = False,
         replan_components: int | None = 5,
         cleanup_cpr: float | None = 0.95,
     ) -> None:

@@ -159,7 +159,11 @@ fn raw_action_sets_are_searched_decoupled_with_legal_actions() {
 #[test]
 fn subtrees_are_reused_after_the_planned_step() {
     let mut e = env("warehouse", 3, 5);
-    let mut planner = Planner::new(budget(300)).unwrap();
+    let mut planner = Planner::new(MctsConfig {
+        reuse: true,
+        ..budget(300)
+    })
+    .unwrap();
     let first = planner.plan(e.world()).unwrap();
     assert_eq!(first.reused, 0);
     e.world_mut().step(&first.actions).unwrap();
@@ -178,6 +182,12 @@ fn subtrees_are_reused_after_the_planned_step() {
         e.world_mut().step(&other).unwrap();
         assert_eq!(planner.plan(e.world()).unwrap().reused, 0);
     }
+    // By default every decision grows a fresh tree.
+    let mut e = env("warehouse", 3, 5);
+    let mut fresh = Planner::new(budget(300)).unwrap();
+    let d = fresh.plan(e.world()).unwrap();
+    e.world_mut().step(&d.actions).unwrap();
+    assert_eq!(fresh.plan(e.world()).unwrap().reused, 0);
 }
 
 #[test]

@@ -61,7 +61,7 @@ impl Default for MctsConfig {
             terminal_visits: 50,
             mode: TreeMode::Auto,
             joint_limit: 81,
-            reuse: true,
+            reuse: false,
             replan_components: Some(5),
             cleanup_cpr: Some(0.95),
         }

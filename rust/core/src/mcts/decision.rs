@@ -121,6 +121,12 @@ pub(super) fn cleanup(world: &World, start: Instant) -> Decision {
     }
 }
 
+/// How much higher (as a fraction) the search must value a move over the
+/// guidance's before it departs from it. Measured on six seeds each of the
+/// warehouse, office and maze (3 robots): 0 let the office lose to greedy
+/// (180 against 162 steps), 0.1 gave 149, 0.3 gave 159 but slowed the maze.
+const GUIDANCE_MARGIN: f64 = 0.1;
+
 /// Sums the trees' root statistics and picks the most visited action
 /// (ties: the lower index, i.e. the better-ranked action).
 pub(super) fn decide(
@@ -138,9 +144,10 @@ pub(super) fn decide(
             .unwrap_or(0)
     };
     // The guidance's own choice, as picks into each robot's legal actions:
-    // the search departs from it only for a line it values higher, so that
-    // where every line looks alike (long stretches with nothing in sight)
-    // the planner follows the guidance instead of drifting.
+    // the search departs from it only for a line it values clearly higher
+    // (by GUIDANCE_MARGIN), so that where lines look alike, or differ by
+    // less than the noise of a few dozen rollouts, the planner follows the
+    // guidance instead of drifting.
     let greedy: Vec<u8> = world
         .best_actions()
         .iter()
@@ -175,7 +182,7 @@ pub(super) fn decide(
                 if let (Some(m), Some(ms)) =
                     (mean(values[best], visits[best]), mean(values[j], visits[j]))
                 {
-                    if ms >= m {
+                    if ms >= m - GUIDANCE_MARGIN * m.abs() {
                         (best, picks) = (j, swapped);
                     }
                 }
@@ -203,7 +210,7 @@ pub(super) fn decide(
                 if let (Some(m), Some(mg)) =
                     (mean(values[best], visits[best]), mean(values[g], visits[g]))
                 {
-                    if m <= mg {
+                    if m <= mg + GUIDANCE_MARGIN * mg.abs() {
                         best = g;
                     }
                 }
