@@ -97,11 +97,14 @@ def video_path(out: Path, kind: str) -> Path | None:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    if args.k is None:
+        args.k = 2 if args.sensor == "lidar" else 1
     env_args = {
         "scenario": args.scenario,
         "n_robots": args.robots,
         "map": args.map,
         "max_cycles": args.steps,
+        "sensor": args.sensor,
         "k": args.k,
     }
     env = parallel_env(**env_args)
@@ -226,10 +229,16 @@ def parser() -> argparse.ArgumentParser:
             "--steps", type=int, default=None, help="step budget (default: derived from the task)"
         )
         sp.add_argument(
+            "--sensor",
+            choices=("lidar", "footprint"),
+            default="lidar",
+            help="what a robot sees: its LiDAR, or the floor under its footprint",
+        )
+        sp.add_argument(
             "--k",
             type=int,
-            default=2,
-            help="detections a cell needs to count as covered (default 2)",
+            default=None,
+            help="detections a cell needs to count as covered (default: 2 LiDAR, 1 footprint)",
         )
         sp.add_argument(
             "--iterations",
