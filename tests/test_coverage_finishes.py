@@ -2,6 +2,7 @@
 size, both sensors, both action sets (a property test over the `random`
 scenario's layouts)."""
 
+import numpy as np
 import robocover
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -37,11 +38,7 @@ def test_sweep_regions_are_connected_and_balanced():
     core = env.unwrapped._core
     reach = core.reachable()
     rows, cols = reach.shape
-    m = core.map
-    starts = [
-        (int((y - m.origin[1]) // m.resolution), int((x - m.origin[0]) // m.resolution))
-        for x, y, *_ in core.poses()
-    ]
+    starts = [divmod(cell, cols) for cell in core.robot_cells()]
     label = _balanced_regions(reach, starts)
     assert (label >= 0).sum() == reach.sum()
     sizes = [(label == i).sum() for i in range(4)]
@@ -77,3 +74,33 @@ def test_sweep_beats_lb1_budget_on_the_warehouse():
         m = env.metrics()
         lb1 = m["coverable_cells"] * 0.5 / 4
         assert m["cpr"] == 1.0 and max(m["path_length"]) <= 1.3 * lb1, m
+
+
+def test_sweep_plans_again_after_every_reset():
+    env = robocover.parallel_env(scenario="random", n_robots=2, max_cycles=1)
+    policy = robocover.SweepPolicy()
+    routes = []
+    for seed in (1, 2):
+        env.reset(seed=seed)
+        policy.act(env)
+        routes.append(policy._routes)
+    fresh = robocover.SweepPolicy()
+    fresh.act(env)
+    assert routes[1] == fresh._routes and routes[0] != routes[1]
+
+
+def test_robots_sharing_a_start_cell_each_get_a_region():
+    from robocover.policies import _balanced_regions
+
+    reach = np.ones((6, 6), dtype=bool)
+    label = _balanced_regions(reach, [(2, 2), (2, 2)])
+    assert (label == 0).sum() == (label == 1).sum() == 18
+
+
+def test_a_set_episode_length_survives_resets():
+    env = robocover.parallel_env(scenario="random")
+    env.reset(seed=0)
+    default = env.unwrapped._core.max_cycles
+    env.unwrapped._core.max_cycles = default
+    env.reset(seed=1)
+    assert env.unwrapped._core.max_cycles == default

@@ -64,15 +64,17 @@ class SweepPolicy:
     def __init__(self) -> None:
         self._routes: list[list[int]] = []
         self._next: list[int] = []
-        self._episode: tuple[int, int] | None = None
+        self._episode: tuple[Any, int] | None = None
 
     def act(self, env: Any) -> dict[str, int]:
         base = env.unwrapped
         core = base._core
-        steps = core.steps
-        if self._episode is None or self._episode[0] != id(core) or steps < self._episode[1]:
+        # A new env or a reset starts a new plan; the core itself is kept
+        # (not its id, which a new object could reuse).
+        episode = (core, core.episodes)
+        if self._episode is None or self._episode[0] is not core or self._episode[1] != episode[1]:
             self._plan(core)
-        self._episode = (id(core), steps)
+        self._episode = episode
         uncovered = core.uncovered().ravel()
         if core.sensor_kind == "lidar":
             # A lane cell is worth driving to while it or a neighbour is
@@ -99,12 +101,7 @@ class SweepPolicy:
     def _plan(self, core: Any) -> None:
         reach = core.reachable()
         rows, cols = reach.shape
-        m = core.map
-        starts = []
-        for x, y, *_ in core.poses():
-            r = int((y - m.origin[1]) // m.resolution)
-            c = int((x - m.origin[0]) // m.resolution)
-            starts.append((min(max(r, 0), rows - 1), min(max(c, 0), cols - 1)))
+        starts = [divmod(cell, cols) for cell in core.robot_cells()]
         label = _balanced_regions(reach, starts)
         self._routes = []
         for i in range(len(starts)):
@@ -126,9 +123,12 @@ def _balanced_regions(reach: np.ndarray, starts: list[tuple[int, int]]) -> np.nd
     rows, cols = reach.shape
     label = np.full(reach.shape, -1, dtype=np.int64)
     sizes = [0] * len(starts)
-    for i, (r, c) in enumerate(starts):
-        if label[r, c] == -1:
-            label[r, c] = i
+    for i, start in enumerate(starts):
+        # Robots that share a cell: the later one seeds at the nearest
+        # reachable cell still free.
+        cell = _nearest_free(reach, label, start)
+        if cell is not None:
+            label[cell] = i
             sizes[i] = 1
     share = -(-int(reach.sum()) // len(starts))
     for cap in (share, None):
@@ -148,6 +148,25 @@ def _balanced_regions(reach: np.ndarray, starts: list[tuple[int, int]]) -> np.nd
             else:
                 fronts[i].popleft()
     return label
+
+
+def _nearest_free(
+    reach: np.ndarray, label: np.ndarray, start: tuple[int, int]
+) -> tuple[int, int] | None:
+    """The reachable, unlabelled cell nearest ``start`` in 4-connected steps
+    (``start`` itself when it is one), or None."""
+    rows, cols = reach.shape
+    seen = {start}
+    queue = deque([start])
+    while queue:
+        r, c = queue.popleft()
+        if reach[r, c] and label[r, c] == -1:
+            return (r, c)
+        for nr, nc in ((r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
+            if 0 <= nr < rows and 0 <= nc < cols and (nr, nc) not in seen:
+                seen.add((nr, nc))
+                queue.append((nr, nc))
+    return None
 
 
 class RandomPolicy:
@@ -172,9 +191,11 @@ class MCTSPolicy:
     Each decision runs ``iterations`` simulations (stopping early after
     ``time_limit`` seconds; None for no limit) over two root-parallel trees
     on ``threads`` threads (default: every core), and plays the most visited
-    action, unless the guidance's own move (action 0) is valued within 10 %
-    of it. Teams up to 4 robots search joint actions (3^N per node), larger
-    ones per-robot (decoupled) statistics; ``mode`` forces either. With
+    action, unless the guidance's own move (what the greedy policy plays)
+    is valued within 10 % of it. A search that has gained no coverage for
+    10 steps hands the decision to the guidance until coverage grows. Teams
+    up to 4 robots search joint actions (3^N per node), larger ones
+    per-robot (decoupled) statistics; ``mode`` forces either. With
     ``reuse=True`` trees are kept between decisions when the world is where
     the last plan led.
     With ``time_limit=None`` and a ``seed`` the decisions do not depend on

@@ -1,7 +1,7 @@
 //! The planner: budgets, determinism across thread counts, tree shapes,
 //! reuse, the clean-up phase, and quality.
 
-use robocover_core::config::{ActionSet, Config};
+use robocover_core::config::{ActionSet, Config, HOLD};
 use robocover_core::episode::env::{Env, EnvSpec};
 use robocover_core::mcts::{search, MctsConfig, Planner, TreeMode};
 use robocover_core::rng::Rng;
@@ -276,4 +276,29 @@ fn planning_finishes_and_keeps_pace_with_random_actions() {
         planned * 10 <= random * 11,
         "planned {planned} vs random {random}"
     );
+}
+
+#[test]
+fn a_stalled_search_hands_over_to_the_guidance() {
+    let cfg = Config {
+        action_set: ActionSet::Raw,
+        ..Config::default()
+    };
+    let spec = EnvSpec {
+        scenario: Some("warehouse".into()),
+        ..EnvSpec::default()
+    };
+    let mut e = Env::new(spec, cfg, 2).unwrap();
+    let mut planner = Planner::new(budget(60)).unwrap();
+    assert_ne!(planner.plan(e.world()).unwrap().phase, "unstick");
+    // Holding never raises a count: ten steps without a gain.
+    for _ in 0..10 {
+        e.world_mut().step(&[HOLD; 3]).unwrap();
+    }
+    let d = planner.plan(e.world()).unwrap();
+    assert_eq!(d.phase, "unstick");
+    assert_eq!(d.actions, e.world().best_actions());
+    // Once coverage grows again the search takes over.
+    e.world_mut().step(&d.actions).unwrap();
+    assert_ne!(planner.plan(e.world()).unwrap().phase, "unstick");
 }

@@ -138,8 +138,9 @@ pub fn pick<T: Copy>(name: &str, s: &str, choices: &[(&str, T)]) -> Result<T, St
 /// The largest thread pool: more threads than any machine has cores only
 /// cost stacks.
 pub const MAX_THREADS: usize = 1024;
-/// The longest rollout: longer than the longest episode of any scenario
-/// (600 steps), so a deeper one would only end with its episode.
+/// The longest rollout: each step of it ranks every robot's moves, so a
+/// deeper one only multiplies the cost of a decision; a thousand steps
+/// already outlast most default episodes.
 pub const MAX_DEPTH: u32 = 1000;
 /// Pixels per cell at most: a frame's size grows with its square, and 64
 /// already draws the 40-cell warehouse 2,560 pixels wide.

@@ -210,6 +210,22 @@ impl CoreEnv {
         PyArray1::from_vec(py, w.coverage().uncovered().to_bools()).reshape([m.rows(), m.cols()])
     }
 
+    /// How many times the env has been reset since it was built.
+    #[getter]
+    fn episodes(&self) -> u64 {
+        self.env.episodes()
+    }
+
+    /// Each robot's cell, as a row-major index into the map.
+    fn robot_cells(&self) -> Vec<usize> {
+        let w = self.env.world();
+        let m = &w.model().map;
+        w.robots()
+            .iter()
+            .map(|s| m.cell_of(s.x, s.y).map_or(0, |(r, c)| r * m.cols() + c))
+            .collect()
+    }
+
     /// Cells the robots can reach, bool, map shape.
     fn reachable<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<bool>>> {
         let w = self.env.world();
@@ -219,7 +235,21 @@ impl CoreEnv {
 
     /// For each robot, the action that best steers it toward its target
     /// cell (a row-major index, or None for its best-ranked action).
-    fn steer(&self, py: Python<'_>, targets: Vec<Option<usize>>) -> PyResult<Vec<usize>> {
+    fn steer(
+        &self,
+        py: Python<'_>,
+        targets: Vec<Option<Bound<'_, PyAny>>>,
+    ) -> PyResult<Vec<usize>> {
+        let cells = self.env.world().model().map.cells();
+        let targets: Vec<Option<usize>> = targets
+            .iter()
+            .map(|t| {
+                t.as_ref()
+                    .map(|v| args::integer("target cell", v, 0, cells - 1).map_err(Error::Action))
+                    .transpose()
+            })
+            .collect::<Result<_, _>>()
+            .or_raise(py)?;
         self.env.world().steer(&targets).or_raise(py)
     }
 
@@ -330,7 +360,7 @@ impl CoreEnv {
         let v = args::integer("max_cycles", value, 1, u32::MAX)
             .map_err(Error::Config)
             .or_raise(py)?;
-        self.env.world_mut().set_max_cycles(v).or_raise(py)
+        self.env.set_max_cycles(v).or_raise(py)
     }
 
     /// "vector" or "dict": how the Python env hands out observations.

@@ -75,6 +75,8 @@ pub struct Env {
     cache: EpisodeCache,
     /// The episode length asked for; None for each episode's default.
     max_cycles: Option<u32>,
+    /// Resets so far (the first episode is 0).
+    episodes: u64,
     world: World,
 }
 
@@ -132,6 +134,7 @@ impl Env {
         }
         Ok(Env {
             max_cycles: spec.max_cycles,
+            episodes: 0,
             cache,
             scenario,
             cfg,
@@ -151,14 +154,7 @@ impl Env {
         if let Some(s) = seed {
             self.rng = Rng::new(s);
         }
-        // An episode length set on the running world is kept.
-        let max_cycles = self.world.config().max_cycles;
-        if self.max_cycles.is_some_and(|m| m != max_cycles)
-            || (self.max_cycles.is_none() && max_cycles != default_max_cycles(&self.world))
-        {
-            self.max_cycles = Some(max_cycles);
-            Arc::make_mut(&mut self.cfg).max_cycles = max_cycles;
-        }
+        self.episodes += 1;
         let source = Source {
             scenario: self.scenario,
             cfg: &self.cfg,
@@ -190,6 +186,19 @@ impl Env {
             self.world.step(&actions)?;
         }
         Ok(steps as f64 / t.elapsed().as_secs_f64())
+    }
+
+    /// Sets the episode length of this episode and every later one.
+    pub fn set_max_cycles(&mut self, max_cycles: u32) -> Result<()> {
+        self.world.set_max_cycles(max_cycles)?;
+        self.max_cycles = Some(max_cycles);
+        Arc::make_mut(&mut self.cfg).max_cycles = max_cycles;
+        Ok(())
+    }
+
+    /// How many times the env has been reset since it was built.
+    pub fn episodes(&self) -> u64 {
+        self.episodes
     }
 
     pub fn world(&self) -> &World {

@@ -17,7 +17,14 @@ pub struct Planner {
     pub(super) cfg: MctsConfig,
     pub(super) trees: Vec<Tree>,
     pub(super) last: Option<Vec<usize>>,
+    /// The episode's best CPR so far and the step it was reached at.
+    pub(super) best: Option<(f64, u32)>,
 }
+
+/// Steps without a CPR gain after which the planner hands the decision to
+/// the guidance until coverage grows again: a safety net for searches
+/// whose statistics lock every robot onto a move that leads nowhere.
+const STALL_STEPS: u32 = 10;
 
 impl Planner {
     pub fn new(cfg: MctsConfig) -> Result<Planner> {
@@ -26,6 +33,7 @@ impl Planner {
             cfg,
             trees: Vec::new(),
             last: None,
+            best: None,
         })
     }
 
@@ -42,6 +50,20 @@ impl Planner {
     pub fn clear(&mut self) {
         self.trees.clear();
         self.last = None;
+        self.best = None;
+    }
+
+    /// True when coverage has not grown for `STALL_STEPS` steps of this
+    /// episode (a world at an earlier step or lower CPR starts a new one).
+    fn stalled(&mut self, world: &World) -> bool {
+        let (cpr, steps) = (world.cpr(), world.steps());
+        match self.best {
+            Some((best, at)) if steps >= at && cpr <= best => steps - at >= STALL_STEPS,
+            _ => {
+                self.best = Some((cpr, steps));
+                false
+            }
+        }
     }
 
     /// Decides the next joint action for `world`.
@@ -51,6 +73,14 @@ impl Planner {
             return Err(Error::Action("the episode is over; nothing to plan".into()));
         }
         let start = Instant::now();
+        if self.stalled(world) {
+            self.trees.clear();
+            self.last = None;
+            return Ok(Decision {
+                phase: "unstick",
+                ..cleanup(world, start)
+            });
+        }
         if cfg.cleanup_cpr.is_some_and(|c| world.cpr() >= c) {
             self.clear();
             return Ok(cleanup(world, start));
@@ -170,10 +200,11 @@ pub(super) fn decide(
                 }
             }
             let mut best = argmax(&visits);
-            // Robot by robot, the guidance's move wherever swapping it in
-            // does not lower the value of the joint line: a robot whose
-            // move changes nothing the search can see (far from anything
-            // uncovered) keeps following the guidance instead of idling.
+            // Robot by robot, the guidance's move wherever the joint line
+            // is valued no more than GUIDANCE_MARGIN above the line with it
+            // swapped in: a robot whose move changes nothing the search can
+            // see (far from anything uncovered) keeps following the
+            // guidance instead of idling.
             let mut picks = legal.decode(best);
             for robot in 0..picks.len() {
                 let mut swapped = picks.clone();
@@ -182,7 +213,7 @@ pub(super) fn decide(
                 if let (Some(m), Some(ms)) =
                     (mean(values[best], visits[best]), mean(values[j], visits[j]))
                 {
-                    if ms >= m - GUIDANCE_MARGIN * m.abs() {
+                    if m <= ms + GUIDANCE_MARGIN * ms.abs() {
                         (best, picks) = (j, swapped);
                     }
                 }

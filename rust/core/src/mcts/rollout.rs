@@ -59,7 +59,8 @@ pub(super) fn rollout(
             // The rollout draws among the three best, in proportion to score.
             let n = r.n_ranked(set).min(3);
             let scores: Vec<f64> = (0..n)
-                .map(|k| r.scores[r.order[k] as usize] as f64 + 1e-3)
+                // Guided scores can dip below zero (the give-way penalty).
+                .map(|k| (r.scores[r.order[k] as usize] as f64).max(0.0) + 1e-3)
                 .collect();
             let mut pick = rng.next_f64() * scores.iter().sum::<f64>();
             let mut k = n - 1;

@@ -405,6 +405,11 @@ impl World {
                 targets.len()
             )));
         }
+        if self.rankings.len() != self.robots.len() {
+            return Err(Error::Action(
+                "steer needs a ranked world (not one left by step_last)".into(),
+            ));
+        }
         let cells = self.model.map.cells();
         if let Some(bad) = targets.iter().flatten().find(|&&c| c >= cells) {
             return Err(Error::Action(format!(
