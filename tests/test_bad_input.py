@@ -239,3 +239,16 @@ def test_seed_domain_is_every_64_bit_integer():
     env.reset(seed=2**64 - 1)
     with pytest.raises(ConfigError, match="seed must be in"):
         env.reset(seed=2**64)
+
+
+def test_vector_step_before_reset_is_refused():
+    envs = robocover.VectorEnv(2, seed=0)
+    with pytest.raises(robocover.ActionError, match="reset"):
+        envs.step(np.zeros((2, 3), np.int64))
+    envs.reset(seed=0)
+    envs.step(np.zeros((2, 3), np.int64))
+
+
+def test_a_seed_keyword_says_where_seeds_go():
+    with pytest.raises(robocover.ConfigError, match=r"reset\(seed="):
+        robocover.parallel_env(seed=3)

@@ -62,6 +62,8 @@ class EnvBase:
             raise ConfigError(
                 f"render_mode must be None or one of {RENDER_MODES}, got {render_mode!r}"
             )
+        if "seed" in config:
+            raise ConfigError("seed is not a constructor argument: pass it to reset(seed=...)")
         self.render_mode = render_mode
         self._window = None
         self._core = _core.CoreEnv(

@@ -57,6 +57,8 @@ pub struct CoreVectorEnv {
     direct: bool,
     buffers: Buffers,
     actions: Vec<usize>,
+    /// False until the first reset: the buffers hold no observation yet.
+    reset_once: bool,
 }
 
 /// Runs `f` in the calling thread when `direct`, which saves handing each
@@ -116,6 +118,7 @@ impl CoreVectorEnv {
             PyArray2::<bool>::zeros(py, [e, n], false).unbind(),
         );
         Ok(CoreVectorEnv {
+            reset_once: false,
             actions: Vec::with_capacity(e * n),
             inner,
             pool,
@@ -142,6 +145,7 @@ impl CoreVectorEnv {
             py.detach(|| run(pool, direct, || inner.reset(seed, os, ms)))
                 .or_raise(py)?;
         }
+        self.reset_once = true;
         Ok((obs, masks))
     }
 
@@ -152,6 +156,12 @@ impl CoreVectorEnv {
         py: Python<'py>,
         actions: PyReadonlyArray2<'py, i64>,
     ) -> PyResult<Stepped<'py>> {
+        if !self.reset_once {
+            return Err(to_py(
+                py,
+                Error::Action("call reset() before the first step()".into()),
+            ));
+        }
         let (e, n) = (self.inner.num_envs(), self.inner.n_robots());
         let view = actions.as_array();
         if view.dim() != (e, n) {
