@@ -6,6 +6,7 @@ use common::text_map;
 
 use robocover_core::config::{ActionSet, Config, CountRule, SensorKind, HOLD};
 use robocover_core::episode::env::{default_max_cycles, Env, EnvSpec};
+use robocover_core::grid::map::{Map, FREE, OCCUPIED};
 use robocover_core::obs::metrics::Metrics;
 
 /// Plays greedy (every robot on its best action) to the end of the
@@ -190,4 +191,46 @@ fn the_default_length_follows_area_team_and_sensor() {
     // One robot sweeping the warehouse by its footprint drives over 600 m.
     assert!(cycles(&one) as f64 * 0.7 > 600.0, "{}", cycles(&one));
     assert_eq!(cycles(&env(1, SensorKind::Footprint, Some(77))), 77);
+}
+
+#[test]
+fn a_guided_robot_does_not_hold_short_of_a_wall() {
+    // Cells of 0.25 m under a robot of radius 0.3: its next cell lies closer
+    // than its shortest forward move, with a wall just beyond.
+    let (rows, cols) = (40, 40);
+    let mut g = vec![FREE; rows * cols];
+    for r in 0..rows {
+        for c in 0..cols {
+            let border = r == 0 || c == 0 || r == rows - 1 || c == cols - 1;
+            if border || ((10..30).contains(&r) && (18..22).contains(&c)) {
+                g[r * cols + c] = OCCUPIED;
+            }
+        }
+    }
+    let cfg = Config {
+        sensor: SensorKind::Footprint,
+        k: 1,
+        action_set: ActionSet::Raw,
+        robot: robocover_core::config::RobotParams {
+            radius: 0.3,
+            ..Default::default()
+        },
+        ..Config::default()
+    };
+    let spec = EnvSpec {
+        map: Some(Map::new(rows, cols, g, 0.25, [0.0; 3]).unwrap()),
+        starts: Some(vec![[3.98, 4.10, 0.25]]),
+        ..EnvSpec::default()
+    };
+    let mut env = Env::new(spec, cfg, 0).unwrap();
+    let target = 16 * cols + 16;
+    let mut reached = false;
+    for _ in 0..30 {
+        let acts = env.world().steer(&[Some(target)]).unwrap();
+        env.world_mut().step(&acts).unwrap();
+        let s = env.world().robots()[0];
+        let map = &env.world().model().map;
+        reached |= map.cell_of(s.x, s.y) == Some((target / cols, target % cols));
+    }
+    assert!(reached, "stopped at {:?}", env.world().robots()[0]);
 }

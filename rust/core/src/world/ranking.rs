@@ -209,7 +209,18 @@ pub fn coverage_scores(ctx: &Context, moves: &Moves, traj: &mut Vec<State>) -> [
 /// plus how well it ends facing the way on (not divided by the cost:
 /// guidance is a heading, not a harvest, and standing still would win).
 /// None where the robot is off the field.
-pub fn guided_scores(ctx: &Context, moves: &Moves, target: &Target) -> Option<[f32; N_CANDIDATES]> {
+///
+/// `thorough` is for a robot that would otherwise hold with nowhere to
+/// give way to (its way on lies closer than its shortest move, past a wall
+/// just ahead): every move's distance is then searched from its own end,
+/// and moves that stay on the spot rank last, so the robot moves on by
+/// whichever way is open.
+pub fn guided_scores(
+    ctx: &Context,
+    moves: &Moves,
+    target: &Target,
+    thorough: bool,
+) -> Option<[f32; N_CANDIDATES]> {
     let start = &moves.start.state;
     let way = descent(ctx, target.field, start.x, start.y);
     let mut goal = waypoint(ctx, target, moves.robot, way.and_then(|w| w.1))?;
@@ -231,6 +242,7 @@ pub fn guided_scores(ctx: &Context, moves: &Moves, target: &Target) -> Option<[f
     // the neighbours serves them all.
     let through = way
         .and_then(|w| w.1)
+        .filter(|_| !thorough)
         .map(|c| (c, start_dist - distance(c, start)));
     let heading = (goal.1 - start.y).atan2(goal.0 - start.x);
     let mut scores = [0f32; N_CANDIDATES];
@@ -260,6 +272,17 @@ pub fn guided_scores(ctx: &Context, moves: &Moves, target: &Target) -> Option<[f
         last = Some((at.0, at.1, to_goal));
         let room = yielding(ctx, moves.robot, end);
         scores[cand] = (progress(ctx, start_dist, to_goal, end.theta) - room) as f32;
+    }
+    if thorough {
+        // Turning on the spot only leads back to the same choice: any move
+        // that goes somewhere ranks above it, and holding ranks last.
+        for cand in moves.iter() {
+            let end = &moves.ends[cand];
+            if (end.x, end.y) == (start.x, start.y) {
+                scores[cand] = f32::MIN / 2.0;
+            }
+        }
+        scores[HOLD] = f32::MIN;
     }
     Some(scores)
 }
@@ -461,6 +484,16 @@ fn outranks(ctx: &Context, j: usize, i: usize) -> bool {
     let n = ctx.robots.len();
     let shift = (ctx.steps / PRIORITY_PERIOD) as usize % n;
     j != i && (j + n - shift) % n < (i + n - shift) % n
+}
+
+/// True when robot `i` stands inside the give-way circle of a teammate of
+/// higher priority.
+pub fn gives_way(ctx: &Context, i: usize) -> bool {
+    let reach = GIVE_WAY_RADII * ctx.model.radius;
+    let s = &ctx.robots[i];
+    ctx.robots.iter().enumerate().any(|(j, m)| {
+        outranks(ctx, j, i) && (m.x - s.x).powi(2) + (m.y - s.y).powi(2) < reach * reach
+    })
 }
 
 /// The standoff rule: a guided robot near a teammate of higher priority

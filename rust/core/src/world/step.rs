@@ -428,10 +428,9 @@ impl World {
                 cells: &[cell as u32],
             };
             let moves = ranking::moves(&ctx, i, &mut traj);
-            let Some(scores) = ranking::guided_scores(&ctx, &moves, &target) else {
+            let Some(steered) = guided_ranking(&ctx, i, &moves, &target, &mut traj) else {
                 continue;
             };
-            let steered = ranking::check(&ctx, i, &moves, &scores, &mut traj);
             if steered.n_feasible == 0 {
                 continue;
             }
@@ -494,8 +493,8 @@ impl World {
                         field: fields.field(k),
                         cells: fields.cells(k),
                     };
-                    if let Some(s) = ranking::guided_scores(&ctx, &moves[i], &target) {
-                        rankings[i] = Some(ranking::check(&ctx, i, &moves[i], &s, &mut traj));
+                    if let Some(r) = guided_ranking(&ctx, i, &moves[i], &target, &mut traj) {
+                        rankings[i] = Some(r);
                     }
                 }
             }
@@ -569,4 +568,24 @@ impl World {
         }
         (fields, assigned)
     }
+}
+
+/// Robot `i`'s moves ranked by the guidance toward `target`, or None off
+/// its field. Holding while nobody needs the room leads nowhere, so a robot
+/// that would hold without giving way is ranked again thoroughly.
+fn guided_ranking(
+    ctx: &Context,
+    i: usize,
+    moves: &ranking::Moves,
+    target: &ranking::Target,
+    traj: &mut Vec<State>,
+) -> Option<Ranking> {
+    let scores = ranking::guided_scores(ctx, moves, target, false)?;
+    let ranked = ranking::check(ctx, i, moves, &scores, traj);
+    if ranked.n_feasible > 1 && ranked.order[0] as usize == HOLD && !ranking::gives_way(ctx, i) {
+        if let Some(scores) = ranking::guided_scores(ctx, moves, target, true) {
+            return Some(ranking::check(ctx, i, moves, &scores, traj));
+        }
+    }
+    Some(ranked)
 }
