@@ -126,12 +126,10 @@ impl Env {
             n_robots,
             starts: spec.starts.as_deref(),
             zone: &zone,
+            max_cycles: spec.max_cycles,
         };
         let mut cache = EpisodeCache::default();
-        let mut world = source.episode(&mut rng, &mut model, &mut cache)?;
-        if spec.max_cycles.is_none() {
-            world.set_max_cycles(default_max_cycles(&world))?;
-        }
+        let world = source.episode(&mut rng, &mut model, &mut cache)?;
         Ok(Env {
             max_cycles: spec.max_cycles,
             episodes: 0,
@@ -161,12 +159,9 @@ impl Env {
             n_robots: self.n_robots,
             starts: self.starts.as_deref(),
             zone: &self.zone,
+            max_cycles: self.max_cycles,
         };
         self.world = source.episode(&mut self.rng, &mut self.model, &mut self.cache)?;
-        if self.max_cycles.is_none() {
-            let cycles = default_max_cycles(&self.world);
-            self.world.set_max_cycles(cycles)?;
-        }
         Ok(())
     }
 
@@ -235,6 +230,8 @@ struct Source<'a> {
     n_robots: usize,
     starts: Option<&'a [[f64; 3]]>,
     zone: &'a Rect,
+    /// The episode length asked for; None for each episode's default.
+    max_cycles: Option<u32>,
 }
 
 impl Source<'_> {
@@ -263,7 +260,11 @@ impl Source<'_> {
                 self.scenario.map_or("the map", |s| s.name),
             )?,
         };
-        World::with_cache(model.clone(), self.cfg.clone(), &starts, cache)
+        let mut world = World::with_cache(model.clone(), self.cfg.clone(), &starts, cache)?;
+        if self.max_cycles.is_none() {
+            world.set_max_cycles(default_max_cycles(&world))?;
+        }
+        Ok(world)
     }
 }
 

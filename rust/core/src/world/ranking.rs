@@ -225,15 +225,7 @@ pub fn guided_scores(
     let way = descent(ctx, target.field, start.x, start.y);
     let mut goal = waypoint(ctx, target, moves.robot, way.and_then(|w| w.1))?;
     // A robot giving way faces away from the teammate it gives way to.
-    let reach = GIVE_WAY_RADII * ctx.model.radius;
-    if let Some(m) = ctx
-        .robots
-        .iter()
-        .enumerate()
-        .filter(|&(j, _)| outranks(ctx, j, moves.robot))
-        .map(|(_, m)| m)
-        .find(|m| (m.x - start.x).powi(2) + (m.y - start.y).powi(2) < reach * reach)
-    {
+    if let Some(m) = giving_way_to(ctx, moves.robot) {
         goal = (2.0 * start.x - m.x, 2.0 * start.y - m.y);
     }
     let from_start = way.map(|d| d.0);
@@ -244,34 +236,30 @@ pub fn guided_scores(
         .and_then(|w| w.1)
         .filter(|_| !thorough)
         .map(|c| (c, start_dist - distance(c, start)));
+    // Facing is judged against the way from the start: near the goal the
+    // bearing from a move's end would swing about.
     let heading = (goal.1 - start.y).atan2(goal.0 - start.x);
     let mut scores = [0f32; N_CANDIDATES];
     // Turns in place end where the candidate before them did: they share
     // its distance to the target.
-    let mut last: Option<(u64, u64, (f64, f64))> = None;
+    let mut last: Option<(u64, u64, f64)> = None;
     for cand in moves.iter() {
         let end = &moves.ends[cand];
         let at = (end.x.to_bits(), end.y.to_bits());
         let to_goal = match last {
             Some((x, y, seen)) if (x, y) == at => seen,
-            _ => {
-                // Facing is judged against the way from the start: near the
-                // goal the bearing from the end would swing about.
-                let bearing = heading;
-                let d = match through {
-                    Some((centre, rest)) => rest + distance(centre, end),
-                    None => match descent(ctx, target.field, end.x, end.y) {
-                        Some((d, _)) if from_start.is_some() => d,
-                        // Off the field at either end: straight-line distance.
-                        _ => start_dist + distance(goal, end) - distance(goal, start),
-                    },
-                };
-                (d, bearing)
-            }
+            _ => match through {
+                Some((centre, rest)) => rest + distance(centre, end),
+                None => match descent(ctx, target.field, end.x, end.y) {
+                    Some((d, _)) if from_start.is_some() => d,
+                    // Off the field at either end: straight-line distance.
+                    _ => start_dist + distance(goal, end) - distance(goal, start),
+                },
+            },
         };
         last = Some((at.0, at.1, to_goal));
         let room = yielding(ctx, moves.robot, end);
-        scores[cand] = (progress(ctx, start_dist, to_goal, end.theta) - room) as f32;
+        scores[cand] = (progress(ctx, start_dist, to_goal, heading, end.theta) - room) as f32;
     }
     if thorough {
         // Turning on the spot only leads back to the same choice: any move
@@ -489,10 +477,17 @@ fn outranks(ctx: &Context, j: usize, i: usize) -> bool {
 /// True when robot `i` stands inside the give-way circle of a teammate of
 /// higher priority.
 pub fn gives_way(ctx: &Context, i: usize) -> bool {
+    giving_way_to(ctx, i).is_some()
+}
+
+/// The first teammate of higher priority whose give-way circle holds
+/// robot `i`, if any.
+fn giving_way_to<'a>(ctx: &Context<'a>, i: usize) -> Option<&'a State> {
     let reach = GIVE_WAY_RADII * ctx.model.radius;
     let s = &ctx.robots[i];
-    ctx.robots.iter().enumerate().any(|(j, m)| {
-        outranks(ctx, j, i) && (m.x - s.x).powi(2) + (m.y - s.y).powi(2) < reach * reach
+    ctx.robots.iter().enumerate().find_map(|(j, m)| {
+        let near = (m.x - s.x).powi(2) + (m.y - s.y).powi(2) < reach * reach;
+        (outranks(ctx, j, i) && near).then_some(m)
     })
 }
 
@@ -524,14 +519,12 @@ fn distance(goal: (f64, f64), s: &State) -> f64 {
     ((goal.0 - s.x).powi(2) + (goal.1 - s.y).powi(2)).sqrt()
 }
 
-/// How much a move closes on the waypoint (metres), from `start_dist` to
-/// the distance of its end (`to_goal`, with the bearing from there), plus a
-/// quarter of how well it ends facing it (heading `theta`), shifted to be
-/// positive.
-fn progress(ctx: &Context, start_dist: f64, to_goal: (f64, f64), theta: f64) -> f64 {
-    let facing = to_goal.1 - theta;
+/// How much a move closes on the target (metres), from `start_dist` to
+/// `to_goal` at its end, plus a quarter of how well it ends facing
+/// `bearing` (heading `theta`), shifted to be positive.
+fn progress(ctx: &Context, start_dist: f64, to_goal: f64, bearing: f64, theta: f64) -> f64 {
     let shift = ctx.cfg.robot.v_max * ctx.cfg.dt + 0.25;
-    start_dist - to_goal.0 + 0.25 * facing.cos() + shift
+    start_dist - to_goal + 0.25 * (bearing - theta).cos() + shift
 }
 
 /// True without a radio model, alone, or when `end` links to a teammate
