@@ -17,6 +17,7 @@ use robocover_core::grid::map::Map;
 use robocover_core::obs::encoding::{obs_len, observations, state};
 use robocover_core::obs::metrics::Metrics;
 use robocover_core::rng::Rng;
+use robocover_core::sensing::geometry::{sub_origin, CENTRE_SUB, SUBS};
 use robocover_core::sensing::or_window;
 use robocover_core::world::model::MapModel;
 use robocover_core::world::World;
@@ -29,13 +30,18 @@ fn warehouse() -> Arc<MapModel> {
     .unwrap()
 }
 
-/// The contract's definition, evaluated directly: from the centre of the
-/// viewpoint cell, every cell centre within range and field of view whose
-/// segment meets no blocked cell (closed squares, exact rational test).
+/// Units per cell of the reference's exact coordinates: sub-cell centres
+/// (sixths of a cell) and the test positions are integers in them.
+const UNIT: i64 = 60;
+
+/// The contract's definition, evaluated directly: from the point `at`
+/// (row, col offsets from the centre of cell (r, c), in 1 / UNIT cell),
+/// every cell centre within range and field of view whose segment meets no
+/// blocked cell (closed squares, exact integer test).
 fn reference_view(
     map: &Map,
-    r: usize,
-    c: usize,
+    (r, c): (usize, usize),
+    at: (i64, i64),
     heading: f64,
     range: f64,
     fov_deg: f64,
@@ -50,10 +56,15 @@ fn reference_view(
                 out.set(tr, tc);
                 continue;
             }
-            if ((dr * dr + dc * dc) as f64) > rr * rr + 1e-9 {
+            let to = (dr * UNIT, dc * UNIT);
+            let (y, x) = (
+                (to.0 - at.0) as f64 / UNIT as f64,
+                (to.1 - at.1) as f64 / UNIT as f64,
+            );
+            if x * x + y * y > rr * rr + 1e-9 {
                 continue;
             }
-            if wrap_pi((dr as f64).atan2(dc as f64) - heading).abs() > half {
+            if wrap_pi(y.atan2(x) - heading).abs() > half {
                 continue;
             }
             // Only squares in the segment's bounding box can meet it.
@@ -63,7 +74,7 @@ fn reference_view(
                     (j, i) != (0, 0)
                         && (j, i) != (dr, dc)
                         && map.blocks(br, bc)
-                        && meets(dr, dc, j, i)
+                        && meets(at, to, j, i)
                 })
             });
             if !blocked {
@@ -74,16 +85,42 @@ fn reference_view(
     out
 }
 
-/// Does the segment (0,0)-(2dc,2dr) meet the closed square around (2i,2j)?
-fn meets(dr: i64, dc: i64, j: i64, i: i64) -> bool {
-    let (ex, ey) = (2 * dc, 2 * dr);
-    let (x0, x1, y0, y1) = (2 * i - 1, 2 * i + 1, 2 * j - 1, 2 * j + 1);
-    if ex.max(0) < x0 || ex.min(0) > x1 || ey.max(0) < y0 || ey.min(0) > y1 {
+/// Does the segment from `a` to `b` ((row, col) in 1 / UNIT cell) meet the
+/// closed square of cell (j, i)?
+fn meets(a: (i64, i64), b: (i64, i64), j: i64, i: i64) -> bool {
+    let h = UNIT / 2;
+    let (x0, x1, y0, y1) = (UNIT * i - h, UNIT * i + h, UNIT * j - h, UNIT * j + h);
+    let ((ay, ax), (by, bx)) = (a, b);
+    if ax.max(bx) < x0 || ax.min(bx) > x1 || ay.max(by) < y0 || ay.min(by) > y1 {
         return false;
     }
-    let side = |x: i64, y: i64| (ex * y - ey * x).signum();
+    let side = |x: i64, y: i64| ((bx - ax) * (y - ay) - (by - ay) * (x - ax)).signum();
     let s = [side(x0, y0), side(x1, y0), side(x0, y1), side(x1, y1)];
     !(s.iter().all(|&v| v > 0) || s.iter().all(|&v| v < 0))
+}
+
+/// Where the sensor of sub-cell `sub` sits, in the reference's units.
+fn sub_at(sub: usize) -> (i64, i64) {
+    let (y, x) = sub_origin(sub);
+    let scale = UNIT / (2 * SUBS as i64);
+    (y * scale, x * scale)
+}
+
+/// What the tables say a sensor sees from the sub-cell `sub` of (r, c) with
+/// headings [lo, hi].
+fn table_view(model: &MapModel, (r, c): (usize, usize), sub: usize, lo: f64, hi: f64) -> GridBits {
+    let map = &model.map;
+    let full = model
+        .visibility
+        .as_ref()
+        .unwrap()
+        .window(map.cols(), r, c, sub)
+        .unwrap();
+    let mut window = vec![0; full.len()];
+    model.views[sub].clear_blind(full, lo, hi, &mut window);
+    let mut out = GridBits::new(map.rows(), map.cols());
+    or_window(model.geometry(), &window, r, c, &mut out);
+    out
 }
 
 #[test]
@@ -107,26 +144,21 @@ fn line_of_sight_matches_the_reference_on_a_cluttered_map() {
             ..Config::default()
         };
         let model = MapModel::new(map.clone(), &cfg).unwrap();
-        let vis = model.visibility.as_ref().unwrap();
         let mut rng = Rng::new(11);
         for r in 0..map.rows() {
             for c in 0..map.cols() {
                 if map.blocks(r, c) {
                     continue;
                 }
-                let heading = rng.uniform(-PI, PI);
-                let full = vis.window(map.cols(), r, c).unwrap();
-                let mut window = vec![0; full.len()];
-                model
-                    .geometry
-                    .clear_blind(full, heading, heading, &mut window);
-                let mut fast = GridBits::new(map.rows(), map.cols());
-                or_window(&model.geometry, &window, r, c, &mut fast);
-                let want = reference_view(&map, r, c, heading, range, fov);
-                assert_eq!(
-                    fast, want,
-                    "cell ({r}, {c}), heading {heading}, range {range}, fov {fov}"
-                );
+                for sub in 0..SUBS * SUBS {
+                    let heading = rng.uniform(-PI, PI);
+                    let fast = table_view(&model, (r, c), sub, heading, heading);
+                    let want = reference_view(&map, (r, c), sub_at(sub), heading, range, fov);
+                    assert_eq!(
+                        fast, want,
+                        "cell ({r}, {c}), sub-cell {sub}, heading {heading}, range {range}, fov {fov}"
+                    );
+                }
             }
         }
     }
@@ -136,7 +168,6 @@ fn line_of_sight_matches_the_reference_on_a_cluttered_map() {
 fn heading_sweeps_see_the_union_of_their_views() {
     let model = warehouse();
     let map = &model.map;
-    let vis = model.visibility.as_ref().unwrap();
     let mut rng = Rng::new(5);
     for _ in 0..20 {
         let (r, c) = loop {
@@ -145,20 +176,18 @@ fn heading_sweeps_see_the_union_of_their_views() {
                 break (r, c);
             }
         };
+        let sub = rng.below(SUBS * SUBS);
         let lo = rng.uniform(-PI, PI);
         let hi = lo + rng.uniform(0.0, 1.0);
-        let full = vis.window(map.cols(), r, c).unwrap();
-        let mut window = vec![0; full.len()];
-        model.geometry.clear_blind(full, lo, hi, &mut window);
-        let mut swept = GridBits::new(map.rows(), map.cols());
-        or_window(&model.geometry, &window, r, c, &mut swept);
+        let swept = table_view(&model, (r, c), sub, lo, hi);
         let mut union = GridBits::new(map.rows(), map.cols());
         for k in 0..=16 {
+            let heading = lo + (hi - lo) * k as f64 / 16.0;
             union.or_assign(&reference_view(
                 map,
-                r,
-                c,
-                lo + (hi - lo) * k as f64 / 16.0,
+                (r, c),
+                sub_at(sub),
+                heading,
                 10.0,
                 270.0,
             ));
@@ -169,6 +198,60 @@ fn heading_sweeps_see_the_union_of_their_views() {
         let extra = swept.count() - union.count();
         assert!(extra <= 20, "{extra} cells beyond the sampled union");
     }
+}
+
+/// Jaccard similarity of two cell sets.
+fn jaccard(a: &GridBits, b: &GridBits) -> f64 {
+    let both = a.count_and(b) as f64;
+    both / (a.count() as f64 + b.count() as f64 - both)
+}
+
+/// Sensing from the sub-cell that holds the robot against sensing from its
+/// exact position: the tables must agree closely, and far more closely than
+/// a viewpoint at the cell's centre does.
+#[test]
+fn sub_cell_views_follow_the_exact_position() {
+    let model = warehouse();
+    let map = &model.map;
+    let mut rng = Rng::new(17);
+    let (mut sub_sum, mut centre_sum, mut worst) = (0.0, 0.0, 1.0f64);
+    let n = 300;
+    for _ in 0..n {
+        let (r, c) = loop {
+            let (r, c) = (rng.below(map.rows()), rng.below(map.cols()));
+            if model.navigable(r, c) {
+                break (r, c);
+            }
+        };
+        // A position anywhere in the cell, exact in the reference's units.
+        let inside = |rng: &mut Rng| rng.below(UNIT as usize - 1) as i64 - (UNIT / 2 - 1);
+        let at = (inside(&mut rng), inside(&mut rng));
+        let (x, y) = map.centre(r, c);
+        let res = map.resolution();
+        let (px, py) = (
+            x + at.1 as f64 / UNIT as f64 * res,
+            y + at.0 as f64 / UNIT as f64 * res,
+        );
+        let (vr, vc, sub) = model.viewpoint(px, py).unwrap();
+        assert_eq!((vr, vc), (r, c));
+        let heading = rng.uniform(-PI, PI);
+        let exact = reference_view(map, (r, c), at, heading, 10.0, 270.0);
+        let j = jaccard(&table_view(&model, (r, c), sub, heading, heading), &exact);
+        let centre = table_view(&model, (r, c), CENTRE_SUB, heading, heading);
+        sub_sum += j;
+        worst = worst.min(j);
+        centre_sum += jaccard(&centre, &exact);
+    }
+    let (sub_mean, centre_mean) = (sub_sum / n as f64, centre_sum / n as f64);
+    println!("Jaccard with the exact position: sub-cell mean {sub_mean:.4} (worst {worst:.4}), cell centre mean {centre_mean:.4}");
+    assert!(
+        sub_mean >= 0.975,
+        "sub-cell views agree on {sub_mean:.4} on average"
+    );
+    assert!(
+        1.0 - sub_mean <= 0.5 * (1.0 - centre_mean),
+        "sub-cell views ({sub_mean:.4}) should halve the centre's disagreement ({centre_mean:.4})"
+    );
 }
 
 fn world(starts: &[[f64; 3]]) -> World {

@@ -164,6 +164,19 @@ impl Map {
         }
     }
 
+    /// The cell holding (x, y) and, with every cell split into `subs` x
+    /// `subs` squares, the row-major index of the square holding it.
+    #[inline]
+    pub fn sub_cell_of(&self, x: f64, y: f64, subs: usize) -> Option<(usize, usize, usize)> {
+        let (r, c) = self.cell_of(x, y)?;
+        let part = |v: f64, i: usize| (((v - i as f64) * subs as f64) as usize).min(subs - 1);
+        let (cx, cy) = (
+            self.in_cells(x - self.origin[0]),
+            self.in_cells(y - self.origin[1]),
+        );
+        Some((r, c, part(cy, r) * subs + part(cx, c)))
+    }
+
     /// World coordinates of the centre of cell (r, c).
     #[inline]
     pub fn centre(&self, r: usize, c: usize) -> (f64, f64) {

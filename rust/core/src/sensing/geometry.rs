@@ -23,7 +23,9 @@ pub struct Offset {
 /// Translation-invariant tables of a sensor range and field of view.
 #[derive(Clone, Debug)]
 pub struct Geometry {
-    /// Range in cells (floor of range / resolution).
+    /// The sensor's position in its cell (see `sub_origin`).
+    pub origin: (i64, i64),
+    /// Window radius in cells (see `sizes`).
     pub radius: usize,
     /// Window side: 2 * radius + 1 rows and bits.
     pub side: usize,
@@ -80,18 +82,55 @@ pub(super) fn partition_near<T>(slice: &[T], guess: usize, pred: impl Fn(&T) -> 
     i
 }
 
-/// Cells that the segment from the centre of cell (0, 0) to the centre of
-/// cell (dr, dc) enters, without its two end cells, in walking order.
-pub fn segment_cells(dr: i32, dc: i32) -> Vec<(i32, i32)> {
-    let (ax, ay, sx, sy) = (dc.abs() as i64, dr.abs() as i64, dc.signum(), dr.signum());
+/// Sensor positions per cell side: a robot views from the centre of the
+/// sub-cell square, 1 / SUBS of a cell wide, that holds its centre. Odd, so
+/// that the middle sub-cell's centre is the cell's centre.
+pub const SUBS: usize = 3;
+
+/// Sub-cell coordinates are in units of 1 / SCALE cell, with the viewpoint
+/// cell's centre at 0: every sub-cell centre and cell boundary is then an
+/// integer.
+const SCALE: i64 = 2 * SUBS as i64;
+
+/// The centre of sub-cell `sub` (row-major, SUBS x SUBS per cell), as
+/// (row, col) in 1 / SCALE cell from its cell's centre.
+pub fn sub_origin(sub: usize) -> (i64, i64) {
+    let at = |i: usize| 2 * i as i64 + 1 - SUBS as i64;
+    (at(sub / SUBS), at(sub % SUBS))
+}
+
+/// The sub-cell of the middle: its centre is the cell's centre.
+pub const CENTRE_SUB: usize = SUBS * SUBS / 2;
+
+/// Cells that the segment from `origin` (in the cell (0, 0), see
+/// `sub_origin`) to the centre of cell (dr, dc) enters, without its two
+/// end cells, in walking order.
+pub fn segment_cells(origin: (i64, i64), dr: i32, dc: i32) -> Vec<(i32, i32)> {
+    let (y0, x0) = origin;
+    let (ey, ex) = (dr as i64 * SCALE, dc as i64 * SCALE);
+    // Mirrored into the first quadrant: the walk runs from (x0, y0) to
+    // (ax, ay) cells with rising x and y.
+    let (sx, sy) = (if ex < x0 { -1 } else { 1 }, if ey < y0 { -1 } else { 1 });
+    let (x0, y0) = (sx * x0, sy * y0);
+    let (ax, ay) = ((dc as i64).abs(), (dr as i64).abs());
+    let (lx, ly) = (ax * SCALE - x0, ay * SCALE - y0);
+    let half = SCALE / 2;
     let (mut x, mut y) = (0i64, 0i64);
     let mut out = Vec::new();
-    // The segment crosses x = i + 1/2 at t = (2i+1) / (2 ax) and y = j + 1/2
-    // at t = (2j+1) / (2 ay); comparing the cross-multiplied numerators
-    // keeps the walk exact.
+    // The segment crosses the boundary x = (x + 1/2) cells after a fraction
+    // (boundary - x0) / lx of its length; comparing the cross-multiplied
+    // numerators keeps the walk exact.
     while (x, y) != (ax, ay) {
-        let tx = if x < ax { (2 * x + 1) * ay } else { i64::MAX };
-        let ty = if y < ay { (2 * y + 1) * ax } else { i64::MAX };
+        let tx = if x < ax {
+            (x * SCALE + half - x0) * ly
+        } else {
+            i64::MAX
+        };
+        let ty = if y < ay {
+            (y * SCALE + half - y0) * lx
+        } else {
+            i64::MAX
+        };
         if tx < ty {
             x += 1;
         } else if ty < tx {
@@ -106,35 +145,51 @@ pub fn segment_cells(dr: i32, dc: i32) -> Vec<(i32, i32)> {
     }
     out.pop();
     out.into_iter()
-        .map(|(x, y)| (sy * y as i32, sx * x as i32))
+        .map(|(x, y)| ((sy * y) as i32, (sx * x) as i32))
         .collect()
 }
 
 impl Geometry {
-    /// The (radius in cells, half field of view) a range and field of view
-    /// give, without building the tables.
+    /// The (window radius in cells, half field of view) a range and field
+    /// of view give, without building the tables: the radius reaches every
+    /// cell centre in range of any sub-cell centre.
     pub fn sizes(range_cells: f64, fov_deg: f64) -> (usize, f64) {
+        let reach = (SUBS - 1) as f64 / SCALE as f64;
         (
-            (range_cells + 1e-9).floor() as usize,
+            (range_cells + reach + 1e-9).floor() as usize,
             fov_deg.to_radians() / 2.0,
         )
     }
 
+    /// The tables of a sensor at the centre of its cell.
     pub fn new(range_cells: f64, fov_deg: f64) -> Geometry {
+        Geometry::viewed_from(range_cells, fov_deg, CENTRE_SUB)
+    }
+
+    /// The tables of a sensor at the centre of sub-cell `sub`: offsets are
+    /// still cells relative to the viewpoint's cell, their range, angle and
+    /// sight lines measured from the sub-cell centre.
+    pub fn viewed_from(range_cells: f64, fov_deg: f64, sub: usize) -> Geometry {
         let (radius, half_fov) = Geometry::sizes(range_cells, fov_deg);
         let side = 2 * radius + 1;
         let words = words_for(side);
+        let origin = sub_origin(sub);
+        let (oy, ox) = (
+            origin.0 as f64 / SCALE as f64,
+            origin.1 as f64 / SCALE as f64,
+        );
         let limit = range_cells * range_cells + 1e-9;
         let mut offsets = Vec::new();
         let rad = radius as i32;
         for dr in -rad..=rad {
             for dc in -rad..=rad {
-                if (dr, dc) != (0, 0) && ((dr * dr + dc * dc) as f64) <= limit {
+                let (y, x) = (dr as f64 - oy, dc as f64 - ox);
+                if (dr, dc) != (0, 0) && x * x + y * y <= limit {
                     let (row, col) = ((dr + rad) as usize, (dc + rad) as usize);
                     offsets.push(Offset {
                         dr: dr as i16,
                         dc: dc as i16,
-                        angle: (dr as f64).atan2(dc as f64),
+                        angle: y.atan2(x),
                         word: (row * words + col / 64) as u32,
                         bit: (col % 64) as u32,
                     });
@@ -151,7 +206,7 @@ impl Geometry {
         let mut line_cells = Vec::new();
         for o in &offsets {
             line_start.push(line_cells.len() as u32);
-            for (r, c) in segment_cells(o.dr as i32, o.dc as i32) {
+            for (r, c) in segment_cells(origin, o.dr as i32, o.dc as i32) {
                 line_cells.push((r as i16, c as i16));
             }
         }
@@ -167,6 +222,7 @@ impl Geometry {
             })
             .collect();
         let mut geo = Geometry {
+            origin,
             radius,
             side,
             words,

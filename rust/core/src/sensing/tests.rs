@@ -11,54 +11,67 @@ use crate::grid::bits::GridBits;
 use crate::grid::map::Map;
 use crate::grid::map::{FREE, OCCUPIED};
 
-/// Independent reference: the closed cell square [2i-1, 2i+1] x
-/// [2j-1, 2j+1] (doubled coordinates, centre at (2i, 2j)) meets the
-/// segment from (0, 0) to (2 dc, 2 dr), decided with integer
-/// orientation tests.
-fn segment_meets_cell(dr: i64, dc: i64, i: i64, j: i64) -> bool {
-    let (ex, ey) = (2 * dc, 2 * dr);
-    let (x0, x1, y0, y1) = (2 * i - 1, 2 * i + 1, 2 * j - 1, 2 * j + 1);
-    if ex.max(0) < x0 || ex.min(0) > x1 || ey.max(0) < y0 || ey.min(0) > y1 {
+/// Independent reference: the closed cell square around (i, j) meets the
+/// segment from `origin` (see `sub_origin`) to the centre of cell (dc, dr),
+/// decided with integer orientation tests in units of 1 / 6 cell.
+fn segment_meets_cell(origin: (i64, i64), dr: i64, dc: i64, i: i64, j: i64) -> bool {
+    let unit = 2 * SUBS as i64;
+    let (ay, ax) = origin;
+    let (ex, ey) = (unit * dc, unit * dr);
+    let h = unit / 2;
+    let (x0, x1, y0, y1) = (unit * i - h, unit * i + h, unit * j - h, unit * j + h);
+    if ex.max(ax) < x0 || ex.min(ax) > x1 || ey.max(ay) < y0 || ey.min(ay) > y1 {
         return false;
     }
-    let side = |x: i64, y: i64| (ex * y - ey * x).signum();
+    let side = |x: i64, y: i64| ((ex - ax) * (y - ay) - (ey - ay) * (x - ax)).signum();
     let s = [side(x0, y0), side(x1, y0), side(x0, y1), side(x1, y1)];
     !(s.iter().all(|&v| v > 0) || s.iter().all(|&v| v < 0))
 }
 
 #[test]
-fn supercover_matches_exact_intersection() {
-    for dr in -9i32..=9 {
-        for dc in -9i32..=9 {
-            if (dr, dc) == (0, 0) {
-                continue;
-            }
-            let mut walked: Vec<_> = segment_cells(dr, dc);
-            walked.sort();
-            let mut exact = vec![];
-            for j in -9..=9 {
-                for i in -9..=9 {
-                    if (j, i) != (0, 0)
-                        && (j, i) != (dr, dc)
-                        && segment_meets_cell(dr as i64, dc as i64, i as i64, j as i64)
-                    {
-                        exact.push((j, i));
+fn supercover_matches_exact_intersection_from_every_sub_cell() {
+    for sub in 0..SUBS * SUBS {
+        let origin = sub_origin(sub);
+        for dr in -9i32..=9 {
+            for dc in -9i32..=9 {
+                if (dr, dc) == (0, 0) {
+                    continue;
+                }
+                let mut walked: Vec<_> = segment_cells(origin, dr, dc);
+                walked.sort();
+                let mut exact = vec![];
+                for j in -9..=9 {
+                    for i in -9..=9 {
+                        if (j, i) != (0, 0)
+                            && (j, i) != (dr, dc)
+                            && segment_meets_cell(origin, dr as i64, dc as i64, i as i64, j as i64)
+                        {
+                            exact.push((j, i));
+                        }
                     }
                 }
+                exact.sort();
+                assert_eq!(walked, exact, "sub-cell {sub}, offset ({dr}, {dc})");
             }
-            exact.sort();
-            assert_eq!(walked, exact, "offset ({dr}, {dc})");
         }
     }
 }
 
 #[test]
 fn hand_checked_segments() {
-    assert_eq!(segment_cells(0, 3), vec![(0, 1), (0, 2)]);
+    let centre = sub_origin(CENTRE_SUB);
+    assert_eq!(centre, (0, 0));
+    assert_eq!(segment_cells(centre, 0, 3), vec![(0, 1), (0, 2)]);
     // Through the corner between (0, 1) and (1, 0).
-    assert_eq!(segment_cells(1, 1), vec![(0, 1), (1, 0)]);
-    assert_eq!(segment_cells(1, 2), vec![(0, 1), (1, 1)]);
-    assert_eq!(segment_cells(0, 1), vec![]);
+    assert_eq!(segment_cells(centre, 1, 1), vec![(0, 1), (1, 0)]);
+    assert_eq!(segment_cells(centre, 1, 2), vec![(0, 1), (1, 1)]);
+    assert_eq!(segment_cells(centre, 0, 1), vec![]);
+    // From the lower-left sub-cell (a third of a cell down and left) the
+    // segment to (1, 1) runs through the corner too; to (2, 1) it passes
+    // left of the corner at (0.5, 0.5), through (1, 0).
+    assert_eq!(sub_origin(0), (-2, -2));
+    assert_eq!(segment_cells(sub_origin(0), 1, 1), vec![(0, 1), (1, 0)]);
+    assert_eq!(segment_cells(sub_origin(0), 2, 1), vec![(1, 0), (1, 1)]);
 }
 
 fn grid(rows: &[&str]) -> Map {
@@ -75,10 +88,29 @@ fn grid(rows: &[&str]) -> Map {
     Map::new(h, w, g, 1.0, [0.0; 3]).unwrap()
 }
 
-fn seen(map: &Map, geo: &Geometry, r: usize, c: usize, lo: f64, hi: f64) -> Vec<(usize, usize)> {
-    let vis = Visibility::build(map, geo);
+/// What a sensor of `range` cells and `fov` degrees at the centre of cell
+/// (r, c) sees over headings [lo, hi].
+fn seen(
+    map: &Map,
+    range: f64,
+    fov: f64,
+    r: usize,
+    c: usize,
+    lo: f64,
+    hi: f64,
+) -> Vec<(usize, usize)> {
+    let views: Vec<Geometry> = (0..SUBS * SUBS)
+        .map(|sub| Geometry::viewed_from(range, fov, sub))
+        .collect();
+    let geo = &views[CENTRE_SUB];
+    let vis = Visibility::build(map, &views);
     let mut w = vec![0; geo.window_len()];
-    geo.clear_blind(vis.window(map.cols(), r, c).unwrap(), lo, hi, &mut w);
+    geo.clear_blind(
+        vis.window(map.cols(), r, c, CENTRE_SUB).unwrap(),
+        lo,
+        hi,
+        &mut w,
+    );
     let mut out = GridBits::new(map.rows(), map.cols());
     or_window(geo, &w, r, c, &mut out);
     let mut v = vec![];
@@ -90,8 +122,7 @@ fn seen(map: &Map, geo: &Geometry, r: usize, c: usize, lo: f64, hi: f64) -> Vec<
 fn wall_hides_what_is_behind_it() {
     // Viewer at row 1, col 0; a wall at col 2 of rows 0..=2.
     let map = grid(&["..#..", "..#..", "..#.."]);
-    let geo = Geometry::new(10.0, 360.0);
-    let v = seen(&map, &geo, 1, 0, 0.0, 0.0);
+    let v = seen(&map, 10.0, 360.0, 1, 0, 0.0, 0.0);
     assert!(v.contains(&(1, 2)), "the wall's face is seen");
     assert!(!v.contains(&(1, 3)) && !v.contains(&(0, 4)) && !v.contains(&(2, 3)));
     assert!(v.contains(&(0, 1)) && v.contains(&(2, 1)));
@@ -100,13 +131,11 @@ fn wall_hides_what_is_behind_it() {
 #[test]
 fn diagonal_walls_are_solid_and_range_holds() {
     let map = grid(&["...", ".#.", "#.."]);
-    let geo = Geometry::new(10.0, 360.0);
-    // From (0, 0)... (row 0 is the bottom row "#.." so use (0, 1)).
-    let v = seen(&map, &geo, 0, 1, 0.0, 0.0);
+    // Row 0 is the bottom row "#..".
+    let v = seen(&map, 10.0, 360.0, 0, 1, 0.0, 0.0);
     // (1, 0) sits past the corner between (0, 0) '#' and (1, 1) '#'.
     assert!(!v.contains(&(1, 0)));
-    let short = Geometry::new(1.0, 360.0);
-    let v = seen(&map, &short, 0, 1, 0.0, 0.0);
+    let v = seen(&map, 1.0, 360.0, 0, 1, 0.0, 0.0);
     assert!(v.contains(&(0, 2)));
     assert!(
         !v.contains(&(1, 2)),
@@ -117,15 +146,14 @@ fn diagonal_walls_are_solid_and_range_holds() {
 #[test]
 fn field_of_view_is_centred_on_heading() {
     let map = grid(&["........."; 9]);
-    let geo = Geometry::new(10.0, 270.0);
     // Heading +x: the blind wedge is the 90 degrees around -x.
-    let v = seen(&map, &geo, 4, 4, 0.0, 0.0);
+    let v = seen(&map, 10.0, 270.0, 4, 4, 0.0, 0.0);
     assert!(v.contains(&(4, 8)) && v.contains(&(8, 4)) && v.contains(&(0, 4)));
     assert!(!v.contains(&(4, 0)) && !v.contains(&(5, 0)));
     // Exactly 135 degrees is inside the field of view.
     assert!(v.contains(&(8, 0)) && v.contains(&(0, 0)));
     // A sweep of headings widens the view.
-    let v = seen(&map, &geo, 4, 4, 0.0, PI / 4.0);
+    let v = seen(&map, 10.0, 270.0, 4, 4, 0.0, PI / 4.0);
     assert!(v.contains(&(5, 0)) && !v.contains(&(3, 0)));
 }
 
@@ -176,39 +204,44 @@ fn clear_blind_removes_exactly_the_open_wedge() {
         (40.0, 200.0),
         (3.0, 360.0),
     ] {
-        let geo = Geometry::new(range, fov);
-        let full = full_window(&geo);
-        let mut out = vec![0; geo.window_len()];
-        for k in 0..400 {
-            // Random sweeps, some landing on offset angles and on pi.
-            let lo = match k % 4 {
-                0 => geo.offsets[rng.below(geo.offsets.len())].angle - geo.half_fov,
-                1 => PI - geo.half_fov,
-                _ => rng.uniform(-PI, PI),
-            };
-            let hi = lo
-                + if k % 3 == 0 {
-                    0.0
-                } else {
-                    rng.uniform(0.0, 1.5)
+        for sub in [CENTRE_SUB, 0, 5] {
+            let geo = Geometry::viewed_from(range, fov, sub);
+            let full = full_window(&geo);
+            let mut out = vec![0; geo.window_len()];
+            for k in 0..400 {
+                // Random sweeps, some landing on offset angles and on pi.
+                let lo = match k % 4 {
+                    0 => geo.offsets[rng.below(geo.offsets.len())].angle - geo.half_fov,
+                    1 => PI - geo.half_fov,
+                    _ => rng.uniform(-PI, PI),
                 };
-            geo.clear_blind(&full, lo, hi, &mut out);
-            let blind = 2.0 * PI - 2.0 * geo.half_fov - (hi - lo);
-            let start = wrap_pi(hi + geo.half_fov);
-            let end = start + blind;
-            let mut want = full.clone();
-            for o in &geo.offsets {
-                let hidden = blind > 0.0
-                    && if end > PI {
-                        o.angle > start || o.angle < end - 2.0 * PI
+                let hi = lo
+                    + if k % 3 == 0 {
+                        0.0
                     } else {
-                        o.angle > start && o.angle < end
+                        rng.uniform(0.0, 1.5)
                     };
-                if hidden {
-                    want[o.word as usize] &= !(1u64 << o.bit);
+                geo.clear_blind(&full, lo, hi, &mut out);
+                let blind = 2.0 * PI - 2.0 * geo.half_fov - (hi - lo);
+                let start = wrap_pi(hi + geo.half_fov);
+                let end = start + blind;
+                let mut want = full.clone();
+                for o in &geo.offsets {
+                    let hidden = blind > 0.0
+                        && if end > PI {
+                            o.angle > start || o.angle < end - 2.0 * PI
+                        } else {
+                            o.angle > start && o.angle < end
+                        };
+                    if hidden {
+                        want[o.word as usize] &= !(1u64 << o.bit);
+                    }
                 }
+                assert_eq!(
+                    out, want,
+                    "sub-cell {sub}, range {range}, fov {fov}, [{lo}, {hi}]"
+                );
             }
-            assert_eq!(out, want, "range {range}, fov {fov}, [{lo}, {hi}]");
         }
     }
 }
@@ -223,7 +256,9 @@ fn in_sight_counts_match_a_cell_by_cell_count() {
         (10.0, 40, 100),
         (40.0, 50, 50),
     ] {
-        let geo = Geometry::new(range, 270.0);
+        let sub = rng.below(SUBS * SUBS);
+        let geo = Geometry::viewed_from(range, 270.0, sub);
+        let (oy, ox) = (geo.origin.0 as f64 / 6.0, geo.origin.1 as f64 / 6.0);
         let mut weights = GridBits::new(rows, cols);
         for r in 0..rows {
             for c in 0..cols {
@@ -250,7 +285,7 @@ fn in_sight_counts_match_a_cell_by_cell_count() {
                     .filter(|&&(dr, dc)| {
                         let (tr, tc) = (r as isize + dr as isize, c as isize + dc as isize);
                         let in_view = (dr, dc) == (0, 0)
-                            || wrap_pi((dr as f64).atan2(dc as f64) - heading).abs()
+                            || wrap_pi((dr as f64 - oy).atan2(dc as f64 - ox) - heading).abs()
                                 <= geo.half_fov;
                         in_view
                             && (0..rows as isize).contains(&tr)
@@ -261,7 +296,7 @@ fn in_sight_counts_match_a_cell_by_cell_count() {
                 assert_eq!(
                     sight.count(&geo, bin),
                     want,
-                    "range {range}, cell ({r}, {c}), bin {bin}"
+                    "range {range}, sub-cell {sub}, cell ({r}, {c}), bin {bin}"
                 );
             }
         }
@@ -300,4 +335,61 @@ fn footprint_rows_match_a_cell_by_cell_test() {
             assert_eq!(got, want, "({x}, {y}), radius {radius}, resolution {res}");
         }
     }
+}
+
+#[test]
+fn robust_windows_and_seers_agree_with_the_sub_cell_views() {
+    let map = grid(&[
+        "..........",
+        "..#....#..",
+        "..#..###..",
+        "......#...",
+        ".##.......",
+        "....#..#..",
+    ]);
+    let views: Vec<Geometry> = (0..SUBS * SUBS)
+        .map(|sub| Geometry::viewed_from(6.0, 360.0, sub))
+        .collect();
+    let geo = &views[CENTRE_SUB];
+    let vis = Visibility::build(&map, &views);
+    let cols = map.cols();
+    let has = |w: &[u64], dr: i16, dc: i16| {
+        let (i, m) = geo.bit(dr, dc);
+        w[i] & m != 0
+    };
+    let rad = geo.radius as i16;
+    let mut partial = 0;
+    for r in 0..map.rows() {
+        for c in 0..cols {
+            let Some(robust) = vis.robust(cols, r, c) else {
+                continue;
+            };
+            for dr in -rad..=rad {
+                for dc in -rad..=rad {
+                    let seen = (0..SUBS * SUBS)
+                        .filter(|&s| has(vis.window(cols, r, c, s).unwrap(), dr, dc))
+                        .count();
+                    assert_eq!(
+                        has(robust, dr, dc),
+                        seen == SUBS * SUBS,
+                        "({r}, {c}) + ({dr}, {dc})"
+                    );
+                    partial += usize::from(seen > 0 && seen < SUBS * SUBS);
+                    // Seers: (r, c) is in the robust window of (r, c) + (dr, dc).
+                    let (sr, sc) = (r as i16 + dr, c as i16 + dc);
+                    let on_map =
+                        sr >= 0 && sc >= 0 && (sr as usize) < map.rows() && (sc as usize) < cols;
+                    let sees_back = on_map
+                        && vis
+                            .robust(cols, sr as usize, sc as usize)
+                            .is_some_and(|w| has(w, -dr, -dc));
+                    assert_eq!(has(vis.seers(cols, r, c).unwrap(), dr, dc), sees_back);
+                }
+            }
+        }
+    }
+    assert!(
+        partial > 0,
+        "some offsets are seen from some sub-cells only"
+    );
 }

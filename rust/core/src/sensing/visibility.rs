@@ -1,14 +1,24 @@
-//! Per free cell, the 360-degree line-of-sight set as a bit window
-//! centred on the cell; a view is that window minus the blind wedge behind
-//! the heading.
+//! Per free cell, 360-degree line-of-sight sets as bit windows centred on
+//! the cell: one from each sub-cell viewpoint, the cells seen from all of
+//! them, and the cells that see this one from all of theirs. A view is a
+//! window minus the blind wedge behind the heading.
 
 use rayon::prelude::*;
 
-use super::geometry::Geometry;
+use super::geometry::{Geometry, SUBS};
 use crate::grid::bits::{or64, read64, GridBits};
 use crate::grid::map::Map;
 
-/// Per free cell: the 360-degree line-of-sight window.
+/// Windows per free cell: one per sub-cell, then `ROBUST` and `SEERS`.
+const PER_CELL: usize = SUBS * SUBS + 2;
+/// Slot of the cells seen from every sub-cell of the cell: what a robot in
+/// the cell sees wherever in it it stands.
+const ROBUST: usize = SUBS * SUBS;
+/// Slot of the cells whose robust window holds this cell: where a robot
+/// can stand to see it.
+const SEERS: usize = SUBS * SUBS + 1;
+
+/// Per free cell: the line-of-sight windows.
 #[derive(Clone, Debug)]
 pub struct Visibility {
     slot: Vec<u32>,
@@ -21,10 +31,12 @@ const NO_SLOT: u32 = u32::MAX;
 impl Visibility {
     /// Bytes the tables would take for `free_cells` cells.
     pub fn table_bytes(geo: &Geometry, free_cells: usize) -> usize {
-        free_cells * geo.window_len() * 8
+        free_cells * PER_CELL * geo.window_len() * 8
     }
 
-    pub fn build(map: &Map, geo: &Geometry) -> Visibility {
+    /// `views` holds one geometry per sub-cell, in sub-cell order.
+    pub fn build(map: &Map, views: &[Geometry]) -> Visibility {
+        assert_eq!(views.len(), SUBS * SUBS, "one geometry per sub-cell");
         let (rows, cols) = (map.rows(), map.cols());
         let mut slot = vec![NO_SLOT; rows * cols];
         let mut free = Vec::new();
@@ -36,41 +48,223 @@ impl Visibility {
                 }
             }
         }
-        let n = geo.window_len();
-        let mut windows = vec![0u64; free.len() * n];
+        let n = views[0].window_len();
+        let lines = Lines::of(views, cols);
+        let blocked: Vec<bool> = (0..rows * cols)
+            .map(|i| map.blocks(i / cols, i % cols))
+            .collect();
+        let mut windows = vec![0u64; free.len() * PER_CELL * n];
         windows
-            .par_chunks_mut(n.max(1))
+            .par_chunks_mut((PER_CELL * n).max(1))
             .zip(free.par_iter())
-            .for_each(|(window, &(r, c))| line_of_sight(map, geo, r, c, window));
-        Visibility {
+            .for_each(|(cell, &(r, c))| {
+                let (subs, rest) = cell.split_at_mut(ROBUST * n);
+                lines.line_of_sight(map, &blocked, r, c, subs, &views[0]);
+                let robust = &mut rest[..n];
+                robust.copy_from_slice(&subs[..n]);
+                for window in subs.chunks(n.max(1)).skip(1) {
+                    for (a, b) in robust.iter_mut().zip(window) {
+                        *a &= b;
+                    }
+                }
+            });
+        let mut vis = Visibility {
             slot,
             windows,
             window_len: n,
+        };
+        let seers: Vec<Vec<u64>> = free
+            .par_iter()
+            .map(|&(r, c)| vis.gather_seers(&views[0], cols, r, c))
+            .collect();
+        for (k, s) in seers.into_iter().enumerate() {
+            vis.windows[(k * PER_CELL + SEERS) * n..][..n].copy_from_slice(&s);
         }
+        vis
     }
 
-    /// The 360-degree window of free cell (r, c); None for blocked cells.
-    pub fn window(&self, cols: usize, r: usize, c: usize) -> Option<&[u64]> {
+    /// The cells (r + dr, c + dc) whose robust window holds (r, c), as a
+    /// window: line of sight between cell centres is symmetric, between
+    /// sub-cell viewpoints it is not.
+    fn gather_seers(&self, geo: &Geometry, cols: usize, r: usize, c: usize) -> Vec<u64> {
+        let mut out = vec![0u64; self.window_len];
+        let rows = (self.slot.len() / cols.max(1)) as isize;
+        let rad = geo.radius as i16;
+        for dr in -rad..=rad {
+            for dc in -rad..=rad {
+                let (sr, sc) = (r as isize + dr as isize, c as isize + dc as isize);
+                if sr < 0 || sc < 0 || sr >= rows || sc >= cols as isize {
+                    continue;
+                }
+                if let Some(w) = self.robust(cols, sr as usize, sc as usize) {
+                    let (i, m) = geo.bit(-dr, -dc);
+                    if w[i] & m != 0 {
+                        geo.set_bit(&mut out, dr, dc);
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    fn at(&self, cols: usize, r: usize, c: usize, k: usize) -> Option<&[u64]> {
         let s = self.slot[r * cols + c];
-        (s != NO_SLOT).then(|| &self.windows[s as usize * self.window_len..][..self.window_len])
+        (s != NO_SLOT).then(|| {
+            &self.windows[(s as usize * PER_CELL + k) * self.window_len..][..self.window_len]
+        })
+    }
+
+    /// What free cell (r, c) sees from sub-cell `sub`, all round; None for
+    /// blocked cells.
+    pub fn window(&self, cols: usize, r: usize, c: usize, sub: usize) -> Option<&[u64]> {
+        debug_assert!(sub < ROBUST);
+        self.at(cols, r, c, sub)
+    }
+
+    /// What free cell (r, c) sees from every one of its sub-cells.
+    pub fn robust(&self, cols: usize, r: usize, c: usize) -> Option<&[u64]> {
+        self.at(cols, r, c, ROBUST)
+    }
+
+    /// The cells whose robust window holds free cell (r, c).
+    pub fn seers(&self, cols: usize, r: usize, c: usize) -> Option<&[u64]> {
+        self.at(cols, r, c, SEERS)
     }
 }
 
-fn line_of_sight(map: &Map, geo: &Geometry, r: usize, c: usize, window: &mut [u64]) {
-    let (rows, cols) = (map.rows() as i32, map.cols() as i32);
-    let (r, c) = (r as i32, c as i32);
-    geo.set_bit(window, 0, 0);
-    'offsets: for (j, o) in geo.offsets.iter().enumerate() {
-        let (tr, tc) = (r + o.dr as i32, c + o.dc as i32);
-        if tr < 0 || tc < 0 || tr >= rows || tc >= cols {
-            continue;
-        }
-        for &(lr, lc) in geo.line(j) {
-            if map.blocks((r + lr as i32) as usize, (c + lc as i32) as usize) {
-                continue 'offsets;
+/// One offset's sight lines from every sub-cell whose range holds it.
+struct Target {
+    dr: i16,
+    dc: i16,
+    /// Bit s: sub-cell s's range holds the offset.
+    subs: u16,
+    /// `cells` ranges: what some line enters, what every line enters, and
+    /// each sub-cell's own line (empty where its range lacks the offset).
+    union: (u32, u32),
+    common: (u32, u32),
+    own: [(u32, u32); SUBS * SUBS],
+}
+
+/// The sight lines of all sub-cells, merged per offset, as flat offsets on
+/// a map of known width. The lines to one offset differ little: when no
+/// cell that any of them enters is blocked the offset is seen from every
+/// sub-cell, when a cell that all of them enter is blocked from none, and
+/// only in between are they walked one by one. That keeps building nine
+/// views per cell within a few times the cost of one.
+struct Lines {
+    targets: Vec<Target>,
+    cells: Vec<isize>,
+}
+
+impl Lines {
+    fn of(views: &[Geometry], cols: usize) -> Lines {
+        let geo = &views[0];
+        let side = geo.side;
+        let flat = |&(r, c): &(i16, i16)| r as isize * cols as isize + c as isize;
+        let mut at = vec![u32::MAX; side * side];
+        let mut targets: Vec<(Target, [Option<usize>; SUBS * SUBS])> = Vec::new();
+        for (s, view) in views.iter().enumerate() {
+            for (j, o) in view.offsets.iter().enumerate() {
+                let k = (o.dr as isize + geo.radius as isize) as usize * side
+                    + (o.dc as isize + geo.radius as isize) as usize;
+                if at[k] == u32::MAX {
+                    at[k] = targets.len() as u32;
+                    let t = Target {
+                        dr: o.dr,
+                        dc: o.dc,
+                        subs: 0,
+                        union: (0, 0),
+                        common: (0, 0),
+                        own: [(0, 0); SUBS * SUBS],
+                    };
+                    targets.push((t, [None; SUBS * SUBS]));
+                }
+                let (t, own) = &mut targets[at[k] as usize];
+                t.subs |= 1 << s;
+                own[s] = Some(j);
             }
         }
-        geo.set_bit(window, o.dr, o.dc);
+        let mut cells = Vec::new();
+        let push = |cells: &mut Vec<isize>, line: &[isize]| {
+            let start = cells.len() as u32;
+            cells.extend_from_slice(line);
+            (start, cells.len() as u32)
+        };
+        let targets = targets
+            .into_iter()
+            .map(|(mut t, own)| {
+                let lines: Vec<Vec<isize>> = own
+                    .iter()
+                    .enumerate()
+                    .filter_map(|(s, j)| j.map(|j| views[s].line(j).iter().map(flat).collect()))
+                    .collect();
+                let mut union: Vec<isize> = lines.concat();
+                union.sort_unstable();
+                union.dedup();
+                let common: Vec<isize> = union
+                    .iter()
+                    .copied()
+                    .filter(|cell| lines.iter().all(|l| l.contains(cell)))
+                    .collect();
+                t.union = push(&mut cells, &union);
+                t.common = push(&mut cells, &common);
+                let mut lines = lines.into_iter();
+                for (s, j) in own.iter().enumerate() {
+                    if j.is_some() {
+                        t.own[s] = push(&mut cells, &lines.next().unwrap_or_default());
+                    }
+                }
+                t
+            })
+            .collect();
+        Lines { targets, cells }
+    }
+
+    /// Writes into `windows` (one per sub-cell) what free cell (r, c) sees
+    /// from each of its sub-cells; `blocked` is the map's, row-major.
+    fn line_of_sight(
+        &self,
+        map: &Map,
+        blocked: &[bool],
+        r: usize,
+        c: usize,
+        windows: &mut [u64],
+        geo: &Geometry,
+    ) {
+        let n = geo.window_len();
+        let (rows, cols) = (map.rows() as i32, map.cols() as i32);
+        let base = (r * map.cols() + c) as isize;
+        let any_blocked = |(a, b): (u32, u32)| {
+            self.cells[a as usize..b as usize]
+                .iter()
+                .any(|&o| blocked[(base + o) as usize])
+        };
+        let (i, m) = geo.bit(0, 0);
+        for s in 0..SUBS * SUBS {
+            windows[s * n + i] |= m;
+        }
+        let (r, c) = (r as i32, c as i32);
+        for t in &self.targets {
+            let (tr, tc) = (r + t.dr as i32, c + t.dc as i32);
+            if tr < 0 || tc < 0 || tr >= rows || tc >= cols {
+                continue;
+            }
+            let seen_by = if !any_blocked(t.union) {
+                t.subs
+            } else if any_blocked(t.common) {
+                0
+            } else {
+                (0..SUBS * SUBS)
+                    .filter(|&s| t.subs >> s & 1 == 1 && !any_blocked(t.own[s]))
+                    .fold(0u16, |m, s| m | 1 << s)
+            };
+            let (i, m) = geo.bit(t.dr, t.dc);
+            for s in 0..SUBS * SUBS {
+                if seen_by >> s & 1 == 1 {
+                    windows[s * n + i] |= m;
+                }
+            }
+        }
     }
 }
 

@@ -49,8 +49,8 @@ pub fn coverable(model: &MapModel, reachable: &GridBits) -> GridBits {
     let mut out = GridBits::new(m.rows(), m.cols());
     match &model.visibility {
         Some(vis) => reachable.for_each(|r, c| {
-            if let Some(w) = vis.window(m.cols(), r, c) {
-                or_window(&model.geometry, w, r, c, &mut out);
+            if let Some(w) = vis.robust(m.cols(), r, c) {
+                or_window(model.geometry(), w, r, c, &mut out);
             }
         }),
         None => reachable.for_each(|r, c| {

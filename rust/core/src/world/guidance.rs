@@ -205,8 +205,8 @@ fn field_to(model: &MapModel, grid: &Grid, cells: &[u32], avoid: Option<usize>) 
             let stride = cells.len().div_ceil(SEED_CELLS).max(1);
             for &i in cells.iter().step_by(stride) {
                 let (r, c) = (i as usize / cols, i as usize % cols);
-                if let Some(w) = vis.window(cols, r, c) {
-                    or_window(&model.geometry, w, r, c, &mut seeds);
+                if let Some(w) = vis.seers(cols, r, c) {
+                    or_window(model.geometry(), w, r, c, &mut seeds);
                 }
             }
         }

@@ -155,7 +155,7 @@ impl World {
             done: false,
         };
         let mut seen = GridBits::new(world.model.map.rows(), world.model.map.cols());
-        let mut window = vec![0u64; world.model.geometry.window_len()];
+        let mut window = vec![0u64; world.model.geometry().window_len()];
         for i in 0..n {
             let s = world.robots[i];
             seen.clear_all();

@@ -8,6 +8,7 @@ use crate::config::{Config, SensorKind};
 use crate::error::{Error, Result};
 use crate::grid::bits::GridBits;
 use crate::grid::map::Map;
+use crate::sensing::geometry::SUBS;
 use crate::sensing::{Geometry, Visibility};
 
 /// Side of the coverage heatmap of the encoding.
@@ -43,7 +44,9 @@ pub struct MapModel {
     pub sensor: SensorKind,
     sensor_range: f64,
     fov_deg: f64,
-    pub geometry: Geometry,
+    /// The sensor geometry from each sub-cell viewpoint (see
+    /// [`crate::sensing::geometry::SUBS`]), in sub-cell order.
+    pub views: Vec<Geometry>,
     /// Line of sight per free cell (empty for the footprint sensor).
     pub visibility: Option<Visibility>,
     /// Heatmap block (row-major from the lower-left) of each cell.
@@ -117,11 +120,13 @@ impl MapModel {
                 cfg.sensor_range
             )));
         }
-        let geometry = Geometry::new(cfg.sensor_range / res, cfg.fov_deg);
+        let views: Vec<Geometry> = (0..SUBS * SUBS)
+            .map(|sub| Geometry::viewed_from(cfg.sensor_range / res, cfg.fov_deg, sub))
+            .collect();
         let visibility = match cfg.sensor {
             SensorKind::Footprint => None,
             SensorKind::Lidar => {
-                let bytes = Visibility::table_bytes(&geometry, free.count());
+                let bytes = Visibility::table_bytes(&views[0], free.count());
                 if bytes > MAX_TABLE_BYTES {
                     return Err(Error::Map(format!(
                         "a {rows} x {cols} map at {res} m with a {} m sensor range needs {} MiB of \
@@ -131,7 +136,7 @@ impl MapModel {
                         MAX_TABLE_BYTES >> 20
                     )));
                 }
-                Some(Visibility::build(&map, &geometry))
+                Some(Visibility::build(&map, &views))
             }
         };
         let travel = cfg.robot.v_max * cfg.dt;
@@ -157,13 +162,26 @@ impl MapModel {
             sensor: cfg.sensor,
             sensor_range: cfg.sensor_range,
             fov_deg: cfg.fov_deg,
-            geometry,
+            views,
             visibility,
             block_of,
             block_runs,
             run_start,
             run_of,
         }))
+    }
+
+    /// The geometry of a viewpoint at a cell's centre; every view shares
+    /// its window layout.
+    pub fn geometry(&self) -> &Geometry {
+        &self.views[crate::sensing::geometry::CENTRE_SUB]
+    }
+
+    /// The cell holding (x, y) and the sub-cell viewpoint a sensor there
+    /// views from.
+    #[inline]
+    pub fn viewpoint(&self, x: f64, y: f64) -> Option<(usize, usize, usize)> {
+        self.map.sub_cell_of(x, y, SUBS)
     }
 
     /// True when this model was built for the same map and the same

@@ -590,6 +590,8 @@ fn gains(ctx: &Context, moves: &Moves, traj: &mut Vec<State>) -> [u32; N_CANDIDA
         }
     };
     // Each end's cell as a flat index, grouped by bitmasks of candidates.
+    // A cell's score is what it sees from wherever in it the move ends (its
+    // robust window), so that a score promises only what the robot will see.
     const OFF_MAP: u32 = u32::MAX;
     let mut cells = [OFF_MAP; N_CANDIDATES];
     let mut todo = 0u16;
@@ -600,6 +602,7 @@ fn gains(ctx: &Context, moves: &Moves, traj: &mut Vec<State>) -> [u32; N_CANDIDA
         }
         todo |= 1 << cand;
     }
+    let geo = model.geometry();
     while todo != 0 {
         let cell = cells[todo.trailing_zeros() as usize];
         let mut same =
@@ -609,23 +612,16 @@ fn gains(ctx: &Context, moves: &Moves, traj: &mut Vec<State>) -> [u32; N_CANDIDA
             continue;
         }
         let (r, c) = (cell as usize / cols, cell as usize % cols);
-        let Some(window) = vis.window(cols, r, c) else {
+        let Some(window) = vis.robust(cols, r, c) else {
             continue;
         };
-        let sight = InSight::new(
-            &model.geometry,
-            window,
-            r,
-            c,
-            uncovered,
-            seen_from(cell as usize),
-        );
+        let sight = InSight::new(geo, window, r, c, uncovered, seen_from(cell as usize));
         let mut by_bin = [None; HEADING_BINS];
         while same != 0 {
             let cand = same.trailing_zeros() as usize;
             same &= same - 1;
             let bin = heading_bin(moves.ends[cand].theta);
-            gains[cand] = *by_bin[bin].get_or_insert_with(|| sight.count(&model.geometry, bin));
+            gains[cand] = *by_bin[bin].get_or_insert_with(|| sight.count(geo, bin));
         }
     }
     gains

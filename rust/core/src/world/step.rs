@@ -148,7 +148,7 @@ impl World {
         let covered = self.coverage.n_covered();
 
         let mut seen = GridBits::new(self.model.map.rows(), self.model.map.cols());
-        let mut window = vec![0u64; self.model.geometry.window_len()];
+        let mut window = vec![0u64; self.model.geometry().window_len()];
         for i in 0..n {
             let path = &trajs[i * s..i * s + moving[i]];
             let start = self.robots[i];
@@ -290,14 +290,15 @@ impl World {
             self.looked[i].or_assign(seen);
             let model = &self.model;
             let map = &model.map;
-            if let (SensorKind::Lidar, Some(vis), Some((r, c))) = (
+            if let (SensorKind::Lidar, Some(vis), Some((r, c, sub))) = (
                 self.cfg.sensor,
                 &model.visibility,
-                map.cell_of(end.x, end.y),
+                model.viewpoint(end.x, end.y),
             ) {
-                if let Some(w) = vis.window(map.cols(), r, c) {
+                if let Some(w) = vis.window(map.cols(), r, c, sub) {
                     let bin = heading_bin(end.theta);
-                    or_bin_view(&model.geometry, w, bin, r, c, window, &mut self.looked[i]);
+                    let geo = &model.views[sub];
+                    or_bin_view(geo, w, bin, r, c, window, &mut self.looked[i]);
                 }
             }
         }
@@ -310,14 +311,14 @@ impl World {
         let map = &model.map;
         match (&model.visibility, self.cfg.sensor) {
             (Some(vis), SensorKind::Lidar) => {
-                // Consecutive sub-steps in one cell share a viewpoint; their
-                // fields of view merge into one heading interval while each
-                // overlaps the one before (always, unless the field of view
-                // is narrower than a sub-step's turn).
-                let chain = 2.0 * model.geometry.half_fov;
-                let cell_at = |j: usize| map.cell_of(poses[j].x, poses[j].y);
+                // Consecutive sub-steps in one sub-cell share a viewpoint;
+                // their fields of view merge into one heading interval while
+                // each overlaps the one before (always, unless the field of
+                // view is narrower than a sub-step's turn).
+                let chain = 2.0 * model.geometry().half_fov;
+                let cell_at = |j: usize| model.viewpoint(poses[j].x, poses[j].y);
                 let mut i = 0;
-                let mut cell = poses.first().and_then(|p| map.cell_of(p.x, p.y));
+                let mut cell = poses.first().and_then(|p| model.viewpoint(p.x, p.y));
                 while i < poses.len() {
                     let (mut a, mut b) = (poses[i].theta, poses[i].theta);
                     let mut j = i + 1;
@@ -334,10 +335,10 @@ impl World {
                             break;
                         }
                     }
-                    if let Some((r, c)) = cell {
-                        if let Some(w) = vis.window(map.cols(), r, c) {
-                            model.geometry.clear_blind(w, a, b, window);
-                            or_window(&model.geometry, window, r, c, seen);
+                    if let Some((r, c, sub)) = cell {
+                        if let Some(w) = vis.window(map.cols(), r, c, sub) {
+                            model.views[sub].clear_blind(w, a, b, window);
+                            or_window(model.geometry(), window, r, c, seen);
                         }
                     }
                     (i, cell) = (j, next);
@@ -536,13 +537,15 @@ impl World {
                 // A footprint field ends in uncovered cells themselves.
                 return uncovered.get(r, c);
             };
-            let Some(w) = vis.window(map.cols(), r, c) else {
+            let s = &self.robots[i];
+            let Some(w) = model
+                .viewpoint(s.x, s.y)
+                .and_then(|(r, c, sub)| vis.window(map.cols(), r, c, sub))
+            else {
                 return true;
             };
-            if self.cfg.count_rule == CountRule::EveryStep {
-                return any_in_window(&model.geometry, w, r, c, uncovered, None);
-            }
-            any_in_window(&model.geometry, w, r, c, uncovered, Some(&self.looked[i]))
+            let minus = (self.cfg.count_rule == CountRule::NewViewpoint).then(|| &self.looked[i]);
+            any_in_window(model.geometry(), w, r, c, uncovered, minus)
         };
         let assign = |f: &Fields| {
             let alive: Vec<bool> = (0..f.len()).map(|k| f.alive(k, uncovered)).collect();
