@@ -51,8 +51,10 @@ class SweepPolicy:
     robocover: the reachable cells are split into one connected region per
     robot, of near-equal size (grown breadth-first from the robots' cells,
     the smallest region taking the next cell each time); each region is
-    ordered into back-and-forth lanes one cell wide (row by row, alternating
-    direction); and each robot drives its route through the env's own motion
+    ordered into back-and-forth lanes one cell wide by a depth-first walk
+    that follows the region's connectivity (along a row while it can, then to
+    the next row, turning back; what a lane skipped is taken on the way
+    back); and each robot drives its route through the env's own motion
     model and candidates, the engine steering it toward the next route cell
     still worth visiting (for the footprint sensor: not yet covered; for the
     LiDAR: with an uncovered cell in or beside it), by the same scores and
@@ -106,11 +108,11 @@ class SweepPolicy:
         self._routes = []
         for i in range(len(starts)):
             cells = np.argwhere(label == i)
-            # Lanes: row by row, each row in the other direction.
-            order = np.lexsort(
-                (np.where(cells[:, 0] % 2 == 0, cells[:, 1], -cells[:, 1]), cells[:, 0])
-            )
-            self._routes.append([int(r * cols + c) for r, c in cells[order]])
+            if len(cells) == 0:
+                self._routes.append([])
+                continue
+            start = starts[i] if label[starts[i]] == i else (int(cells[0][0]), int(cells[0][1]))
+            self._routes.append([r * cols + c for r, c in _lane_route(label == i, start)])
         self._next = [0] * len(starts)
 
 
@@ -148,6 +150,31 @@ def _balanced_regions(reach: np.ndarray, starts: list[tuple[int, int]]) -> np.nd
             else:
                 fronts[i].popleft()
     return label
+
+
+def _lane_route(region: np.ndarray, start: tuple[int, int]) -> list[tuple[int, int]]:
+    """Every cell of ``region`` in back-and-forth lanes: a depth-first walk
+    from ``start`` that carries on along its row while it can, steps to the
+    next row (up, then down) and turns back when the row ends. Depth-first,
+    so the route follows the region's connectivity (a spanning tree of its
+    cells, as in spanning-tree coverage) instead of jumping across walls;
+    what a lane skipped is picked up on the way back."""
+    rows, cols = region.shape
+    seen = np.zeros(region.shape, dtype=bool)
+    route: list[tuple[int, int]] = []
+    stack = [(start, 1)]
+    while stack:
+        (r, c), lane = stack.pop()
+        if seen[r, c]:
+            continue
+        seen[r, c] = True
+        route.append((int(r), int(c)))
+        # Least preferred first: the stack pops the last one pushed.
+        for dr, dc, turn in ((0, -lane, -lane), (-1, 0, -lane), (1, 0, -lane), (0, lane, lane)):
+            nr, nc = r + dr, c + dc
+            if 0 <= nr < rows and 0 <= nc < cols and region[nr, nc] and not seen[nr, nc]:
+                stack.append(((nr, nc), turn))
+    return route
 
 
 def _nearest_free(
