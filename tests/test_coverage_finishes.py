@@ -76,6 +76,38 @@ def test_sweep_beats_lb1_budget_on_the_warehouse():
         assert m["cpr"] == 1.0 and max(m["path_length"]) <= 1.3 * lb1, m
 
 
+def test_lane_routes_visit_every_cell_and_follow_walls_round():
+    from robocover.policies import _lane_route
+
+    # Two rooms joined by a door in the middle column: a row-by-row order
+    # would cross the wall on every row; the lane walk crosses it once.
+    region = np.ones((6, 9), dtype=bool)
+    region[:, 4] = False
+    region[3, 4] = True
+    route = _lane_route(region, (0, 0))
+    assert sorted(route) == sorted(map(tuple, np.argwhere(region).tolist()))
+    crossings = sum(
+        (a[1] < 4) != (b[1] < 4) for a, b in zip(route, route[1:]) if 4 not in (a[1], b[1])
+    )
+    door = [i for i, cell in enumerate(route) if cell == (3, 4)]
+    assert crossings == 0 and len(door) == 1
+    # Within a room the walk runs in lanes: nearly every move is one cell.
+    jumps = sum(abs(a[0] - b[0]) + abs(a[1] - b[1]) > 1 for a, b in zip(route, route[1:]))
+    assert jumps <= 3, route
+
+
+def test_a_sweeping_robot_that_turns_on_the_spot_gets_going_again():
+    # With the three ranked actions only, steering toward a route cell
+    # behind the robot and the ranked actions used to pull it two ways: it
+    # turned on the spot for the rest of this episode at CPR 0.74.
+    env = robocover.parallel_env(scenario="office", n_robots=1)
+    env.reset(seed=9)
+    policy = robocover.SweepPolicy()
+    while env.agents:
+        env.step(policy.act(env))
+    assert env.metrics()["cpr"] == 1.0
+
+
 def test_sweep_plans_again_after_every_reset():
     env = robocover.parallel_env(scenario="random", n_robots=2, max_cycles=1)
     policy = robocover.SweepPolicy()

@@ -46,6 +46,12 @@ class GreedyPolicy:
         return _per_agent(base, base._core.best_actions())
 
 
+#: Metres a robot must cover to count as having got somewhere, and the
+#: steps without that after which SweepPolicy lets the guidance drive it.
+_MOVED = 0.5
+_STUCK_STEPS = 15
+
+
 class SweepPolicy:
     """A classic multi-robot coverage path planner, as a baseline inside
     robocover: the reachable cells are split into one connected region per
@@ -66,6 +72,8 @@ class SweepPolicy:
     def __init__(self) -> None:
         self._routes: list[list[int]] = []
         self._next: list[int] = []
+        self._anchor: list[np.ndarray] = []
+        self._idle: list[int] = []
         self._episode: tuple[Any, int] | None = None
 
     def act(self, env: Any) -> dict[str, int]:
@@ -91,13 +99,23 @@ class SweepPolicy:
             pending = near.ravel()
         else:
             pending = uncovered
+        poses = core.poses()
         targets: list[int | None] = []
         for i, route in enumerate(self._routes):
             k = self._next[i]
             while k < len(route) and not pending[route[k]]:
                 k += 1
             self._next[i] = k
-            targets.append(route[k] if k < len(route) else None)
+            # A robot that has not got anywhere for a while (steering and
+            # the few actions it may take pulling it two ways) follows the
+            # guidance until it has.
+            if np.hypot(*(poses[i, :2] - self._anchor[i])) > _MOVED:
+                self._anchor[i] = poses[i, :2].copy()
+                self._idle[i] = 0
+            else:
+                self._idle[i] += 1
+            stuck = self._idle[i] >= _STUCK_STEPS
+            targets.append(route[k] if k < len(route) and not stuck else None)
         return _per_agent(base, core.steer(targets))
 
     def _plan(self, core: Any) -> None:
@@ -114,6 +132,8 @@ class SweepPolicy:
             start = starts[i] if label[starts[i]] == i else (int(cells[0][0]), int(cells[0][1]))
             self._routes.append([r * cols + c for r, c in _lane_route(label == i, start)])
         self._next = [0] * len(starts)
+        self._anchor = [p[:2].copy() for p in core.poses()]
+        self._idle = [0] * len(starts)
 
 
 def _balanced_regions(reach: np.ndarray, starts: list[tuple[int, int]]) -> np.ndarray:
