@@ -168,12 +168,14 @@ impl Map {
     /// `subs` squares, the row-major index of the square holding it.
     #[inline]
     pub fn sub_cell_of(&self, x: f64, y: f64, subs: usize) -> Option<(usize, usize, usize)> {
-        let (r, c) = self.cell_of(x, y)?;
+        let cx = self.in_cells(x - self.origin[0]);
+        let cy = self.in_cells(y - self.origin[1]);
+        // As in `cell_of`: truncation is floor for the values that pass.
+        let (c, r) = (cx as u32 as usize, cy as u32 as usize);
+        if !(cx >= 0.0 && cy >= 0.0 && c < self.cols && r < self.rows) {
+            return None;
+        }
         let part = |v: f64, i: usize| (((v - i as f64) * subs as f64) as usize).min(subs - 1);
-        let (cx, cy) = (
-            self.in_cells(x - self.origin[0]),
-            self.in_cells(y - self.origin[1]),
-        );
         Some((r, c, part(cy, r) * subs + part(cx, c)))
     }
 
