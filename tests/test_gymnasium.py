@@ -45,3 +45,24 @@ def test_bad_joint_actions_are_rejected():
         env.step(np.array([0.0, 1.0, 0.0]))
     with pytest.raises(ValueError, match="outside Discrete"):
         env.step([0, 0, 3])
+
+
+def test_reset_and_step_infos_have_the_same_keys_and_types():
+    # TorchRL builds its info spec from reset and checks every step against it.
+    env = gymnasium.make("robocover/Coverage-v0", n_robots=2).unwrapped
+    _, first = env.reset(seed=0)
+    _, _, _, _, later = env.step(np.zeros(2, dtype=np.int64))
+    assert first.keys() == later.keys()
+    for key in first:
+        assert type(first[key]) is type(later[key]), key
+        if isinstance(first[key], np.ndarray):
+            assert first[key].dtype == later[key].dtype and first[key].shape == later[key].shape
+    assert first["reward_coverage"] == first["reward_time"] == first["reward_contact"] == 0.0
+
+    par = robocover.parallel_env(n_robots=2)
+    _, first = par.reset(seed=0)
+    _, _, _, _, later = par.step(dict.fromkeys(par.agents, 0))
+    for agent in par.possible_agents:
+        assert first[agent].keys() == later[agent].keys()
+        for key in first[agent]:
+            assert type(first[agent][key]) is type(later[agent][key]), key

@@ -154,3 +154,26 @@ def test_vector_classes_share_one_constructor():
     a = robocover.CoverageVectorEnv(2, seed=3)
     b = robocover.CoverageVectorEnv(2, seed=3)
     assert np.array_equal(a.reset()[0], b.reset()[0]), "the vector's seed seeds its envs"
+
+
+def test_robot_vec_env_gives_each_row_its_mask():
+    rows = robocover.RobotVecEnv(2, scenario="open", n_robots=3, seed=7)
+    batch = robocover.VectorEnv(2, scenario="open", n_robots=3, seed=7)
+    rows.reset()
+    _, info = batch.reset()
+    np.testing.assert_array_equal(rows.action_masks(), info["action_mask"].reshape(6, -1) == 1)
+    rng = np.random.default_rng(1)
+    # Fewer steps than any episode lasts: the two classes reset differently.
+    for _ in range(12):
+        legal = rows.action_masks()
+        actions = np.array([rng.choice(np.flatnonzero(m)) for m in legal])
+        rows.step(actions)
+        _, _, _, _, info = batch.step(actions.reshape(2, 3))
+        masks = rows.action_masks()
+        assert masks.shape == (6, 3) and masks.dtype == bool
+        np.testing.assert_array_equal(masks, info["action_mask"].reshape(6, -1) == 1)
+    # What sb3-contrib's MaskablePPO calls on a VecEnv: one mask per row.
+    per_row = rows.env_method("action_masks")
+    assert len(per_row) == 6
+    np.testing.assert_array_equal(np.stack(per_row), rows.action_masks())
+    np.testing.assert_array_equal(rows.env_method("action_masks", indices=[4])[0], masks[4])

@@ -39,6 +39,19 @@ def step_terms(step: _core.StepResult) -> dict[str, Any]:
     }
 
 
+def reset_terms(cpr: float) -> dict[str, Any]:
+    """`step_terms` of a reset, which earns nothing: the same keys and
+    types, so that clients that build their info spec from reset (TorchRL)
+    accept every step."""
+    return {
+        "reward_coverage": 0.0,
+        "reward_time": 0.0,
+        "reward_contact": 0.0,
+        "contacts": 0,
+        "cpr": cpr,
+    }
+
+
 class EnvBase:
     """Builds the engine of an env and shows what it knows; the env classes
     add their own spaces, reset and step."""

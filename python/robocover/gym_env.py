@@ -10,7 +10,7 @@ import numpy as np
 from gymnasium import spaces
 
 from . import convert
-from .env_base import RENDER_MODES, EnvBase, step_terms
+from .env_base import RENDER_MODES, EnvBase, reset_terms, step_terms
 from .maps import MapLike
 
 
@@ -56,7 +56,12 @@ class CoverageGymEnv(EnvBase, gymnasium.Env):
         super().reset(seed=seed)
         _, masks = self._core.reset(seed)
         self._masks = masks
-        return self._observation(masks), {"action_mask": masks, "cpr": self._core.cpr}
+        info = {
+            "action_mask": masks,
+            "masked_action": np.zeros(self.n_robots, dtype=bool),
+            **reset_terms(self._core.cpr),
+        }
+        return self._observation(masks), info
 
     def step(self, action: Any):
         joint = convert.int_array(action, (self.n_robots,), what="action (one per robot)")

@@ -10,7 +10,7 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec, parallel_to_aec_wrapper
 
-from .env_base import RENDER_MODES, EnvBase, step_terms
+from .env_base import RENDER_MODES, EnvBase, reset_terms, step_terms
 from .errors import ActionError
 from .maps import MapLike
 
@@ -29,7 +29,7 @@ class CoverageEnv(EnvBase, ParallelEnv):
     | Reward | team reward, equal for all agents: `100 * (CPR_t - CPR_{t-1}) - 0.1 - 1.0 * contacts` (weights `reward_coverage`, `time_penalty`, `contact_penalty`); each term is in `infos[agent]` |
     | Termination | CPR reaches `target` (default 1.0): every agent |
     | Truncation | `max_cycles` steps (default: from the task, see below): every agent |
-    | Render modes | `rgb_array` (frames drawn in the engine, `render_scale` = 8 px per cell, over 3,000 frames/s on the warehouse), `human` (the same in a matplotlib window), `ansi` (text) |
+    | Render modes | `rgb_array` (frames drawn in the engine, `render_scale` = 8 px per cell, over 3,000 frames/s on the warehouse), `human` (the same in a matplotlib window), `ansi` (text); `metadata["render_fps"]` = 5 frames a second, one frame per step of 1 s robot time, so `human` playback and saved animations run 5 times faster than the robots |
     | Step | one action lasts `dt` = 1 s, integrated in 10 sub-steps |
 
     **Observation** (per agent, every entry in [0, 1]):
@@ -199,9 +199,9 @@ class CoverageEnv(EnvBase, ParallelEnv):
         obs, masks = self._core.reset(seed)
         self.agents = self.possible_agents[:]
         self._masks = masks
-        cpr = self._core.cpr
+        terms = reset_terms(self._core.cpr)
         infos = {
-            a: {"action_mask": masks[i], "masked_action": False, "contacts": 0, "cpr": cpr}
+            a: {"action_mask": masks[i], "masked_action": False, **terms}
             for i, a in enumerate(self.agents)
         }
         return self._observations(obs, masks), infos

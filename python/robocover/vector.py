@@ -153,7 +153,8 @@ class RobotVecEnv(_Batch):
     """Every robot of every env as one row: the Stable-Baselines3 ``VecEnv``
     interface (``num_envs`` = envs x robots), with same-step resets and
     ``infos[i]["terminal_observation"]`` as SB3 expects. Actions are the
-    robots' indices; masked ones run as hold."""
+    robots' indices; masked ones run as hold. ``action_masks()`` gives each
+    row's legal actions, as sb3-contrib's ``MaskablePPO`` reads them."""
 
     def _setup(self) -> None:
         self.envs, self.n_robots = self._core.num_envs, self._core.n_robots
@@ -162,18 +163,23 @@ class RobotVecEnv(_Batch):
         self.action_space = spaces.Discrete(self._core.n_actions)
         self._actions: np.ndarray | None = None
         self._seed: int | None = None
+        self._masks = np.ones((self.envs, self.n_robots, self._core.n_actions), np.int8)
 
     def reset(self) -> np.ndarray:
-        obs, _ = self._core.reset(self._seed)
+        obs, self._masks = self._core.reset(self._seed)
         self._seed = None
         return obs.reshape(self.num_envs, -1).copy()
+
+    def action_masks(self) -> np.ndarray:
+        """Each row's legal actions, ``(num_envs, n_actions)`` bool."""
+        return self._masks.reshape(self.num_envs, -1).astype(bool)
 
     def step_async(self, actions: np.ndarray) -> None:
         shape = (self.envs, self.n_robots)
         self._actions = convert.int_array(np.asarray(actions).reshape(shape), shape)
 
     def step_wait(self):
-        obs, _, rewards, terminated, truncated = self._core.step(self._actions)
+        obs, self._masks, rewards, terminated, truncated = self._core.step(self._actions)
         done = (terminated | truncated).reshape(-1)
         flat = obs.reshape(self.num_envs, -1)
         infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
@@ -205,6 +211,10 @@ class RobotVecEnv(_Batch):
         setattr(self, name, value)
 
     def env_method(self, name: str, *args: Any, indices: Any = None, **kwargs: Any) -> list[Any]:
+        if name == "action_masks":
+            # Each row's own mask, as a VecEnv of one env per row would give.
+            masks = self.action_masks()
+            return [masks[i] for i in self._indices(indices)]
         return [getattr(self, name)(*args, **kwargs)] * len(self._indices(indices))
 
     def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:

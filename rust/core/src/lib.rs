@@ -11,7 +11,7 @@
 //!
 //! | layer | holds |
 //! |---|---|
-//! | [`error`], [`rng`], [`config`] | the error type, the seeded stream, every tunable number |
+//! | [`error`], [`rng`], [`config`], [`threads`] | the error type, the seeded stream, every tunable number, fork-safe thread pools |
 //! | [`grid`] | occupancy maps, bit grids, map files, angles |
 //! | [`sensing`] | LiDAR line-of-sight tables, in-sight counts, the footprint disc |
 //! | [`robot`] | diff-drive kinematics, the fifteen candidates, the radio model |
@@ -30,6 +30,7 @@ pub mod render;
 pub mod rng;
 pub mod robot;
 pub mod sensing;
+pub mod threads;
 pub mod world;
 
 pub use config::{ActionSet, Config, CountRule, SensorKind};

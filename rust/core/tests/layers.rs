@@ -9,7 +9,7 @@ use std::fs;
 use std::path::Path;
 
 const LAYERS: &[&[&str]] = &[
-    &["error", "rng", "config"],
+    &["error", "rng", "config", "threads"],
     &["grid"],
     &["sensing"],
     &["robot"],

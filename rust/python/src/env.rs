@@ -6,6 +6,7 @@ use pyo3::types::{PyDict, PyList};
 use robocover_core::episode::env::{Env, EnvSpec};
 use robocover_core::obs::encoding::{self, obs_len};
 use robocover_core::obs::metrics::Metrics;
+use robocover_core::threads::Pool;
 use robocover_core::{render, Error};
 
 use crate::args;
@@ -428,16 +429,11 @@ pub fn env_spec(
     }
 }
 
-/// A rayon pool of `threads` threads (checked by [`args::threads`]), or a
-/// ConfigError saying why not.
-pub fn thread_pool(py: Python<'_>, threads: usize) -> PyResult<rayon::ThreadPool> {
-    rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .map_err(|e| {
-            to_py(
-                py,
-                Error::Config(format!("could not start {threads} threads: {e}")),
-            )
-        })
+/// A pool of `threads` threads (checked by [`args::threads`]) that starts
+/// again in a forked child, started here once so that a failure is a
+/// ConfigError now.
+pub fn thread_pool(py: Python<'_>, threads: usize) -> PyResult<Pool> {
+    let pool = Pool::new(threads);
+    pool.get().or_raise(py)?;
+    Ok(pool)
 }

@@ -3,6 +3,7 @@
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use robocover_core::mcts::{MctsConfig, Planner, TreeMode};
+use robocover_core::threads::Pool;
 use robocover_core::Error;
 
 use crate::args;
@@ -14,7 +15,7 @@ use crate::errors::{to_py, OrRaise};
 #[pyclass(module = "robocover._core")]
 pub struct CorePlanner {
     planner: Planner,
-    pool: rayon::ThreadPool,
+    pool: Pool,
 }
 
 #[pymethods]
@@ -79,7 +80,7 @@ impl CorePlanner {
         self.planner.set_seed(seed);
         let (planner, pool, world) = (&mut self.planner, &self.pool, env.world());
         let d = py
-            .detach(|| pool.install(|| planner.plan(world)))
+            .detach(|| pool.install(|| planner.plan(world)).and_then(|d| d))
             .or_raise(py)?;
         let stats = PyDict::new(py);
         stats.set_item("phase", d.phase)?;

@@ -6,7 +6,8 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use robocover_core::episode::vector::{Outputs, VectorEnv};
 use robocover_core::obs::metrics::Metrics;
-use robocover_core::Error;
+use robocover_core::threads::Pool;
+use robocover_core::{Error, Result};
 
 use crate::args;
 use crate::config::{self, ObsMode};
@@ -52,7 +53,7 @@ fn writable<'py, T: numpy::Element, D: numpy::ndarray::Dimension>(
 #[pyclass(module = "robocover._core")]
 pub struct CoreVectorEnv {
     inner: VectorEnv,
-    pool: rayon::ThreadPool,
+    pool: Pool,
     /// Calls run in the calling thread rather than on `pool`.
     direct: bool,
     buffers: Buffers,
@@ -63,11 +64,11 @@ pub struct CoreVectorEnv {
 
 /// Runs `f` in the calling thread when `direct`, which saves handing each
 /// call to a pool thread, and inside `pool` otherwise.
-fn run<R: Send>(pool: &rayon::ThreadPool, direct: bool, f: impl FnOnce() -> R + Send) -> R {
+fn run<R: Send>(pool: &Pool, direct: bool, f: impl FnOnce() -> Result<R> + Send) -> Result<R> {
     if direct {
         f()
     } else {
-        pool.install(f)
+        pool.install(f).and_then(|r| r)
     }
 }
 
@@ -98,7 +99,10 @@ impl CoreVectorEnv {
         let spec = env_spec(scenario, map, n_robots, starts, max_cycles);
         let pool = thread_pool(py, threads)?;
         let mut inner = py
-            .detach(|| pool.install(|| VectorEnv::new(spec, cfg, num_envs, seed)))
+            .detach(|| {
+                pool.install(|| VectorEnv::new(spec, cfg, num_envs, seed))
+                    .and_then(|v| v)
+            })
             .or_raise(py)?;
         // One thread steps the envs in order in the calling thread, unless
         // resets build maps, whose tables are built on the pool.

@@ -16,6 +16,7 @@ use crate::episode::env::{Env, EnvSpec};
 use crate::error::{Error, Result};
 use crate::obs::encoding::{self, obs_len};
 use crate::rng::Rng;
+use crate::threads;
 
 /// Output buffers of a batched step, env-major.
 pub struct Outputs<'a> {
@@ -45,7 +46,8 @@ fn for_each<T: Send>(
     f: impl Fn(T) -> Result<()> + Sync + Send,
 ) -> Result<()> {
     if parallel {
-        items.collect::<Vec<T>>().into_par_iter().try_for_each(f)
+        let items: Vec<T> = items.collect();
+        threads::install(|| items.into_par_iter().try_for_each(f))?
     } else {
         items.try_for_each(f)
     }
@@ -59,10 +61,12 @@ impl VectorEnv {
         let seeds: Vec<u64> = (0..num_envs as u64).map(|i| Rng::derive(seed, i)).collect();
         let first = Env::new(spec, cfg, seeds[0])?;
         let mut envs = vec![first; num_envs];
-        envs.par_iter_mut()
-            .zip(seeds.par_iter())
-            .skip(1)
-            .try_for_each(|(env, &s)| env.reset(Some(s)))?;
+        threads::install(|| {
+            envs.par_iter_mut()
+                .zip(seeds.par_iter())
+                .skip(1)
+                .try_for_each(|(env, &s)| env.reset(Some(s)))
+        })??;
         Ok(VectorEnv {
             pending_reset: vec![false; num_envs],
             envs,

@@ -107,22 +107,26 @@ impl Planner {
             .collect();
         // With fewer threads than trees, trees run in turns: each gets its
         // share of the time limit, measured from its own start.
-        let turns = count.div_ceil(rayon::current_num_threads().max(1));
-        let budget = cfg.time_limit.map(|t| t / turns as f64);
-        let done: Vec<Result<u32>> = trees
-            .par_iter_mut()
-            .enumerate()
-            .map(|(k, tree)| {
-                let mut rng = Rng::new(Rng::derive(cfg.seed, k as u64));
-                let began = Instant::now();
-                let mut n = 0;
-                while n < per_tree[k] && budget.is_none_or(|t| began.elapsed().as_secs_f64() < t) {
-                    tree.iterate(&cfg, &mut rng, &root)?;
-                    n += 1;
-                }
-                Ok(n)
-            })
-            .collect();
+        let done: Vec<Result<u32>> = crate::threads::install(|| {
+            let turns = count.div_ceil(rayon::current_num_threads().max(1));
+            let budget = cfg.time_limit.map(|t| t / turns as f64);
+            trees
+                .par_iter_mut()
+                .enumerate()
+                .map(|(k, tree)| {
+                    let mut rng = Rng::new(Rng::derive(cfg.seed, k as u64));
+                    let began = Instant::now();
+                    let mut n = 0;
+                    while n < per_tree[k]
+                        && budget.is_none_or(|t| began.elapsed().as_secs_f64() < t)
+                    {
+                        tree.iterate(&cfg, &mut rng, &root)?;
+                        n += 1;
+                    }
+                    Ok(n)
+                })
+                .collect()
+        })?;
         let mut iterations = 0;
         for d in done {
             iterations += d?;

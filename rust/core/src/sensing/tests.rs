@@ -103,7 +103,7 @@ fn seen(
         .map(|sub| Geometry::viewed_from(range, fov, sub))
         .collect();
     let geo = &views[CENTRE_SUB];
-    let vis = Visibility::build(map, &views);
+    let vis = Visibility::build(map, &views).unwrap();
     let mut w = vec![0; geo.window_len()];
     geo.clear_blind(
         vis.window(map.cols(), r, c, CENTRE_SUB).unwrap(),
@@ -351,7 +351,7 @@ fn robust_windows_and_seers_agree_with_the_sub_cell_views() {
         .map(|sub| Geometry::viewed_from(6.0, 360.0, sub))
         .collect();
     let geo = &views[CENTRE_SUB];
-    let vis = Visibility::build(&map, &views);
+    let vis = Visibility::build(&map, &views).unwrap();
     let cols = map.cols();
     let has = |w: &[u64], dr: i16, dc: i16| {
         let (i, m) = geo.bit(dr, dc);

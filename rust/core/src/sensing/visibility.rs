@@ -6,8 +6,10 @@
 use rayon::prelude::*;
 
 use super::geometry::{Geometry, SUBS};
+use crate::error::Result;
 use crate::grid::bits::{or64, read64, GridBits};
 use crate::grid::map::Map;
+use crate::threads;
 
 /// Windows per free cell: one per sub-cell, then `ROBUST` and `SEERS`.
 const PER_CELL: usize = SUBS * SUBS + 2;
@@ -35,7 +37,7 @@ impl Visibility {
     }
 
     /// `views` holds one geometry per sub-cell, in sub-cell order.
-    pub fn build(map: &Map, views: &[Geometry]) -> Visibility {
+    pub fn build(map: &Map, views: &[Geometry]) -> Result<Visibility> {
         assert_eq!(views.len(), SUBS * SUBS, "one geometry per sub-cell");
         let (rows, cols) = (map.rows(), map.cols());
         let mut slot = vec![NO_SLOT; rows * cols];
@@ -54,33 +56,36 @@ impl Visibility {
             .map(|i| map.blocks(i / cols, i % cols))
             .collect();
         let mut windows = vec![0u64; free.len() * PER_CELL * n];
-        windows
-            .par_chunks_mut((PER_CELL * n).max(1))
-            .zip(free.par_iter())
-            .for_each(|(cell, &(r, c))| {
-                let (subs, rest) = cell.split_at_mut(ROBUST * n);
-                lines.line_of_sight(map, &blocked, r, c, subs, &views[0]);
-                let robust = &mut rest[..n];
-                robust.copy_from_slice(&subs[..n]);
-                for window in subs.chunks(n.max(1)).skip(1) {
-                    for (a, b) in robust.iter_mut().zip(window) {
-                        *a &= b;
+        threads::install(|| {
+            windows
+                .par_chunks_mut((PER_CELL * n).max(1))
+                .zip(free.par_iter())
+                .for_each(|(cell, &(r, c))| {
+                    let (subs, rest) = cell.split_at_mut(ROBUST * n);
+                    lines.line_of_sight(map, &blocked, r, c, subs, &views[0]);
+                    let robust = &mut rest[..n];
+                    robust.copy_from_slice(&subs[..n]);
+                    for window in subs.chunks(n.max(1)).skip(1) {
+                        for (a, b) in robust.iter_mut().zip(window) {
+                            *a &= b;
+                        }
                     }
-                }
-            });
+                });
+        })?;
         let mut vis = Visibility {
             slot,
             windows,
             window_len: n,
         };
-        let seers: Vec<Vec<u64>> = free
-            .par_iter()
-            .map(|&(r, c)| vis.gather_seers(&views[0], cols, r, c))
-            .collect();
+        let seers: Vec<Vec<u64>> = threads::install(|| {
+            free.par_iter()
+                .map(|&(r, c)| vis.gather_seers(&views[0], cols, r, c))
+                .collect()
+        })?;
         for (k, s) in seers.into_iter().enumerate() {
             vis.windows[(k * PER_CELL + SEERS) * n..][..n].copy_from_slice(&s);
         }
-        vis
+        Ok(vis)
     }
 
     /// The cells (r + dr, c + dc) whose robust window holds (r, c), as a

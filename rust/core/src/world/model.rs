@@ -136,7 +136,7 @@ impl MapModel {
                         MAX_TABLE_BYTES >> 20
                     )));
                 }
-                Some(Visibility::build(&map, &views))
+                Some(Visibility::build(&map, &views)?)
             }
         };
         let travel = cfg.robot.v_max * cfg.dt;
