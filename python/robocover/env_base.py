@@ -79,9 +79,20 @@ class EnvBase:
             raise ConfigError("seed is not a constructor argument: pass it to reset(seed=...)")
         self.render_mode = render_mode
         self._window = None
+        map = as_map(map)
+        # What a copy is built from before it takes this env's state.
+        self._args = dict(
+            scenario=scenario,
+            n_robots=n_robots,
+            render_mode=render_mode,
+            max_cycles=max_cycles,
+            map=map,
+            starts=starts,
+            **config,
+        )
         self._core = _core.CoreEnv(
             scenario=scenario,
-            map=as_map(map),
+            map=map,
             n_robots=n_robots,
             starts=convert.starts(starts),
             seed=convert.fresh_seed(),
@@ -90,6 +101,33 @@ class EnvBase:
         )
         self.obs_mode = self._core.obs_mode
         self._masks = np.ones((self._core.n_robots, self._core.n_actions), np.int8)
+
+    def get_state(self) -> bytes:
+        """The env's whole state as bytes (random stream, episode counter,
+        counts, poses, everything a step reads), for search-based agents
+        and copies: ``set_state`` on an env built with the same arguments
+        continues from it step for step."""
+        return self._core.get_state()
+
+    def set_state(self, state: bytes) -> None:
+        """Takes a state ``get_state`` gave. Bytes that are truncated, from
+        another version or from an env of other arguments raise ValueError
+        and leave the env as it was."""
+        _, self._masks = self._core.set_state(state)
+
+    def __getstate__(self) -> dict[str, Any]:
+        # The engine and any window do not pickle; the arguments and the
+        # state bytes rebuild them.
+        extra = {k: v for k, v in self.__dict__.items() if k in self._PICKLED}
+        return {"args": self._args, "state": self._core.get_state(), "extra": extra}
+
+    def __setstate__(self, saved: dict[str, Any]) -> None:
+        self.__init__(**saved["args"])  # type: ignore[misc]
+        self.set_state(saved["state"])
+        self.__dict__.update(saved["extra"])
+
+    #: Attributes besides the engine's state that a copy keeps.
+    _PICKLED: tuple[str, ...] = ()
 
     def render(self) -> str | np.ndarray | None:
         """``ansi``: the map as text; ``rgb_array``: an (H, W, 3) uint8 frame

@@ -181,6 +181,8 @@ class CoverageEnv(EnvBase, ParallelEnv):
         self.action_spaces = {a: spaces.Discrete(n_actions) for a in self.possible_agents}
         self.state_space = spaces.Box(0.0, 1.0, (length,), np.float32)
 
+    _PICKLED = ("agents",)
+
     def observation_space(self, agent: str) -> spaces.Space:
         return self.observation_spaces[agent]
 

@@ -267,6 +267,18 @@ class MCTSPolicy:
         cleanup_cpr: float | None = 0.95,
     ) -> None:
         self.threads = (os.cpu_count() or 1) if threads is None else threads
+        self._args = dict(
+            iterations=iterations,
+            time_limit=time_limit,
+            c=c,
+            threads=threads,
+            depth=depth,
+            mode=mode,
+            overlap_weight=overlap_weight,
+            reuse=reuse,
+            replan_components=replan_components,
+            cleanup_cpr=cleanup_cpr,
+        )
         self._planner = _core.CorePlanner(
             iterations=iterations,
             time_limit=convert.optional_number("time_limit", time_limit),
@@ -281,6 +293,15 @@ class MCTSPolicy:
         )
         self._rng = np.random.default_rng(convert.policy_seed(seed))
         self.last_stats: dict[str, Any] | None = None
+
+    def __getstate__(self) -> dict[str, Any]:
+        # The search trees are dropped: a copy searches afresh, with the
+        # same settings and the same random stream.
+        return {"args": self._args, "rng": self._rng, "last_stats": self.last_stats}
+
+    def __setstate__(self, saved: dict[str, Any]) -> None:
+        self.__init__(**saved["args"])  # type: ignore[misc]
+        self._rng, self.last_stats = saved["rng"], saved["last_stats"]
 
     def act(self, env: Any) -> dict[str, int]:
         base = env.unwrapped

@@ -54,12 +54,25 @@ class _Batch:
         starts: Sequence[Sequence[float]] | None = None,
         **config: Any,
     ) -> None:
+        map = as_map(map)
+        # What a copy is built from before it takes this batch's state.
+        self._args = dict(
+            num_envs=num_envs,
+            scenario=scenario,
+            n_robots=n_robots,
+            seed=seed,
+            threads=threads,
+            max_cycles=max_cycles,
+            map=map,
+            starts=starts,
+            **config,
+        )
         # Gymnasium's make_vec passes a render_mode; the batch draws nothing.
         self.render_mode = config.pop("render_mode", None)
         self._core = _core.CoreVectorEnv(
             num_envs,
             scenario=scenario,
-            map=as_map(map),
+            map=map,
             n_robots=n_robots,
             starts=convert.starts(starts),
             seed=convert.fresh_seed() if seed is None else seed,
@@ -71,6 +84,38 @@ class _Batch:
 
     def _setup(self) -> None:
         raise NotImplementedError
+
+    def get_state(self) -> bytes:
+        """Every env's whole state as bytes; ``set_state`` on a batch built
+        with the same arguments continues from it step for step."""
+        return self._core.get_state()
+
+    def set_state(self, state: bytes) -> None:
+        """Takes a state ``get_state`` gave; bad bytes raise ValueError and
+        leave the batch as it was."""
+        self._core.set_state(state, True)
+
+    #: Attributes besides the engine's state that a copy keeps (the arrays
+    #: copied: the engine's own buffers are overwritten by every step).
+    _PICKLED: tuple[str, ...] = ("_masks",)
+
+    def __getstate__(self) -> dict[str, Any]:
+        extra = {
+            k: np.copy(v) if isinstance(v, np.ndarray) else v
+            for k, v in self.__dict__.items()
+            if k in self._PICKLED
+        }
+        return {
+            "args": self._args,
+            "state": self._core.get_state(),
+            "started": self._core.started,
+            "extra": extra,
+        }
+
+    def __setstate__(self, saved: dict[str, Any]) -> None:
+        _Batch.__init__(self, **saved["args"])
+        self._core.set_state(saved["state"], saved["started"])
+        self.__dict__.update(saved["extra"])
 
 
 class VectorEnv(_Batch):
@@ -155,6 +200,8 @@ class RobotVecEnv(_Batch):
     ``infos[i]["terminal_observation"]`` as SB3 expects. Actions are the
     robots' indices; masked ones run as hold. ``action_masks()`` gives each
     row's legal actions, as sb3-contrib's ``MaskablePPO`` reads them."""
+
+    _PICKLED = ("_masks", "_seed", "_actions")
 
     def _setup(self) -> None:
         self.envs, self.n_robots = self._core.num_envs, self._core.n_robots

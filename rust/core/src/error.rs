@@ -19,6 +19,10 @@ pub enum Error {
     /// An action outside the action space, or a step after the episode ended.
     #[error("{0}")]
     Action(String),
+    /// Snapshot bytes that are truncated, from another version or format,
+    /// or from an env of another configuration.
+    #[error("{0}")]
+    Snapshot(String),
     /// A file that could not be read.
     #[error("{path}: {message}")]
     Io {

@@ -11,7 +11,7 @@
 //!
 //! | layer | holds |
 //! |---|---|
-//! | [`error`], [`rng`], [`config`], [`threads`] | the error type, the seeded stream, every tunable number, fork-safe thread pools |
+//! | [`error`], [`rng`], [`config`], [`threads`], [`bytes`] | the error type, the seeded stream, every tunable number, fork-safe thread pools, the snapshot byte format |
 //! | [`grid`] | occupancy maps, bit grids, map files, angles |
 //! | [`sensing`] | LiDAR line-of-sight tables, in-sight counts, the footprint disc |
 //! | [`robot`] | diff-drive kinematics, the fifteen candidates, the radio model |
@@ -20,6 +20,7 @@
 //! | [`episode`] | scenarios, start poses, the resetting env, the batched env |
 //! | [`mcts`], [`render`] | the planner and the frames |
 
+pub mod bytes;
 pub mod config;
 pub mod episode;
 pub mod error;

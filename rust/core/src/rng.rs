@@ -14,6 +14,11 @@ impl Rng {
         Rng { state: seed }
     }
 
+    /// Where the stream stands: `Rng::new(rng.state())` continues it.
+    pub fn state(&self) -> u64 {
+        self.state
+    }
+
     pub fn next_u64(&mut self) -> u64 {
         self.state = self.state.wrapping_add(0x9E37_79B9_7F4A_7C15);
         let mut z = self.state;

@@ -9,7 +9,7 @@ use std::fs;
 use std::path::Path;
 
 const LAYERS: &[&[&str]] = &[
-    &["error", "rng", "config", "threads"],
+    &["error", "rng", "config", "threads", "bytes"],
     &["grid"],
     &["sensing"],
     &["robot"],

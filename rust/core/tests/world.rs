@@ -554,3 +554,18 @@ fn guidance_lets_the_best_candidate_finish_the_warehouse() {
         assert!(m.steps_to_full.unwrap() < 250);
     }
 }
+
+#[test]
+fn envs_share_a_map_model_only_where_it_fits() {
+    let map = || scenario::build_map("warehouse", 0).unwrap();
+    let cfg = Config::default();
+    let a = MapModel::shared(map(), &cfg).unwrap();
+    let b = MapModel::shared(map(), &cfg).unwrap();
+    assert!(Arc::ptr_eq(&a, &b));
+    let mut fast = Config::default();
+    fast.robot.v_max *= 2.0;
+    let c = MapModel::shared(map(), &fast).unwrap();
+    assert!(!Arc::ptr_eq(&a, &c) && c.fits(&fast) && !a.fits(&fast));
+    let other = MapModel::shared(scenario::build_map("open", 0).unwrap(), &cfg).unwrap();
+    assert!(!Arc::ptr_eq(&a, &other));
+}

@@ -2,7 +2,7 @@
 
 use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList};
+use pyo3::types::{PyBytes, PyDict, PyList};
 use robocover_core::episode::env::{Env, EnvSpec};
 use robocover_core::obs::encoding::{self, obs_len};
 use robocover_core::obs::metrics::Metrics;
@@ -120,6 +120,20 @@ impl CoreEnv {
         #[pyo3(from_py_with = args::optional_seed)] seed: Option<u64>,
     ) -> PyResult<Observed<'py>> {
         let ((), observed) = run_then_observe(py, &mut self.env, |env| env.reset(seed))?;
+        Ok(observed)
+    }
+
+    /// The env's whole state as bytes: random stream, episode counter,
+    /// counts, poses, everything a step reads.
+    fn get_state<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
+        PyBytes::new(py, &self.env.snapshot())
+    }
+
+    /// Takes a state `get_state` gave (from an env built with the same
+    /// arguments); returns (observations, masks) there. Bad bytes raise
+    /// ValueError and leave the env as it was.
+    fn set_state<'py>(&mut self, py: Python<'py>, state: &[u8]) -> PyResult<Observed<'py>> {
+        let ((), observed) = run_then_observe(py, &mut self.env, |env| env.restore(state))?;
         Ok(observed)
     }
 

@@ -4,7 +4,7 @@
 //! derive from both `RobocoverError` and `ValueError`; this module only
 //! decides which class a core error becomes.
 
-use pyo3::exceptions::{PyFileNotFoundError, PyOSError};
+use pyo3::exceptions::{PyFileNotFoundError, PyOSError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyType;
 use robocover_core::Error;
@@ -24,6 +24,7 @@ pub fn to_py(py: Python<'_>, err: Error) -> PyErr {
         Error::Config(_) => "ConfigError",
         Error::Start(_) => "StartError",
         Error::Action(_) => "ActionError",
+        Error::Snapshot(_) => return PyValueError::new_err(msg),
         Error::Io {
             not_found: true, ..
         } => return PyFileNotFoundError::new_err(msg),

@@ -113,6 +113,21 @@ impl PyMap {
         )
     }
 
+    /// Pickles as its grid, resolution and origin.
+    #[allow(clippy::type_complexity)]
+    fn __reduce__<'py>(
+        slf: &Bound<'py, Self>,
+    ) -> PyResult<(
+        Bound<'py, PyAny>,
+        (Bound<'py, PyArray2<u8>>, f64, (f64, f64, f64)),
+    )> {
+        let this = slf.get();
+        Ok((
+            slf.get_type().into_any(),
+            (this.grid(slf.py())?, this.resolution(), this.origin()),
+        ))
+    }
+
     fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
         other
             .cast::<PyMap>()

@@ -3,7 +3,7 @@
 
 use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray2};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyBytes, PyDict};
 use robocover_core::episode::vector::{Outputs, VectorEnv};
 use robocover_core::obs::metrics::Metrics;
 use robocover_core::threads::Pool;
@@ -151,6 +151,25 @@ impl CoreVectorEnv {
         }
         self.reset_once = true;
         Ok((obs, masks))
+    }
+
+    /// Every env's state as bytes (see `CoreEnv.get_state`).
+    fn get_state<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
+        PyBytes::new(py, &self.inner.snapshot())
+    }
+
+    /// Takes a state `get_state` gave; `started` says whether the vector it
+    /// came from had been reset (steps are refused until then).
+    fn set_state(&mut self, py: Python<'_>, state: &[u8], started: bool) -> PyResult<()> {
+        self.inner.restore(state).or_raise(py)?;
+        self.reset_once = started;
+        Ok(())
+    }
+
+    /// True once the vector has been reset.
+    #[getter]
+    fn started(&self) -> bool {
+        self.reset_once
     }
 
     /// Steps every env with an int64 (num_envs, N) action array; returns

@@ -3,6 +3,7 @@
 
 use std::sync::Arc;
 
+use crate::bytes::{self, Reader, Writer};
 use crate::config::{Config, SensorKind};
 use crate::episode::scenario::{self, Rect, Scenario};
 use crate::error::{Error, Result};
@@ -62,6 +63,19 @@ pub fn default_max_cycles(world: &World) -> u32 {
         .clamp(1.0, u32::MAX as f64) as u32
 }
 
+/// The kind byte of an env snapshot.
+const ENV_SNAPSHOT: u8 = 1;
+
+/// A snapshot read and checked, not yet taken by its env.
+pub(crate) struct EnvState {
+    rng: Rng,
+    episodes: u64,
+    max_cycles: Option<u32>,
+    map_seed: u64,
+    model: Arc<MapModel>,
+    world: World,
+}
+
 #[derive(Clone, Debug)]
 pub struct Env {
     /// The scenario that supplies maps; None when the user gave the map.
@@ -77,6 +91,8 @@ pub struct Env {
     max_cycles: Option<u32>,
     /// Resets so far (the first episode is 0).
     episodes: u64,
+    /// The seed the current map was built from (procedural scenarios).
+    map_seed: u64,
     world: World,
 }
 
@@ -113,11 +129,11 @@ impl Env {
                     x1: map.origin()[0] + map.width(),
                     y1: map.origin()[1] + map.height(),
                 };
-                (None, MapModel::new(map, &cfg)?, zone)
+                (None, MapModel::shared(map, &cfg)?, zone)
             }
             None => {
                 let map = scenario::build_map(named.name, 0)?;
-                (Some(named), MapModel::new(map, &cfg)?, named.start_zone)
+                (Some(named), MapModel::shared(map, &cfg)?, named.start_zone)
             }
         };
         let source = Source {
@@ -129,10 +145,11 @@ impl Env {
             max_cycles: spec.max_cycles,
         };
         let mut cache = EpisodeCache::default();
-        let world = source.episode(&mut rng, &mut model, &mut cache)?;
+        let (world, map_seed) = source.episode(&mut rng, &mut model, &mut cache)?;
         Ok(Env {
             max_cycles: spec.max_cycles,
             episodes: 0,
+            map_seed,
             cache,
             scenario,
             cfg,
@@ -161,8 +178,105 @@ impl Env {
             zone: &self.zone,
             max_cycles: self.max_cycles,
         };
-        self.world = source.episode(&mut self.rng, &mut self.model, &mut self.cache)?;
+        (self.world, self.map_seed) =
+            source.episode(&mut self.rng, &mut self.model, &mut self.cache)?;
         Ok(())
+    }
+
+    /// What a snapshot of this env must match: its configuration (less the
+    /// episode length), team, scenario, given starts and given map.
+    pub(crate) fn fingerprint(&self) -> u64 {
+        let cfg = Config {
+            max_cycles: 0,
+            ..(*self.cfg).clone()
+        };
+        let text = format!(
+            "{cfg:?}|{}|{:?}|{:?}",
+            self.n_robots,
+            self.scenario.map(|s| s.name),
+            self.starts
+        );
+        let mut bytes = text.into_bytes();
+        if self.scenario.is_none() {
+            let map = &self.model.map;
+            bytes.extend_from_slice(map.grid());
+            bytes.extend(
+                format!(
+                    "{}x{}|{}|{:?}",
+                    map.rows(),
+                    map.cols(),
+                    map.resolution(),
+                    map.origin()
+                )
+                .bytes(),
+            );
+        }
+        bytes::fingerprint(&bytes)
+    }
+
+    /// The env's whole state as bytes: its random stream, episode counter
+    /// and the world, exactly. `restore` on an env built with the same
+    /// arguments continues from there step for step.
+    pub fn snapshot(&self) -> Vec<u8> {
+        let mut w = Writer::new(ENV_SNAPSHOT, self.fingerprint());
+        self.write_state(&mut w);
+        w.finish()
+    }
+
+    /// Takes the state `snapshot` gave; on bad bytes (truncated, another
+    /// version, another env's) fails and leaves the env as it was.
+    pub fn restore(&mut self, bytes: &[u8]) -> Result<()> {
+        let mut r = Reader::new(bytes, ENV_SNAPSHOT, self.fingerprint())?;
+        let state = self.read_state(&mut r)?;
+        r.done()?;
+        self.set_state(state);
+        Ok(())
+    }
+
+    pub(crate) fn write_state(&self, w: &mut Writer) {
+        w.u64(self.rng.state());
+        w.u64(self.episodes);
+        w.bool(self.max_cycles.is_some());
+        w.u32(self.max_cycles.unwrap_or(0));
+        w.u64(self.map_seed);
+        self.world.write_state(w);
+    }
+
+    pub(crate) fn read_state(&self, r: &mut Reader) -> Result<EnvState> {
+        let (rng, episodes) = (Rng::new(r.u64()?), r.u64()?);
+        let max_cycles = match (r.bool()?, r.u32()?) {
+            (true, n) => Some(n),
+            (false, _) => None,
+        };
+        let map_seed = r.u64()?;
+        let model = match self.scenario {
+            Some(s) if s.procedural && map_seed != self.map_seed => {
+                MapModel::new(scenario::build_map(s.name, map_seed)?, &self.cfg)?
+            }
+            _ => self.model.clone(),
+        };
+        let motions = self.world.motions().clone();
+        let world = World::read_state(r, model.clone(), &self.cfg, motions, self.n_robots)?;
+        Ok(EnvState {
+            rng,
+            episodes,
+            max_cycles,
+            map_seed,
+            model,
+            world,
+        })
+    }
+
+    pub(crate) fn set_state(&mut self, s: EnvState) {
+        self.rng = s.rng;
+        self.episodes = s.episodes;
+        self.max_cycles = s.max_cycles;
+        if let Some(n) = s.max_cycles {
+            Arc::make_mut(&mut self.cfg).max_cycles = n;
+        }
+        self.map_seed = s.map_seed;
+        self.model = s.model;
+        self.world = s.world;
     }
 
     /// Steps random legal actions `steps` times (episodes reset as they
@@ -235,17 +349,20 @@ struct Source<'a> {
 }
 
 impl Source<'_> {
-    /// Draws the next episode's map (procedural scenarios) and start poses.
+    /// Draws the next episode's map (procedural scenarios) and start poses;
+    /// returns its world and the map's seed.
     fn episode(
         &self,
         rng: &mut Rng,
         model: &mut Arc<MapModel>,
         cache: &mut EpisodeCache,
-    ) -> Result<World> {
+    ) -> Result<(World, u64)> {
+        let mut seed = 0;
         if let Some(s) = self.scenario {
             // Every scenario takes its map seed first, so streams line up
             // whether or not the layout is procedural.
             let map_seed = rng.next_u64();
+            seed = map_seed;
             if s.procedural {
                 *model = MapModel::new(scenario::build_map(s.name, map_seed)?, self.cfg)?;
             }
@@ -264,7 +381,7 @@ impl Source<'_> {
         if self.max_cycles.is_none() {
             world.set_max_cycles(default_max_cycles(&world))?;
         }
-        Ok(world)
+        Ok((world, seed))
     }
 }
 

@@ -11,6 +11,7 @@
 
 use rayon::prelude::*;
 
+use crate::bytes::{self, Reader, Writer};
 use crate::config::Config;
 use crate::episode::env::{Env, EnvSpec};
 use crate::error::{Error, Result};
@@ -30,6 +31,9 @@ pub struct Outputs<'a> {
     pub terminated: &'a mut [bool],
     pub truncated: &'a mut [bool],
 }
+
+/// The kind byte of a vector snapshot.
+const VECTOR_SNAPSHOT: u8 = 2;
 
 #[derive(Clone, Debug)]
 pub struct VectorEnv {
@@ -107,6 +111,53 @@ impl VectorEnv {
     /// The seed each env was last reset with from a vector seed.
     pub fn seeds(&self) -> &[u64] {
         &self.seeds
+    }
+
+    /// Every env's state, which env waits for its reset, and the seeds:
+    /// `restore` on a vector built with the same arguments continues from
+    /// there step for step.
+    pub fn snapshot(&self) -> Vec<u8> {
+        let mut w = Writer::new(VECTOR_SNAPSHOT, self.fingerprint());
+        w.u64s(&self.seeds);
+        for (env, &pending) in self.envs.iter().zip(&self.pending_reset) {
+            w.bool(pending);
+            env.write_state(&mut w);
+        }
+        w.finish()
+    }
+
+    /// Takes the state `snapshot` gave; on bad bytes fails and leaves the
+    /// vector as it was.
+    pub fn restore(&mut self, bytes: &[u8]) -> Result<()> {
+        let mut r = Reader::new(bytes, VECTOR_SNAPSHOT, self.fingerprint())?;
+        let seeds = r.u64s()?;
+        if seeds.len() != self.envs.len() {
+            return Err(Error::Snapshot(
+                "the snapshot holds another number of envs".into(),
+            ));
+        }
+        let mut states = Vec::with_capacity(self.envs.len());
+        for env in &self.envs {
+            states.push((r.bool()?, env.read_state(&mut r)?));
+        }
+        r.done()?;
+        for ((env, pending), (was, state)) in self
+            .envs
+            .iter_mut()
+            .zip(&mut self.pending_reset)
+            .zip(states)
+        {
+            *pending = was;
+            env.set_state(state);
+        }
+        self.seeds = seeds;
+        Ok(())
+    }
+
+    fn fingerprint(&self) -> u64 {
+        let mut key = (self.envs.len() as u64).to_le_bytes().to_vec();
+        key.extend_from_slice(&self.envs[0].fingerprint().to_le_bytes());
+        bytes::fingerprint(&key)
     }
 
     pub fn env(&self, i: usize) -> &Env {

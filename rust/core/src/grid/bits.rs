@@ -5,6 +5,9 @@
 //! is column `c`. Bits beyond the last column are always zero, so a whole
 //! row can be ANDed or counted without masking.
 
+use crate::bytes::{Reader, Writer};
+use crate::error::{Error, Result};
+
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct GridBits {
     rows: usize,
@@ -19,6 +22,35 @@ pub fn words_for(bits: usize) -> usize {
 }
 
 impl GridBits {
+    pub fn write(&self, w: &mut Writer) {
+        w.u64s(&self.words);
+    }
+
+    /// A bitmap of `rows` x `cols` read back; bits past the last column
+    /// must be clear, as every operation assumes.
+    pub fn read(r: &mut Reader, rows: usize, cols: usize) -> Result<GridBits> {
+        let mut out = GridBits::new(rows, cols);
+        let words = r.u64s()?;
+        if words.len() != out.words.len() {
+            return Err(Error::Snapshot(format!(
+                "a bitmap holds {} words, expected {} for {rows} x {cols} cells",
+                words.len(),
+                out.words.len()
+            )));
+        }
+        out.words = words;
+        let tail = cols % 64;
+        if tail != 0 {
+            let spare = !((1u64 << tail) - 1);
+            if (0..rows).any(|r| out.row(r)[out.wpr - 1] & spare != 0) {
+                return Err(Error::Snapshot(
+                    "a bitmap has bits past the map's last column".into(),
+                ));
+            }
+        }
+        Ok(out)
+    }
+
     pub fn new(rows: usize, cols: usize) -> Self {
         let wpr = words_for(cols);
         GridBits {

@@ -8,6 +8,8 @@
 
 use std::sync::Arc;
 
+use crate::bytes::{Reader, Writer};
+use crate::error::{Error, Result};
 use crate::grid::bits::GridBits;
 use crate::sensing::{footprint_cells, or_window};
 use crate::world::model::{MapModel, HEATMAP};
@@ -177,6 +179,68 @@ impl Coverage {
                 .collect(),
             block_cells: Arc::new(block_cells),
         }
+    }
+
+    pub(crate) fn write(&self, w: &mut Writer) {
+        w.u8(self.k);
+        w.bytes(self.counts());
+        self.coverable.write(w);
+        self.uncovered.write(w);
+        let levels: Vec<u64> = self.at_least.iter().flatten().copied().collect();
+        w.u64s(&levels);
+        w.u32(self.n_coverable);
+        w.u32(self.n_covered);
+        w.u32(self.n_seen);
+        w.u32s(&self.block_sum);
+        w.u32s(&self.block_cells);
+        w.f32s(&self.heat);
+    }
+
+    pub(crate) fn read(r: &mut Reader, model: &MapModel) -> Result<Coverage> {
+        let (rows, cols) = (model.map.rows(), model.map.cols());
+        let k = r.u8()?;
+        let mut counts = r.bytes()?;
+        if counts.len() != rows * cols {
+            return Err(Error::Snapshot(format!(
+                "the snapshot counts {} cells; the map has {}",
+                counts.len(),
+                rows * cols
+            )));
+        }
+        counts.resize(rows * cols + PAD, 0);
+        let coverable = Arc::new(GridBits::read(r, rows, cols)?);
+        let uncovered = GridBits::read(r, rows, cols)?;
+        let levels = r.u64s()?;
+        if levels.len() != coverable.words().len() * LEVELS {
+            return Err(Error::Snapshot(
+                "the count levels do not fit the map".into(),
+            ));
+        }
+        let at_least = levels
+            .chunks(LEVELS)
+            .map(|c| std::array::from_fn(|i| c[i]))
+            .collect();
+        let (n_coverable, n_covered, n_seen) = (r.u32()?, r.u32()?, r.u32()?);
+        let blocks = HEATMAP * HEATMAP;
+        let block_sum = r.u32s()?;
+        let block_cells = r.u32s()?;
+        let heat = r.f32s()?;
+        if [block_sum.len(), block_cells.len(), heat.len()] != [blocks; 3] {
+            return Err(Error::Snapshot("the heatmap blocks do not fit".into()));
+        }
+        Ok(Coverage {
+            k,
+            counts,
+            coverable,
+            uncovered,
+            at_least,
+            n_coverable,
+            n_covered,
+            n_seen,
+            block_sum,
+            block_cells: Arc::new(block_cells),
+            heat,
+        })
     }
 
     /// Adds one detection to every cell of `seen`.

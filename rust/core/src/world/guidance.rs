@@ -17,6 +17,8 @@
 
 use std::sync::Arc;
 
+use crate::bytes::{Reader, Writer};
+use crate::error::{Error, Result};
 use crate::grid::bits::GridBits;
 use crate::sensing::or_window;
 use crate::world::model::MapModel;
@@ -57,6 +59,43 @@ impl Fields {
     }
 
     /// Fields for the `targets` largest components of `uncovered`.
+    pub(crate) fn write(&self, w: &mut Writer) {
+        self.uncovered.write(w);
+        w.len(self.cells.len());
+        for (cells, field) in self.cells.iter().zip(&self.fields) {
+            w.u32s(cells);
+            w.u16s(field);
+        }
+    }
+
+    /// Fields read back; the search grid is the reachable cells' again.
+    pub(crate) fn read(r: &mut Reader, model: &MapModel, reach: &GridBits) -> Result<Arc<Fields>> {
+        let (rows, cols) = (model.map.rows(), model.map.cols());
+        let uncovered = GridBits::read(r, rows, cols)?;
+        let n = r.len(16)?;
+        let (mut cells, mut fields) = (Vec::with_capacity(n), Vec::with_capacity(n));
+        for _ in 0..n {
+            let c = r.u32s()?;
+            if c.iter().any(|&i| i as usize >= rows * cols) {
+                return Err(Error::Snapshot("a guidance target lies off the map".into()));
+            }
+            let f = r.u16s()?;
+            if f.len() != rows * cols {
+                return Err(Error::Snapshot(
+                    "a distance field does not fit the map".into(),
+                ));
+            }
+            cells.push(Arc::from(c));
+            fields.push(Arc::from(f));
+        }
+        Ok(Arc::new(Fields {
+            uncovered,
+            cells,
+            fields,
+            grid: Arc::new(Grid::new(reach)),
+        }))
+    }
+
     pub fn build(
         model: &MapModel,
         reach: &GridBits,

@@ -14,6 +14,7 @@ pub mod coverage;
 pub mod guidance;
 pub mod model;
 pub mod ranking;
+mod snapshot;
 mod starts;
 mod step;
 

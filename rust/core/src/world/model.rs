@@ -2,7 +2,7 @@
 //! once (clearance, line of sight, heatmap blocks). Worlds share it behind
 //! an `Arc`, so cloning a world copies only its dynamic state.
 
-use std::sync::Arc;
+use std::sync::{Arc, Mutex, Weak};
 
 use crate::config::{Config, SensorKind};
 use crate::error::{Error, Result};
@@ -22,6 +22,11 @@ const SUB: usize = 4;
 
 /// Largest map a world is built on, cells (1024 x 1024).
 pub const MAX_MODEL_CELLS: usize = 1 << 20;
+
+/// How far clearances are measured: a little beyond one step's travel.
+fn clearance_cap(cfg: &Config, res: f64) -> f64 {
+    cfg.robot.radius + (2.0 * res).max(cfg.robot.v_max * cfg.dt + res)
+}
 
 /// Longest sensor range, in cells.
 pub const MAX_RANGE_CELLS: usize = 127;
@@ -44,6 +49,8 @@ pub struct MapModel {
     pub sensor: SensorKind,
     sensor_range: f64,
     fov_deg: f64,
+    /// How far clearances are measured (see `clearance_cap`).
+    cap: f64,
     /// The sensor geometry from each sub-cell viewpoint (see
     /// [`crate::sensing::geometry::SUBS`]), in sub-cell order.
     pub views: Vec<Geometry>,
@@ -139,8 +146,7 @@ impl MapModel {
                 Some(Visibility::build(&map, &views)?)
             }
         };
-        let travel = cfg.robot.v_max * cfg.dt;
-        let cap = radius + (2.0 * res).max(travel + res);
+        let cap = clearance_cap(cfg, res);
         let clearance = clearance_map(&map, cap);
         let centre_clearance = centre_clearance(&map, cap);
         let block_of = (0..rows * cols)
@@ -161,6 +167,7 @@ impl MapModel {
             radius,
             sensor: cfg.sensor,
             sensor_range: cfg.sensor_range,
+            cap,
             fov_deg: cfg.fov_deg,
             views,
             visibility,
@@ -169,6 +176,29 @@ impl MapModel {
             run_start,
             run_of,
         }))
+    }
+
+    /// A model of `map` for `cfg`, shared with every live env of this
+    /// process that built one for the same map and sensor: building the
+    /// line-of-sight tables takes tens of milliseconds, and copies of an env
+    /// (pickling, deep copies, vector envs) would each pay it again.
+    pub fn shared(map: Map, cfg: &Config) -> Result<Arc<MapModel>> {
+        static LIVE: Mutex<Vec<Weak<MapModel>>> = Mutex::new(Vec::new());
+        let found = {
+            let mut live = LIVE.lock().unwrap_or_else(|e| e.into_inner());
+            live.retain(|w| w.strong_count() > 0);
+            live.iter()
+                .filter_map(Weak::upgrade)
+                .find(|m| m.map == map && m.fits(cfg))
+        };
+        if let Some(model) = found {
+            return Ok(model);
+        }
+        let model = MapModel::new(map, cfg)?;
+        LIVE.lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .push(Arc::downgrade(&model));
+        Ok(model)
     }
 
     /// The geometry of a viewpoint at a cell's centre; every view shares
@@ -185,12 +215,13 @@ impl MapModel {
     }
 
     /// True when this model was built for the same map and the same
-    /// sensor and robot geometry as `cfg` asks for.
+    /// sensor, robot geometry and step reach as `cfg` asks for.
     pub fn fits(&self, cfg: &Config) -> bool {
         self.radius == cfg.robot.radius
             && self.sensor == cfg.sensor
             && self.sensor_range == cfg.sensor_range
             && self.fov_deg == cfg.fov_deg
+            && self.cap == clearance_cap(cfg, self.map.resolution())
     }
 
     /// Clearance of the centre of cell (r, c).
