@@ -42,8 +42,9 @@ def test_map_class_checks_like_the_env():
 
 
 def test_sensor_range_beyond_the_tables_is_refused():
+    # Within the range domain, but past what the tables hold at 0.5 m cells.
     with pytest.raises(ConfigError, match="at most 127"):
-        robocover.parallel_env(sensor_range=400.0)
+        robocover.parallel_env(sensor_range=80.0)
 
 
 def test_huge_maps_are_refused_with_advice():
@@ -120,14 +121,24 @@ def test_bad_team_sizes():
     [
         ({"sensor_range": math.nan}, "sensor_range must be a finite number"),
         ({"sensor_range": math.inf}, "sensor_range must be a finite number"),
-        ({"robot_radius": -0.1}, "robot_radius must be > 0"),
+        ({"robot_radius": -0.1}, r"robot_radius must be in \[0.01, 10\] m, got -0.1"),
+        ({"robot_radius": 1e-300}, r"robot_radius must be in \[0.01, 10\] m, got 1e-300"),
+        ({"sensor_range": 400.0}, r"sensor_range must be in \[0.1, 100\] m, got 400"),
+        ({"fov_deg": 1e-300}, r"fov_deg must be in \[1, 360\] degrees"),
+        ({"v_max": 300.0}, r"v_max must be in \(0, 20\] m/s, got 300"),
+        ({"v_max": 2.0**64}, r"v_max must be in \(0, 20\] m/s, got 1.8446744073709552e19"),
+        ({"omega_max": 1e300}, r"omega_max must be in \(0, 20\] rad/s, got 1e300"),
+        ({"decel": 1e300}, "decel must be in"),
+        ({"dt": 1e3}, r"dt must be in \[0.001, 10\] s, got 1000"),
+        ({"v_max": 20.0, "dt": 5.0}, r"travel of one step\) must be <= 10 m, got 100"),
+        ({"accel_table": [(i * 0.1, 1.0) for i in range(100)]}, "1 to 64"),
         ({"fov_deg": 400.0}, "fov_deg"),
         ({"k": 0}, r"k must be in \[1, 254\]"),
         ({"k": "2"}, "k must be an integer"),
         ({"k": 2.5}, "k must be an integer"),
         ({"target": 1.5}, "target"),
         ({"v_max": True}, "v_max must be a number"),
-        ({"dt": 0.0}, "dt must be > 0"),
+        ({"dt": 0.0}, r"dt must be in \[0.001, 10\] s, got 0"),
         ({"comm_range": -5.0}, "comm_range"),
         ({"sensor": "sonar"}, "sensor must be"),
         ({"action_set": "all"}, "action_set"),

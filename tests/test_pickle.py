@@ -162,3 +162,15 @@ def test_mcts_policy_pickles_and_decides_the_same():
         assert a == b
         env.step(a)
         twin_env.step(b)
+
+
+def test_a_shallow_copy_has_its_own_engine():
+    env = robocover.parallel_env(n_robots=2)
+    env.reset(seed=0)
+    twin = copy.copy(env)
+    assert twin.unwrapped._core is not env.unwrapped._core
+    before = env.unwrapped._core.counts().copy()
+    for _ in range(5):
+        twin.step(dict.fromkeys(twin.agents, 0))
+    np.testing.assert_array_equal(env.unwrapped._core.counts(), before)
+    assert twin.unwrapped._core.steps == 5 and env.unwrapped._core.steps == 0

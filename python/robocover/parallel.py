@@ -115,20 +115,20 @@ class CoverageEnv(EnvBase, ParallelEnv):
     | key | default | domain |
     |---|---|---|
     | `sensor` | `"lidar"` | `"lidar"`, or `"footprint"` (the robot's disc, no occlusion) |
-    | `sensor_range` | 10.0 m | > 0, at most 127 cells |
-    | `fov_deg` | 270 | (0, 360] |
+    | `sensor_range` | 10.0 m | [0.1, 100] m, at most 127 cells |
+    | `fov_deg` | 270 | [1, 360] |
     | `k` | 2 | [1, 254]: the detections a cell needs to count as covered |
     | `count_rule` | `"new_viewpoint"` | `"new_viewpoint"` or `"every_step"` (see Counting) |
     | `target` | 1.0 | (0, 1]: the CPR that ends the episode |
-    | `robot_radius` | 0.25 m | > 0 |
-    | `v_max` | 0.7 m/s | > 0 |
-    | `omega_max` | 0.8 rad/s | > 0 |
-    | `accel_table` | `[(0, 0.7), (0.7, 0.4)]` | (speed m/s, acceleration limit m/s²) points, speeds >= 0 and increasing, limits > 0 |
-    | `decel` | 1.0 m/s² | > 0 |
-    | `alpha` | 1.2 rad/s² | > 0 |
-    | `dt` | 1.0 s | > 0 |
+    | `robot_radius` | 0.25 m | [0.01, 10] m |
+    | `v_max` | 0.7 m/s | (0, 20] m/s, and `v_max * dt` <= 10 m (clearances are tabulated out to one step's travel) |
+    | `omega_max` | 0.8 rad/s | (0, 20] rad/s |
+    | `accel_table` | `[(0, 0.7), (0.7, 0.4)]` | 1 to 64 (speed m/s, acceleration limit m/s²) points, speeds in [0, 20] and increasing, limits in (0, 100] |
+    | `decel` | 1.0 m/s² | (0, 100] m/s² |
+    | `alpha` | 1.2 rad/s² | (0, 100] rad/s² |
+    | `dt` | 1.0 s | [0.001, 10] s |
     | `substeps` | 10 | [1, 1000] |
-    | `comm_range` | None | None (no radio) or > 0 m |
+    | `comm_range` | None | None (no radio) or (0, 1000] m |
     | `comm_wall_loss_db` | 3.0 dB | >= 0 per blocked cell on the line; needs `comm_range` |
     | `obs_mode` | `"vector"` | `"vector"` or `"dict"` |
     | `action_set` | `"top3"` | `"top3"` or `"raw"` |

@@ -1,6 +1,6 @@
 //! Every tunable number of a world, with its default and its domain.
 
-use crate::error::{finite, non_negative, positive, Error, Result};
+use crate::error::{finite, non_negative, positive, short, within, Error, Result};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum SensorKind {
@@ -132,6 +132,24 @@ impl CommParams {
     }
 }
 
+/// Domains of the physical values: wide enough for any real robot, sensor
+/// and step, narrow enough that the tables built from them (motion,
+/// clearance, line of sight) stay small and quick to build.
+pub const MIN_RANGE: f64 = 0.1;
+pub const MAX_RANGE: f64 = 100.0;
+pub const MIN_FOV: f64 = 1.0;
+pub const MIN_RADIUS: f64 = 0.01;
+pub const MAX_RADIUS: f64 = 10.0;
+pub const MAX_SPEED: f64 = 20.0;
+pub const MAX_TURN_RATE: f64 = 20.0;
+pub const MAX_ACCEL: f64 = 100.0;
+pub const MAX_ACCEL_POINTS: usize = 64;
+pub const MIN_DT: f64 = 1e-3;
+pub const MAX_DT: f64 = 10.0;
+pub const MAX_TRAVEL: f64 = 10.0;
+pub const MAX_SUBSTEPS: usize = 1000;
+pub const MAX_COMM_RANGE: f64 = 1000.0;
+
 #[derive(Clone, Debug, PartialEq)]
 pub struct Config {
     pub sensor: SensorKind,
@@ -182,14 +200,15 @@ impl Default for Config {
 impl Config {
     /// Checks every value against its domain; the message names the key.
     pub fn validate(&self) -> Result<()> {
-        positive("sensor_range", self.sensor_range)?;
-        positive("fov_deg", self.fov_deg)?;
-        if self.fov_deg > 360.0 {
-            return Err(Error::Config(format!(
-                "fov_deg must be in (0, 360], got {}",
-                self.fov_deg
-            )));
-        }
+        within(
+            "sensor_range",
+            self.sensor_range,
+            MIN_RANGE,
+            true,
+            MAX_RANGE,
+            " m",
+        )?;
+        within("fov_deg", self.fov_deg, MIN_FOV, true, 360.0, " degrees")?;
         if self.k == 0 {
             return Err(Error::Config("k must be >= 1".into()));
         }
@@ -201,34 +220,57 @@ impl Config {
             )));
         }
         let r = &self.robot;
-        positive("robot_radius", r.radius)?;
-        positive("v_max", r.v_max)?;
-        positive("omega_max", r.omega_max)?;
-        positive("decel", r.decel)?;
-        positive("alpha", r.alpha)?;
-        if r.accel_table.is_empty() {
-            return Err(Error::Config(
-                "accel_table must have at least one (speed, accel) point".into(),
-            ));
+        within("robot_radius", r.radius, MIN_RADIUS, true, MAX_RADIUS, " m")?;
+        within("v_max", r.v_max, 0.0, false, MAX_SPEED, " m/s")?;
+        within(
+            "omega_max",
+            r.omega_max,
+            0.0,
+            false,
+            MAX_TURN_RATE,
+            " rad/s",
+        )?;
+        within("decel", r.decel, 0.0, false, MAX_ACCEL, " m/s^2")?;
+        within("alpha", r.alpha, 0.0, false, MAX_ACCEL, " rad/s^2")?;
+        if r.accel_table.is_empty() || r.accel_table.len() > MAX_ACCEL_POINTS {
+            return Err(Error::Config(format!(
+                "accel_table must have 1 to {MAX_ACCEL_POINTS} (speed, accel) points, got {}",
+                r.accel_table.len()
+            )));
         }
         for (i, &(v, a)) in r.accel_table.iter().enumerate() {
-            non_negative("accel_table speed", v)?;
-            positive("accel_table acceleration", a)?;
+            within("accel_table speed", v, 0.0, true, MAX_SPEED, " m/s")?;
+            within(
+                "accel_table acceleration",
+                a,
+                0.0,
+                false,
+                MAX_ACCEL,
+                " m/s^2",
+            )?;
             if i > 0 && v <= r.accel_table[i - 1].0 {
                 return Err(Error::Config(
                     "accel_table speeds must be strictly increasing".into(),
                 ));
             }
         }
-        positive("dt", self.dt)?;
-        if !(1..=1000).contains(&self.substeps) {
+        within("dt", self.dt, MIN_DT, true, MAX_DT, " s")?;
+        // Clearances are precomputed out to one step's travel.
+        let travel = r.v_max * self.dt;
+        if travel > MAX_TRAVEL {
             return Err(Error::Config(format!(
-                "substeps must be in [1, 1000], got {}",
+                "v_max x dt (the travel of one step) must be <= {MAX_TRAVEL} m, got {}",
+                short(travel)
+            )));
+        }
+        if !(1..=MAX_SUBSTEPS).contains(&self.substeps) {
+            return Err(Error::Config(format!(
+                "substeps must be in [1, {MAX_SUBSTEPS}], got {}",
                 self.substeps
             )));
         }
         if let Some(c) = &self.comm {
-            positive("comm_range", c.range)?;
+            within("comm_range", c.range, 0.0, false, MAX_COMM_RANGE, " m")?;
             finite("comm p0_dbm", c.p0_dbm)?;
             positive("comm exponent", c.exponent)?;
             non_negative("comm wall_loss_db", c.wall_loss_db)?;

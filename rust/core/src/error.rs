@@ -44,15 +44,51 @@ impl Error {
     }
 }
 
+/// `value` as a message shows it: short, in exponent form when far from 1
+/// (`1e-300`, not three hundred digits).
+pub fn short(value: f64) -> String {
+    let a = value.abs();
+    if a != 0.0 && a.is_finite() && !(1e-4..1e6).contains(&a) {
+        format!("{value:e}")
+    } else {
+        format!("{value}")
+    }
+}
+
 /// Fails with a [`Error::Config`] unless `value` is finite.
 pub(crate) fn finite(name: &str, value: f64) -> Result<f64> {
     if value.is_finite() {
         Ok(value)
     } else {
         Err(Error::Config(format!(
-            "{name} must be a finite number, got {value}"
+            "{name} must be a finite number, got {}",
+            short(value)
         )))
     }
+}
+
+/// Fails with a [`Error::Config`] unless `value` lies in (lo, hi] (or
+/// [lo, hi] with `closed`), naming the bound and its unit.
+pub(crate) fn within(
+    name: &str,
+    value: f64,
+    lo: f64,
+    closed: bool,
+    hi: f64,
+    unit: &str,
+) -> Result<f64> {
+    finite(name, value)?;
+    let above = if closed { value >= lo } else { value > lo };
+    if above && value <= hi {
+        return Ok(value);
+    }
+    let open = if closed { '[' } else { '(' };
+    Err(Error::Config(format!(
+        "{name} must be in {open}{}, {}]{unit}, got {}",
+        short(lo),
+        short(hi),
+        short(value)
+    )))
 }
 
 /// Fails with a [`Error::Config`] unless `value` is finite and > 0.
@@ -61,7 +97,10 @@ pub(crate) fn positive(name: &str, value: f64) -> Result<f64> {
     if value > 0.0 {
         Ok(value)
     } else {
-        Err(Error::Config(format!("{name} must be > 0, got {value}")))
+        Err(Error::Config(format!(
+            "{name} must be > 0, got {}",
+            short(value)
+        )))
     }
 }
 
@@ -71,6 +110,9 @@ pub(crate) fn non_negative(name: &str, value: f64) -> Result<f64> {
     if value >= 0.0 {
         Ok(value)
     } else {
-        Err(Error::Config(format!("{name} must be >= 0, got {value}")))
+        Err(Error::Config(format!(
+            "{name} must be >= 0, got {}",
+            short(value)
+        )))
     }
 }
