@@ -1,10 +1,16 @@
 //! The planner: budgets, determinism across thread counts, tree shapes,
 //! reuse, the clean-up phase, and quality.
 
+mod common;
+use common::text_map;
+
 use robocover_core::config::{ActionSet, Config, HOLD};
 use robocover_core::episode::env::{Env, EnvSpec};
 use robocover_core::mcts::{search, MctsConfig, Planner, TreeMode};
 use robocover_core::rng::Rng;
+use robocover_core::world::World;
+
+use std::f64::consts::FRAC_PI_2;
 
 fn env(scenario: &str, n: usize, seed: u64) -> Env {
     let spec = EnvSpec {
@@ -31,17 +37,95 @@ fn on_threads<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
         .install(f)
 }
 
+/// Two robots side by side in a long corridor, facing its north wall:
+/// the map and the starts are mirror images about x = 10. Seeing 120
+/// degrees, each covers one end by turning toward it; turning the same
+/// way, both see the same end. The episode is one step long, so the
+/// search values exactly that step's coverage.
+fn corridor() -> Env {
+    let mut rows = vec!["#".repeat(40)];
+    rows.extend((0..4).map(|_| format!("#{}#", ".".repeat(38))));
+    rows.push("#".repeat(40));
+    let rows: Vec<&str> = rows.iter().map(String::as_str).collect();
+    let spec = EnvSpec {
+        map: Some(text_map(&rows)),
+        starts: Some(vec![[9.5, 1.5, FRAC_PI_2], [10.5, 1.5, FRAC_PI_2]]),
+        max_cycles: Some(1),
+        ..EnvSpec::default()
+    };
+    let cfg = Config {
+        fov_deg: 120.0,
+        k: 1,
+        ..Config::default()
+    };
+    Env::new(spec, cfg, 0).unwrap()
+}
+
+fn gain(world: &World, actions: &[usize]) -> f64 {
+    let mut w = world.clone();
+    w.step(actions).unwrap();
+    w.cpr() - world.cpr()
+}
+
 #[test]
-fn iteration_budget_is_exact_and_unvisited_children_come_first() {
+fn iteration_budget_is_exact_and_the_prior_orders_the_first_tries() {
     let e = env("warehouse", 3, 1);
     let d = search(e.world(), &budget(101)).unwrap();
     assert_eq!((d.iterations, d.phase), (101, "joint"));
     assert_eq!(d.root_visits.len(), 27, "3 robots x 3 actions");
     assert_eq!(d.root_visits.iter().sum::<u32>(), 101);
-    // 101 iterations over 2 trees try each of the 27 joint actions at each
-    // root before any is tried twice.
-    assert!(d.root_visits.iter().all(|&v| v >= 2), "{:?}", d.root_visits);
+    // PUCT tries first the joint actions the rankings favour; all robots
+    // on their best-ranked action (index 0) is among them.
+    assert!(d.root_visits[0] > 0, "{:?}", d.root_visits);
     assert!(d.nodes >= 101 && d.max_depth >= 2);
+}
+
+#[test]
+fn symmetric_robots_split_up_when_that_covers_more() {
+    let e = corridor();
+    let w = e.world();
+    let same = (0..3).map(|k| gain(w, &[k, k])).fold(0.0, f64::max);
+    let best = (0..9).map(|j| gain(w, &[j % 3, j / 3])).fold(0.0, f64::max);
+    assert!(best > 1.5 * same, "the premise: {best} against {same}");
+    for seed in 0..4 {
+        let cfg = MctsConfig {
+            mode: TreeMode::Decoupled,
+            seed,
+            ..budget(400)
+        };
+        let d = search(w, &cfg).unwrap();
+        assert_eq!(d.phase, "decoupled");
+        assert_ne!(d.actions[0], d.actions[1], "seed {seed}");
+        assert!(gain(w, &d.actions) > same, "seed {seed}: {:?}", d.actions);
+    }
+}
+
+#[test]
+fn selection_ties_follow_the_seed_whatever_the_thread_count() {
+    let e = corridor();
+    for mode in [TreeMode::Decoupled, TreeMode::Joint] {
+        let run = |seed, threads| {
+            let cfg = MctsConfig {
+                mode,
+                seed,
+                ..budget(120)
+            };
+            on_threads(threads, || search(e.world(), &cfg).unwrap())
+        };
+        let first = run(0, 1);
+        let again = run(0, 2);
+        assert_eq!(first.actions, again.actions);
+        assert_eq!(first.root_visits, again.root_visits);
+        // The one-step episode has no rollouts, so the generator drives
+        // selection alone: which way
+        // a joint tie goes (the mirror-symmetric start makes priors tie)
+        // and the robots' draws in decoupled nodes. A fixed rule would
+        // make every seed search alike.
+        assert!(
+            (1..8).any(|s| run(s, 1).root_visits != first.root_visits),
+            "{mode:?}"
+        );
+    }
 }
 
 #[test]

@@ -1,4 +1,5 @@
-//! The planner's settings and what a decision reports.
+//! Settings of the PUCT tree search (Silver et al. 2017, "Mastering the
+//! game of Go without human knowledge") and what a decision reports.
 
 use crate::error::{Error, Result};
 
@@ -21,7 +22,8 @@ pub struct MctsConfig {
     /// Seconds; the search stops at the first iteration past it. None for
     /// no limit (decisions then depend only on the seed).
     pub time_limit: Option<f64>,
-    /// UCT exploration constant on normalised values.
+    /// PUCT exploration constant on normalised values (joint nodes;
+    /// decoupled nodes explore through their regret-matching mixture).
     pub c: f64,
     /// Root-parallel trees (fixed, so results do not depend on threads).
     pub trees: usize,

@@ -1,5 +1,7 @@
-//! Decisions: the planner that keeps its trees, root-parallel search,
-//! the clean-up phase and the final choice.
+//! Decisions: root-parallel MCTS (Chaslot, Winands & van den Herik 2008,
+//! "Parallel Monte-Carlo Tree Search"), the planner that keeps its trees,
+//! the clean-up phase and the final choice: the most visited ("robust")
+//! child, robot by robot in decoupled trees.
 
 use std::time::Instant;
 
@@ -7,7 +9,8 @@ use rayon::prelude::*;
 
 use super::config::{Decision, MctsConfig};
 use super::rollout::RootValue;
-use super::tree::{Edges, Node, Tree, NONE};
+use super::selection::NONE;
+use super::tree::{Edges, Node, Tree};
 use crate::error::{Error, Result};
 use crate::rng::Rng;
 use crate::world::World;
@@ -158,7 +161,7 @@ pub(super) fn cleanup(world: &World, start: Instant) -> Decision {
 const GUIDANCE_MARGIN: f64 = 0.1;
 
 /// Sums the trees' root statistics and picks the most visited action
-/// (ties: the lower index, i.e. the better-ranked action).
+/// (ties: the higher mean value, then the lower index).
 pub(super) fn decide(
     trees: &[Tree],
     world: &World,
@@ -168,9 +171,16 @@ pub(super) fn decide(
 ) -> Decision {
     let root = &trees[0].nodes[0];
     let legal = &root.legal;
-    let argmax = |visits: &[u32]| {
+    let mean = |value: f64, visits: u32| (visits > 0).then(|| value / visits as f64);
+    let argmax = |visits: &[u32], values: &[f64]| {
+        let m = |k: usize| mean(values[k], visits[k]).unwrap_or(f64::NEG_INFINITY);
         (0..visits.len())
-            .max_by(|&a, &b| visits[a].cmp(&visits[b]).then(b.cmp(&a)))
+            .max_by(|&a, &b| {
+                visits[a]
+                    .cmp(&visits[b])
+                    .then(m(a).total_cmp(&m(b)))
+                    .then(b.cmp(&a))
+            })
             .unwrap_or(0)
     };
     // The guidance's own choice, as picks into each robot's legal actions:
@@ -184,7 +194,6 @@ pub(super) fn decide(
         .zip(&legal.0)
         .map(|(&a, l)| l.iter().position(|&x| x as usize == a).unwrap_or(0) as u8)
         .collect();
-    let mean = |value: f64, visits: u32| (visits > 0).then(|| value / visits as f64);
     let (picks, root_visits, expected_gain, phase) = match &root.edges {
         Edges::Joint { children, .. } => {
             let mut visits = vec![0u32; children.len()];
@@ -199,7 +208,7 @@ pub(super) fn decide(
                     }
                 }
             }
-            let mut best = argmax(&visits);
+            let mut best = argmax(&visits, &values);
             // Robot by robot, the guidance's move wherever the joint line
             // is valued no more than GUIDANCE_MARGIN above the line with it
             // swapped in: a robot whose move changes nothing the search can
@@ -222,22 +231,36 @@ pub(super) fn decide(
             (picks, visits, gain, "joint")
         }
         Edges::Decoupled { stats, .. } => {
-            let mut picks = Vec::with_capacity(stats.len());
+            let robots = stats.arms.len();
+            let searches: Vec<_> = trees
+                .iter()
+                .filter_map(|t| match &t.nodes[0].edges {
+                    Edges::Decoupled { stats, .. } => Some(stats),
+                    _ => None,
+                })
+                .collect();
             let mut flat = Vec::new();
+            for robot in 0..robots {
+                for k in 0..stats.arms[robot].len() {
+                    flat.push(searches.iter().map(|s| s.arms[robot][k].visits).sum());
+                }
+            }
+            // Robot by robot, each given the moves already chosen for the
+            // robots before it, so the team settles on one coordinated
+            // line rather than on each robot's average over its teammates.
+            let mut picks: Vec<u8> = Vec::with_capacity(robots);
             let mut gain = 0.0;
-            for robot in 0..stats.len() {
-                let mut visits = vec![0u32; stats[robot].len()];
-                let mut values = vec![0f64; stats[robot].len()];
-                for t in trees {
-                    if let Edges::Decoupled { stats, .. } = &t.nodes[0].edges {
-                        for (k, &(v, val)) in stats[robot].iter().enumerate() {
-                            visits[k] += v;
-                            values[k] += val;
-                        }
+            for (robot, &g) in greedy.iter().enumerate() {
+                let n = stats.arms[robot].len();
+                let (mut visits, mut values) = (vec![0u32; n], vec![0f64; n]);
+                for s in &searches {
+                    for (k, (v, val)) in s.turn(&picks).into_iter().flatten().enumerate() {
+                        visits[k] += v;
+                        values[k] += val;
                     }
                 }
-                let mut best = argmax(&visits);
-                let g = greedy[robot] as usize;
+                let mut best = argmax(&visits, &values);
+                let g = g as usize;
                 if let (Some(m), Some(mg)) =
                     (mean(values[best], visits[best]), mean(values[g], visits[g]))
                 {
@@ -245,11 +268,10 @@ pub(super) fn decide(
                         best = g;
                     }
                 }
-                if visits[best] > 0 {
-                    gain += values[best] / visits[best] as f64 / stats.len() as f64;
+                if let Some(m) = mean(values[best], visits[best]) {
+                    gain = m;
                 }
                 picks.push(best as u8);
-                flat.extend_from_slice(&visits);
             }
             (picks, flat, gain, "decoupled")
         }

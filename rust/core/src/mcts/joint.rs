@@ -1,4 +1,6 @@
-//! Joint actions as mixed-radix numbers over every robot's legal actions.
+//! Joint actions of the team as one multi-agent MDP (Boutilier 1996,
+//! "Planning, learning and coordination in multiagent decision
+//! processes"): mixed-radix numbers over every robot's legal actions.
 
 use crate::world::World;
 

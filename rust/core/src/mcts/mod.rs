@@ -1,21 +1,27 @@
 //! Monte Carlo Tree Search over joint actions: the reference planner.
+//! Joint nodes select by PUCT (Silver et al. 2017, "Mastering the game of
+//! Go without human knowledge"); decoupled nodes by per-robot regret
+//! matching (Lanctot, Lisý & Winands 2013, "Monte Carlo Tree Search in
+//! Simultaneous Move Games with Applications to Goofspiel").
 //!
 //! Each node holds the world after the joint action that leads to it. An
-//! iteration selects down the tree by UCT, expands one new child, rolls out
-//! a few steps with a light policy (each robot picks among its ranked
-//! actions in proportion to their scores), and backs the value up the path:
-//! the CPR gained since the root (rollout steps discounted), less a penalty
-//! for cells swept twice by different robots. Values are min-max normalised
-//! over the tree before UCT, so the exploration constant keeps its meaning
-//! whatever the scale of the gains.
+//! iteration selects down the tree, expands one new child, rolls out a few
+//! steps with a light policy (each robot picks among its ranked actions in
+//! proportion to their scores), and backs the value up the path: the CPR
+//! gained since the root (rollout steps discounted), less a penalty for
+//! cells swept twice by different robots. Values are min-max normalised
+//! over the tree before selection, so the exploration constant keeps its
+//! meaning whatever the scale of the gains.
 //!
 //! Two tree shapes. `Joint`: a node has one child per joint action (the
-//! product of every robot's legal actions), expanded in index order, best
-//! ranked first. `Decoupled`: every robot keeps its own UCB statistics per
-//! action at each node and picks by them; the joint action they make is the
-//! child. Joint search is exact but grows as 3^N; decoupled grows linearly,
-//! and `Auto` picks it when a node would have more than `joint_limit`
-//! children.
+//! product of every robot's legal actions); the rankings' scores, as a
+//! product over robots, are the PUCT prior, and the decision is the most
+//! visited child (ties: the higher mean). `Decoupled`: every robot draws
+//! its own action from its regret-matching strategy at each node; the
+//! joint action they make is the child, and the decision goes robot by
+//! robot, each most visited action given the ones chosen before it. Joint
+//! search is exact but grows as 3^N; decoupled grows linearly, and `Auto`
+//! picks it when a node would have more than `joint_limit` children.
 //!
 //! Root parallelism: `trees` independent trees, each with its share of the
 //! iterations and its own seed, are searched over the thread pool and their
@@ -35,6 +41,7 @@ mod config;
 mod decision;
 mod joint;
 mod rollout;
+mod selection;
 mod tree;
 
 pub use config::{Decision, MctsConfig, TreeMode, MAX_JOINT, MAX_TREES};

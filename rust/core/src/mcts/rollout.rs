@@ -1,4 +1,6 @@
-//! Leaf values: a short rollout of the light policy from each new node.
+//! Leaf values of Monte Carlo Tree Search (Browne et al. 2012, "A Survey
+//! of Monte Carlo Tree Search Methods"): a short, discounted rollout of
+//! the light policy from each new node.
 
 use super::config::MctsConfig;
 use crate::error::Result;

@@ -1,24 +1,23 @@
-//! The search tree: nodes holding worlds, UCT selection, expansion,
-//! backup, and re-rooting between decisions.
+//! The search tree of Monte Carlo Tree Search (Kocsis & Szepesvári 2006,
+//! "Bandit based Monte-Carlo Planning"): nodes holding worlds, selection
+//! by the rules of `selection`, expansion, backup, and re-rooting between
+//! decisions.
 
 use super::config::{MctsConfig, TreeMode, MAX_JOINT};
 use super::joint::Legal;
 use super::rollout::RootValue;
+use super::selection::{argmax, joint_prior, priors, puct, Decoupled, NONE};
 use crate::error::Result;
 use crate::rng::Rng;
 use crate::world::World;
 
-pub(super) const NONE: u32 = u32::MAX;
-
 /// A node's outgoing edges.
 pub(super) enum Edges {
-    Joint {
-        children: Vec<u32>,
-        untried: u32,
-    },
-    /// Per robot per legal action: (visits, value); children by pick.
+    /// Children by joint index (NONE until expanded) and their prior.
+    Joint { children: Vec<u32>, prior: Vec<f64> },
+    /// The robots' statistics; children by pick.
     Decoupled {
-        stats: Vec<Vec<(u32, f64)>>,
+        stats: Decoupled,
         children: Vec<(Vec<u8>, u32)>,
     },
     /// A finished or terminal world.
@@ -65,11 +64,11 @@ pub(super) fn make_node(
     } else if let Some(n) = joint {
         Edges::Joint {
             children: vec![NONE; n],
-            untried: 0,
+            prior: joint_prior(&legal, &priors(&world, &legal), n),
         }
     } else {
         Edges::Decoupled {
-            stats: legal.0.iter().map(|l| vec![(0, 0.0); l.len()]).collect(),
+            stats: Decoupled::new(priors(&world, &legal)),
             children: Vec::new(),
         }
     };
@@ -102,11 +101,6 @@ impl Tree {
         }
     }
 
-    pub(super) fn ucb(&self, c: f64, parent_visits: u32, visits: u32, value: f64) -> f64 {
-        self.norm(value / visits as f64)
-            + c * ((parent_visits.max(1) as f64).ln() / visits as f64).sqrt()
-    }
-
     pub(super) fn terminal(&self, cfg: &MctsConfig, i: usize) -> bool {
         let n = &self.nodes[i];
         matches!(n.edges, Edges::Leaf)
@@ -114,40 +108,38 @@ impl Tree {
     }
 
     /// Either an existing child to descend into, or picks to expand.
-    pub(super) fn choose(&self, cfg: &MctsConfig, i: usize) -> std::result::Result<usize, Vec<u8>> {
+    pub(super) fn choose(
+        &self,
+        cfg: &MctsConfig,
+        i: usize,
+        rng: &mut Rng,
+    ) -> std::result::Result<usize, Vec<u8>> {
         let node = &self.nodes[i];
         match &node.edges {
-            Edges::Joint { children, untried } => {
-                if (*untried as usize) < children.len() {
-                    return Err(node.legal.decode(*untried as usize));
+            Edges::Joint { children, prior } => {
+                // Unexpanded children count at the node's own mean (first
+                // play urgency), so the prior decides which to try first.
+                let fpu = self.norm(node.value / node.visits.max(1) as f64);
+                let j = argmax(
+                    children.iter().zip(prior).map(|(&ch, &p)| {
+                        let (v, q) = match ch {
+                            NONE => (0, fpu),
+                            _ => {
+                                let c = &self.nodes[ch as usize];
+                                (c.visits, self.norm(c.value / c.visits as f64))
+                            }
+                        };
+                        puct(cfg.c, q, p, node.visits, v)
+                    }),
+                    rng,
+                );
+                match children[j] {
+                    NONE => Err(node.legal.decode(j)),
+                    ch => Ok(ch as usize),
                 }
-                let mut best = (f64::NEG_INFINITY, 0usize);
-                for &ch in children {
-                    let c = &self.nodes[ch as usize];
-                    let u = self.ucb(cfg.c, node.visits, c.visits, c.value);
-                    if u > best.0 {
-                        best = (u, ch as usize);
-                    }
-                }
-                Ok(best.1)
             }
             Edges::Decoupled { stats, children } => {
-                let picks: Vec<u8> = stats
-                    .iter()
-                    .map(|s| {
-                        if let Some(k) = s.iter().position(|&(v, _)| v == 0) {
-                            return k as u8;
-                        }
-                        let mut best = (f64::NEG_INFINITY, 0u8);
-                        for (k, &(v, val)) in s.iter().enumerate() {
-                            let u = self.ucb(cfg.c, node.visits, v, val);
-                            if u > best.0 {
-                                best = (u, k as u8);
-                            }
-                        }
-                        best.1
-                    })
-                    .collect();
+                let picks = stats.select(rng);
                 match children.iter().find(|(p, _)| *p == picks) {
                     Some(&(_, ch)) => Ok(ch as usize),
                     None => Err(picks),
@@ -165,10 +157,7 @@ impl Tree {
         let depth = self.nodes[i].depth + 1;
         let encoded = self.nodes[i].legal.encode(&picks);
         match &mut self.nodes[i].edges {
-            Edges::Joint { children, untried } => {
-                children[encoded] = child;
-                *untried += 1;
-            }
+            Edges::Joint { children, .. } => children[encoded] = child,
             Edges::Decoupled { children, .. } => children.push((picks.clone(), child)),
             Edges::Leaf => unreachable!("terminal nodes are not expanded"),
         }
@@ -185,7 +174,7 @@ impl Tree {
     ) -> Result<()> {
         let mut i = 0;
         while !self.terminal(cfg, i) {
-            match self.choose(cfg, i) {
+            match self.choose(cfg, i, rng) {
                 Ok(child) => i = child,
                 Err(picks) => {
                     i = self.expand(cfg, i, picks)?;
@@ -196,6 +185,7 @@ impl Tree {
         let value = root.value(&self.nodes[i].world, cfg, rng)?;
         self.lo = self.lo.min(value);
         self.hi = self.hi.max(value);
+        let normalised = self.norm(value);
         let mut at = i;
         loop {
             let parent = self.nodes[at].parent;
@@ -207,10 +197,7 @@ impl Tree {
                 break;
             }
             if let Edges::Decoupled { stats, .. } = &mut self.nodes[parent as usize].edges {
-                for (robot, &k) in via.iter().enumerate() {
-                    stats[robot][k as usize].0 += 1;
-                    stats[robot][k as usize].1 += value;
-                }
+                stats.backup(&via, value, normalised);
             }
             self.nodes[at].via = via;
             at = parent as usize;
@@ -238,10 +225,11 @@ impl Tree {
                     .map(|(j, _)| node.legal.decode(j)),
                 Edges::Decoupled { stats, .. } => Some(
                     stats
+                        .arms
                         .iter()
                         .map(|s| {
                             (0..s.len())
-                                .max_by(|&a, &b| s[a].0.cmp(&s[b].0).then(b.cmp(&a)))
+                                .max_by(|&a, &b| s[a].visits.cmp(&s[b].visits).then(b.cmp(&a)))
                                 .unwrap_or(0) as u8
                         })
                         .collect(),
@@ -345,25 +333,5 @@ impl Tree {
             lo: self.lo,
             hi: self.hi,
         })
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn unvisited_children_first_then_uct() {
-        let t = Tree {
-            nodes: vec![],
-            lo: 0.0,
-            hi: 1.0,
-        };
-        // Equal means: the less visited child has the larger bound.
-        assert!(t.ucb(1.414, 10, 2, 1.0) > t.ucb(1.414, 10, 8, 4.0));
-        // Equal visits: the better mean wins.
-        assert!(t.ucb(1.414, 10, 5, 4.0) > t.ucb(1.414, 10, 5, 1.0));
-        // c = 0 is pure exploitation.
-        assert!(t.ucb(0.0, 10, 1, 0.9) > t.ucb(0.0, 10, 9, 0.9 * 9.0 - 0.5));
     }
 }
