@@ -43,13 +43,18 @@ fn on_threads<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
 /// way, both see the same end. The episode is one step long, so the
 /// search values exactly that step's coverage.
 fn corridor() -> Env {
+    corridor_with(9.5, 10.5)
+}
+
+/// The corridor with the two robots at x0 and x1, facing up.
+fn corridor_with(x0: f64, x1: f64) -> Env {
     let mut rows = vec!["#".repeat(40)];
     rows.extend((0..4).map(|_| format!("#{}#", ".".repeat(38))));
     rows.push("#".repeat(40));
     let rows: Vec<&str> = rows.iter().map(String::as_str).collect();
     let spec = EnvSpec {
         map: Some(text_map(&rows)),
-        starts: Some(vec![[9.5, 1.5, FRAC_PI_2], [10.5, 1.5, FRAC_PI_2]]),
+        starts: Some(vec![[x0, 1.5, FRAC_PI_2], [x1, 1.5, FRAC_PI_2]]),
         max_cycles: Some(1),
         ..EnvSpec::default()
     };
@@ -102,27 +107,32 @@ fn symmetric_robots_split_up_when_that_covers_more() {
 
 #[test]
 fn selection_ties_follow_the_seed_whatever_the_thread_count() {
-    let e = corridor();
+    // Mirror images of each other about the corridor's middle, at cell
+    // centres (a robot on a cell edge views from the sub-cell on one side
+    // of it, which breaks the mirror): robot 0's scores are robot 1's, so
+    // joint moves (a, b) and (b, a) tie.
+    let e = corridor_with(9.25, 10.75);
     for mode in [TreeMode::Decoupled, TreeMode::Joint] {
-        let run = |seed, threads| {
+        let run = |seed, threads, iterations| {
             let cfg = MctsConfig {
                 mode,
                 seed,
-                ..budget(120)
+                ..budget(iterations)
             };
             on_threads(threads, || search(e.world(), &cfg).unwrap())
         };
-        let first = run(0, 1);
-        let again = run(0, 2);
+        let first = run(0, 1, 120);
+        let again = run(0, 2, 120);
         assert_eq!(first.actions, again.actions);
         assert_eq!(first.root_visits, again.root_visits);
         // The one-step episode has no rollouts, so the generator drives
-        // selection alone: which way
-        // a joint tie goes (the mirror-symmetric start makes priors tie)
-        // and the robots' draws in decoupled nodes. A fixed rule would
-        // make every seed search alike.
+        // selection alone: which of two tied joint moves is tried first,
+        // which shows while few are tried, and the robots' draws in
+        // decoupled nodes. A fixed rule would make every seed search alike.
+        let few = if mode == TreeMode::Joint { 3 } else { 120 };
+        let base = run(0, 1, few).root_visits;
         assert!(
-            (1..8).any(|s| run(s, 1).root_visits != first.root_visits),
+            (1..8).any(|s| run(s, 1, few).root_visits != base),
             "{mode:?}"
         );
     }
