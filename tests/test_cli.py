@@ -65,3 +65,10 @@ def test_scenarios_lists_every_scenario(capsys):
     out = capsys.readouterr().out
     for name in ("warehouse", "open", "maze", "office", "random"):
         assert name in out
+
+
+def test_an_unknown_flag_before_the_command_is_named():
+    proc = subprocess.run(
+        [sys.executable, "-m", "robocover.cli", "--bogus"], capture_output=True, text=True
+    )
+    assert proc.returncode == 2 and "'--bogus'" in proc.stderr

@@ -291,7 +291,12 @@ def parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     p = parser()
-    args = p.parse_args(argv)
+    words = list(sys.argv[1:] if argv is None else argv)
+    # A flag before any command would otherwise be reported as a missing
+    # command; name it instead.
+    if words and words[0].startswith("-") and words[0] not in ("-h", "--help"):
+        p.error(f"unrecognized argument {words[0]!r} before the command")
+    args = p.parse_args(words)
     try:
         if args.command == "scenarios":
             return cmd_scenarios(args)

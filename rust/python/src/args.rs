@@ -9,6 +9,7 @@
 use pyo3::exceptions::PyOverflowError;
 use pyo3::prelude::*;
 use pyo3::types::PyBool;
+use robocover_core::episode::vector::MAX_ENVS;
 use robocover_core::world::MAX_ROBOTS;
 use robocover_core::Error;
 
@@ -173,7 +174,7 @@ pub fn n_robots(v: &Bound<'_, PyAny>) -> PyResult<Option<usize>> {
 }
 
 pub fn num_envs(v: &Bound<'_, PyAny>) -> PyResult<usize> {
-    at_least("num_envs", v, 1).map_err(raise(v.py(), Error::Config))
+    integer("num_envs", v, 1, MAX_ENVS).map_err(raise(v.py(), Error::Config))
 }
 
 pub fn threads(v: &Bound<'_, PyAny>) -> PyResult<usize> {

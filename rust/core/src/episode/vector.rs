@@ -32,6 +32,11 @@ pub struct Outputs<'a> {
     pub truncated: &'a mut [bool],
 }
 
+/// Most envs one batch holds.
+pub const MAX_ENVS: usize = 1 << 16;
+/// Most bytes of state and output buffers one batch may take.
+pub const MAX_BATCH_BYTES: usize = 4 << 30;
+
 /// The kind byte of a vector snapshot.
 const VECTOR_SNAPSHOT: u8 = 2;
 
@@ -59,11 +64,26 @@ fn for_each<T: Send>(
 
 impl VectorEnv {
     pub fn new(spec: EnvSpec, cfg: Config, num_envs: usize, seed: u64) -> Result<VectorEnv> {
-        if num_envs == 0 {
-            return Err(Error::Config("num_envs must be >= 1".into()));
+        if !(1..=MAX_ENVS).contains(&num_envs) {
+            return Err(Error::Config(format!(
+                "num_envs must be in [1, {MAX_ENVS}], got {num_envs}"
+            )));
         }
         let seeds: Vec<u64> = (0..num_envs as u64).map(|i| Rng::derive(seed, i)).collect();
         let first = Env::new(spec, cfg, seeds[0])?;
+        // Every env's state and its rows of the output buffers, estimated
+        // before anything is allocated for them.
+        let n = first.n_robots();
+        let rows = n * (4 * obs_len(n) + first.world().config().action_set.size() + 6);
+        let per_env = first.world().own_bytes() + rows;
+        if per_env.saturating_mul(num_envs) > MAX_BATCH_BYTES {
+            return Err(Error::Config(format!(
+                "{num_envs} envs of {n} robots need about {} MiB of state and output buffers \
+                 (limit {} MiB); use fewer envs",
+                per_env.saturating_mul(num_envs) >> 20,
+                MAX_BATCH_BYTES >> 20
+            )));
+        }
         let mut envs = vec![first; num_envs];
         threads::install(|| {
             envs.par_iter_mut()
