@@ -1,3 +1,4 @@
+import gymnasium
 import numpy as np
 import pytest
 import robocover
@@ -82,3 +83,39 @@ def test_components_are_largest_first_and_above_two_square_metres(warehouse):
         assert slot[2] == pytest.approx(c[3] / np.pi, abs=1e-6)
     if len(comps) < 5:
         assert np.all(tail[len(comps) :] == 0)
+
+
+def test_action_features_describe_each_action():
+    env = robocover.parallel_env(n_robots=2, action_set="raw", obs_mode="dict")
+    obs, infos = env.reset(seed=3)
+    assert env.observation_space("robot_0")["action_features"].shape == (15, 5)
+    for agent, o in obs.items():
+        feats, mask = o["action_features"], o["action_mask"]
+        assert feats.dtype == np.float32 and feats.shape == (15, 5)
+        assert env.observation_space(agent).contains(o)
+        assert ((feats >= 0) & (feats <= 1)).all()
+        assert not feats[mask == 0].any(), "masked actions read 0"
+        # Raw action 7 is hold: no speed, no turn rate, no path, no turn.
+        np.testing.assert_allclose(feats[7], [0, 0.5, feats[7][2], 0, 0], atol=1e-6)
+        # Forward candidates 0-4 command 0.3 ... 0.7 m/s of v_max 0.7, no turn.
+        for a in np.flatnonzero(mask[:5]):
+            np.testing.assert_allclose(feats[a][:2], [(0.3 + 0.1 * a) / 0.7, 0.5], atol=1e-6)
+            assert feats[a][3] > 0 and feats[a][4] < 1e-6
+    # At the first scan something is still in view to gain.
+    assert max(o["action_features"][:, 2].max() for o in obs.values()) > 0
+
+
+def test_action_features_in_infos_only_when_asked():
+    plain = robocover.parallel_env(n_robots=2)
+    _, infos = plain.reset(seed=0)
+    assert "action_features" not in infos["robot_0"]
+    asked = robocover.parallel_env(n_robots=2, action_features=True)
+    _, infos = asked.reset(seed=0)
+    assert infos["robot_0"]["action_features"].shape == (3, 5)
+    _, _, _, _, infos = asked.step({"robot_0": 0, "robot_1": 1})
+    assert infos["robot_1"]["action_features"].shape == (3, 5)
+    gym = gymnasium.make("robocover/Coverage-v0", n_robots=2, action_features=True).unwrapped
+    _, info = gym.reset(seed=0)
+    assert info["action_features"].shape == (2, 3, 5)
+    with pytest.raises(robocover.ConfigError, match="action_features must be True or False"):
+        robocover.parallel_env(action_features="yes")

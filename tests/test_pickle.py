@@ -174,3 +174,14 @@ def test_a_shallow_copy_has_its_own_engine():
         twin.step(dict.fromkeys(twin.agents, 0))
     np.testing.assert_array_equal(env.unwrapped._core.counts(), before)
     assert twin.unwrapped._core.steps == 5 and env.unwrapped._core.steps == 0
+
+
+def test_copies_keep_their_arguments():
+    env = robocover.parallel_env(n_robots=2, action_features=True, obs_mode="dict", k=1)
+    env.reset(seed=0)
+    twin = pickle.loads(pickle.dumps(env))
+    obs, _, _, _, infos = twin.step(dict.fromkeys(twin.agents, 0))
+    assert "action_features" in infos["robot_0"] and "action_features" in obs["robot_0"]
+    # k = 1 came along: every cell seen once is covered.
+    metrics = twin.unwrapped._core.metrics()
+    assert metrics["cpr"] == metrics["coverage_k1"] > 0

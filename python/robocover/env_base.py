@@ -27,6 +27,10 @@ HEADLESS_BACKENDS = (
 )
 
 
+#: Features per action (see the env card's Action features).
+ACTION_FEATURES = 5
+
+
 def step_terms(step: _core.StepResult) -> dict[str, Any]:
     """The info entries of a step that every robot shares; the env classes
     put each robot's mask and masked flag (or the team's) before them."""
@@ -77,6 +81,9 @@ class EnvBase:
             )
         if "seed" in config:
             raise ConfigError("seed is not a constructor argument: pass it to reset(seed=...)")
+        features = config.pop("action_features", False)
+        if not isinstance(features, bool):
+            raise ConfigError(f"action_features must be True or False, got {features!r}")
         self.render_mode = render_mode
         self._window = None
         map = as_map(map)
@@ -88,6 +95,7 @@ class EnvBase:
             max_cycles=max_cycles,
             map=map,
             starts=starts,
+            action_features=features,
             **config,
         )
         self._core = _core.CoreEnv(
@@ -101,6 +109,15 @@ class EnvBase:
         )
         self.obs_mode = self._core.obs_mode
         self._masks = np.ones((self._core.n_robots, self._core.n_actions), np.int8)
+        # Features in the infos when asked for; dict observations always
+        # hold them.
+        self._info_features = features
+
+    def _features(self) -> np.ndarray | None:
+        """Each robot's action features, where observations or infos need them."""
+        if self._info_features or self.obs_mode == "dict":
+            return self._core.action_features()
+        return None
 
     def get_state(self) -> bytes:
         """The env's whole state as bytes (random stream, episode counter,

@@ -10,7 +10,7 @@ import numpy as np
 from gymnasium import spaces
 
 from . import convert
-from .env_base import RENDER_MODES, EnvBase, reset_terms, step_terms
+from .env_base import ACTION_FEATURES, RENDER_MODES, EnvBase, reset_terms, step_terms
 from .maps import MapLike
 
 
@@ -48,7 +48,13 @@ class CoverageGymEnv(EnvBase, gymnasium.Env):
             self.observation_space = vector
         else:
             self.observation_space = spaces.Dict(
-                {"observation": vector, "action_mask": spaces.Box(0, 1, (n, n_actions), np.int8)}
+                {
+                    "observation": vector,
+                    "action_mask": spaces.Box(0, 1, (n, n_actions), np.int8),
+                    "action_features": spaces.Box(
+                        0.0, 1.0, (n, n_actions, ACTION_FEATURES), np.float32
+                    ),
+                }
             )
         self.action_space = spaces.MultiDiscrete([n_actions] * n)
 
@@ -61,17 +67,21 @@ class CoverageGymEnv(EnvBase, gymnasium.Env):
             "masked_action": np.zeros(self.n_robots, dtype=bool),
             **reset_terms(self._core.cpr),
         }
-        return self._observation(masks), info
+        return self._observation(masks, info), info
 
     def step(self, action: Any):
         joint = convert.int_array(action, (self.n_robots,), what="action (one per robot)")
         step = self._core.step(joint.tolist())
         masks = self._masks = step.masks
         info = {"action_mask": masks, "masked_action": np.array(step.masked), **step_terms(step)}
-        return self._observation(masks), step.reward, step.terminated, step.truncated, info
+        return self._observation(masks, info), step.reward, step.terminated, step.truncated, info
 
-    def _observation(self, masks: np.ndarray) -> Any:
+    def _observation(self, masks: np.ndarray, info: dict[str, Any]) -> Any:
+        """The observation; adds the action features to `info` when asked for."""
         state = self._core.state()
+        features = self._features()
+        if self._info_features and features is not None:
+            info["action_features"] = features
         if self.obs_mode == "vector":
             return state
-        return {"observation": state, "action_mask": masks}
+        return {"observation": state, "action_mask": masks, "action_features": features}

@@ -10,7 +10,7 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec, parallel_to_aec_wrapper
 
-from .env_base import RENDER_MODES, EnvBase, reset_terms, step_terms
+from .env_base import ACTION_FEATURES, RENDER_MODES, EnvBase, reset_terms, step_terms
 from .errors import ActionError
 from .maps import MapLike
 
@@ -24,7 +24,7 @@ class CoverageEnv(EnvBase, ParallelEnv):
     | Import | `robocover.parallel_env(...)`; AEC: `robocover.env(...)`, `robocover.raw_env(...)` |
     | Agents | `robot_0` ... `robot_{N-1}`; N = `n_robots`, 1 to 64 (scenario default 3) |
     | Action space | `Discrete(3)`: the robot's three best-scored feasible candidate trajectories for the next second; `Discrete(15)` (all candidates) with `action_set="raw"` |
-    | Observation space | `Box(0, 1, (256 + 5N + 15,), float32)`: 286 for N = 3; with `obs_mode="dict"` `{"observation": Box, "action_mask": Box(0, 1, (n_actions,), int8)}` |
+    | Observation space | `Box(0, 1, (256 + 5N + 15,), float32)`: 286 for N = 3; with `obs_mode="dict"` `{"observation": Box, "action_mask": Box(0, 1, (n_actions,), int8), "action_features": Box(0, 1, (n_actions, 5), float32)}` |
     | State space | the same Box, robot 0 first (`env.state()`) |
     | Reward | team reward, equal for all agents: `100 * (CPR_t - CPR_{t-1}) - 0.1 - 1.0 * contacts` (weights `reward_coverage`, `time_penalty`, `contact_penalty`); each term is in `infos[agent]` |
     | Termination | CPR reaches `target` (default 1.0): every agent |
@@ -101,16 +101,29 @@ class CoverageEnv(EnvBase, ParallelEnv):
     unknown agent or a non-integer raises `robocover.ActionError`, a
     `ValueError` that names the agent and what was expected.
 
+    **Action features.** Which candidate an action index runs changes every
+    step (action 0 is the best-ranked move), so each action comes with five
+    features in [0, 1], float32: its commanded speed over `v_max`; its turn
+    rate as `(omega + omega_max) / (2 omega_max)`; the uncovered cells its end
+    cell sees that would count, over 100 (at most 1); its path length over
+    one step at `v_max`; its heading change over one step at `omega_max`. A
+    masked action's features are 0. Dict observations hold them as
+    `"action_features"` `(n_actions, 5)`; `action_features=True` also puts
+    them in `infos[agent]["action_features"]` in either mode (they cost about
+    a ranking pass per step, so vector observations leave them out unless
+    asked).
+
     **Info** per agent: `action_mask`, `masked_action`, `reward_coverage`,
     `reward_time`, `reward_contact`, `contacts` (robot pairs in contact this
-    step), `cpr`.
+    step), `cpr`; `action_features` with `action_features=True`.
 
     **Arguments**: `scenario` (a name from `robocover.scenarios()`), `n_robots`,
     `render_mode`, `max_cycles`, `map` (a ROS YAML, a PNG/PGM or `.npy` path, a
     2-D array of 0/1/255 or a `robocover.Map`; it replaces the scenario's map),
     `starts` (`[(x, y, theta), ...]` in metres and radians; otherwise drawn in
     the scenario's start zone at every reset), `render_scale` (pixels per cell,
-    1 to 64), and the configuration keys:
+    1 to 64), `action_features` (False; True adds the action features to the
+    infos), and the configuration keys:
 
     | key | default | domain |
     |---|---|---|
@@ -174,7 +187,13 @@ class CoverageEnv(EnvBase, ParallelEnv):
             if self.obs_mode == "vector":
                 return vector
             return spaces.Dict(
-                {"observation": vector, "action_mask": spaces.Box(0, 1, (n_actions,), np.int8)}
+                {
+                    "observation": vector,
+                    "action_mask": spaces.Box(0, 1, (n_actions,), np.int8),
+                    "action_features": spaces.Box(
+                        0.0, 1.0, (n_actions, ACTION_FEATURES), np.float32
+                    ),
+                }
             )
 
         self.observation_spaces = {a: obs_space() for a in self.possible_agents}
@@ -206,7 +225,9 @@ class CoverageEnv(EnvBase, ParallelEnv):
             a: {"action_mask": masks[i], "masked_action": False, **terms}
             for i, a in enumerate(self.agents)
         }
-        return self._observations(obs, masks), infos
+        features = self._features()
+        self._add_features(infos, features)
+        return self._observations(obs, masks, features), infos
 
     def step(self, actions: dict[str, Any]):
         if not self.agents:
@@ -214,7 +235,8 @@ class CoverageEnv(EnvBase, ParallelEnv):
         step = self._core.step(self._joint_action(actions))
         masks = self._masks = step.masks
         agents = self.agents
-        observations = self._observations(step.observations, masks)
+        features = self._features()
+        observations = self._observations(step.observations, masks, features)
         rewards = dict.fromkeys(agents, step.reward)
         terminations = dict.fromkeys(agents, step.terminated)
         truncations = dict.fromkeys(agents, step.truncated)
@@ -223,6 +245,7 @@ class CoverageEnv(EnvBase, ParallelEnv):
             a: {"action_mask": masks[i], "masked_action": masked[i], **terms}
             for i, a in enumerate(agents)
         }
+        self._add_features(infos, features)
         if step.terminated or step.truncated:
             self.agents = []
         return observations, rewards, terminations, truncations, infos
@@ -247,12 +270,21 @@ class CoverageEnv(EnvBase, ParallelEnv):
             )
         return joint
 
-    def _observations(self, obs: np.ndarray, masks: np.ndarray) -> dict[str, Any]:
+    def _observations(
+        self, obs: np.ndarray, masks: np.ndarray, features: np.ndarray | None
+    ) -> dict[str, Any]:
         if self.obs_mode == "vector":
             return {a: obs[i] for i, a in enumerate(self.agents)}
+        assert features is not None
         return {
-            a: {"observation": obs[i], "action_mask": masks[i]} for i, a in enumerate(self.agents)
+            a: {"observation": obs[i], "action_mask": masks[i], "action_features": features[i]}
+            for i, a in enumerate(self.agents)
         }
+
+    def _add_features(self, infos: dict[str, dict], features: np.ndarray | None) -> None:
+        if self._info_features and features is not None:
+            for i, a in enumerate(self.agents):
+                infos[a]["action_features"] = features[i]
 
     def state(self) -> np.ndarray:
         return self._core.state()

@@ -6,6 +6,7 @@ use pyo3::types::{PyBytes, PyDict, PyList};
 use robocover_core::episode::env::{Env, EnvSpec};
 use robocover_core::obs::encoding::{self, obs_len};
 use robocover_core::obs::metrics::Metrics;
+use robocover_core::world::ranking::ACTION_FEATURES;
 use robocover_core::threads::Pool;
 use robocover_core::{render, Error};
 
@@ -301,6 +302,21 @@ impl CoreEnv {
     /// candidate in `raw`, hold where nothing is feasible.
     fn best_actions(&self) -> Vec<usize> {
         self.env.world().best_actions()
+    }
+
+    /// Every robot's features of each action, (N, actions, 5) float32 in
+    /// [0, 1]: speed, turn rate, uncovered cells in view at the end, path
+    /// length, heading change (zeros for masked actions).
+    fn action_features<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray3<f32>>> {
+        let world = self.env.world();
+        let (n, a) = (world.n_robots(), world.config().action_set.size());
+        let out = PyArray3::<f32>::zeros(py, [n, a, ACTION_FEATURES], false);
+        {
+            let mut rw = out.try_readwrite()?;
+            let slice = rw.as_slice_mut()?;
+            py.detach(|| world.action_features(slice));
+        }
+        Ok(out)
     }
 
     /// Replays joint actions on a copy of the world: returns every robot's

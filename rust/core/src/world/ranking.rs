@@ -195,6 +195,42 @@ pub fn moves(ctx: &Context, i: usize, traj: &mut Vec<State>) -> Moves {
     out
 }
 
+/// Features per action, what a policy can tell its choices apart by.
+pub const ACTION_FEATURES: usize = 5;
+/// Uncovered cells in view at which the gain feature reads 1.
+pub const GAIN_SCALE: f64 = 100.0;
+
+/// Writes robot `i`'s features of each action of `set` into `out`
+/// (actions x [`ACTION_FEATURES`], each in [0, 1]): the commanded speed
+/// over `v_max`, the turn rate as `(omega + omega_max) / (2 omega_max)`,
+/// the uncovered cells its end cell sees (over [`GAIN_SCALE`], at most 1),
+/// its path length over one step at full speed and its heading change over
+/// one step at the full turn rate. A masked action's features are 0.
+pub fn action_features(ctx: &Context, i: usize, ranking: &Ranking, out: &mut [f32]) {
+    let cfg = ctx.cfg;
+    let set = cfg.action_set;
+    let mut traj = Vec::with_capacity(cfg.substeps);
+    let moves = moves(ctx, i, &mut traj);
+    let gains = gains(ctx, &moves, &mut traj);
+    let (full_length, full_turn) = (cfg.robot.v_max * cfg.dt, cfg.robot.omega_max * cfg.dt);
+    out.fill(0.0);
+    for (action, row) in out.chunks_exact_mut(ACTION_FEATURES).enumerate() {
+        let Some(cand) = ranking.candidate(set, action) else {
+            continue;
+        };
+        let (v, w) = command(cand, cfg);
+        let turn = (moves.ends[cand].theta - moves.start.state.theta).abs();
+        let unit = |x: f64| x.clamp(0.0, 1.0) as f32;
+        row.copy_from_slice(&[
+            unit(v / cfg.robot.v_max),
+            unit((w + cfg.robot.omega_max) / (2.0 * cfg.robot.omega_max)),
+            unit(gains[cand] as f64 / GAIN_SCALE),
+            unit(moves.lengths[cand] / full_length),
+            unit(turn / full_turn),
+        ]);
+    }
+}
+
 /// Coverage scores: not-yet-covered cells seen from the end pose per cost.
 pub fn coverage_scores(ctx: &Context, moves: &Moves, traj: &mut Vec<State>) -> [f32; N_CANDIDATES] {
     let gains = gains(ctx, moves, traj);

@@ -447,6 +447,23 @@ impl World {
         Ok(out)
     }
 
+    /// Every robot's action features (robots x actions x
+    /// [`ranking::ACTION_FEATURES`], see [`ranking::action_features`]);
+    /// zeros for a world left unranked by `step_last`.
+    pub fn action_features(&self, out: &mut [f32]) {
+        let per_robot = self.cfg.action_set.size() * ranking::ACTION_FEATURES;
+        out.fill(0.0);
+        let ctx = self.context();
+        for (i, (r, row)) in self
+            .rankings
+            .iter()
+            .zip(out.chunks_exact_mut(per_robot))
+            .enumerate()
+        {
+            ranking::action_features(&ctx, i, r, row);
+        }
+    }
+
     /// What ranking reads of this world.
     fn context(&self) -> Context<'_> {
         Context {
