@@ -6,8 +6,8 @@ use pyo3::types::{PyBytes, PyDict, PyList};
 use robocover_core::episode::env::{Env, EnvSpec};
 use robocover_core::obs::encoding::{self, obs_len};
 use robocover_core::obs::metrics::Metrics;
-use robocover_core::world::ranking::ACTION_FEATURES;
 use robocover_core::threads::Pool;
+use robocover_core::world::ranking::ACTION_FEATURES;
 use robocover_core::{render, Error};
 
 use crate::args;
