@@ -24,8 +24,12 @@ const SEERS: usize = SUBS * SUBS + 1;
 #[derive(Clone, Debug)]
 pub struct Visibility {
     slot: Vec<u32>,
+    /// Kind-major: the windows of kind k (a sub-cell, `ROBUST`, `SEERS`)
+    /// of all free cells, in slot order, then kind k + 1.
     windows: Vec<u64>,
     window_len: usize,
+    /// Free cells.
+    cells: usize,
 }
 
 const NO_SLOT: u32 = u32::MAX;
@@ -72,50 +76,40 @@ impl Visibility {
                     }
                 });
         })?;
-        let mut vis = Visibility {
-            slot,
-            windows,
-            window_len: n,
+        let robust_of = |r: usize, c: usize| {
+            let s = slot[r * cols + c];
+            (s != NO_SLOT).then(|| &windows[(s as usize * PER_CELL + ROBUST) * n..][..n])
         };
         let seers: Vec<Vec<u64>> = threads::install(|| {
             free.par_iter()
-                .map(|&(r, c)| vis.gather_seers(&views[0], cols, r, c))
+                .map(|&(r, c)| gather_seers(&views[0], rows, cols, r, c, robust_of))
                 .collect()
         })?;
-        for (k, s) in seers.into_iter().enumerate() {
-            vis.windows[(k * PER_CELL + SEERS) * n..][..n].copy_from_slice(&s);
-        }
-        Ok(vis)
-    }
-
-    /// The cells (r + dr, c + dc) whose robust window holds (r, c), as a
-    /// window: line of sight between cell centres is symmetric, between
-    /// sub-cell viewpoints it is not.
-    fn gather_seers(&self, geo: &Geometry, cols: usize, r: usize, c: usize) -> Vec<u64> {
-        let mut out = vec![0u64; self.window_len];
-        let rows = (self.slot.len() / cols.max(1)) as isize;
-        let rad = geo.radius as i16;
-        for dr in -rad..=rad {
-            for dc in -rad..=rad {
-                let (sr, sc) = (r as isize + dr as isize, c as isize + dc as isize);
-                if sr < 0 || sc < 0 || sr >= rows || sc >= cols as isize {
-                    continue;
-                }
-                if let Some(w) = self.robust(cols, sr as usize, sc as usize) {
-                    let (i, m) = geo.bit(-dr, -dc);
-                    if w[i] & m != 0 {
-                        geo.set_bit(&mut out, dr, dc);
-                    }
-                }
+        // Stored kind by kind: the robust windows that every ranking reads
+        // then sit together, apart from the sub-cell views sensing reads.
+        let cells = free.len();
+        let mut by_kind = vec![0u64; windows.len()];
+        for s in 0..cells {
+            for k in 0..PER_CELL {
+                let from = match k {
+                    SEERS => &seers[s][..],
+                    _ => &windows[(s * PER_CELL + k) * n..][..n],
+                };
+                by_kind[(k * cells + s) * n..][..n].copy_from_slice(from);
             }
         }
-        out
+        Ok(Visibility {
+            slot,
+            windows: by_kind,
+            window_len: n,
+            cells,
+        })
     }
 
     fn at(&self, cols: usize, r: usize, c: usize, k: usize) -> Option<&[u64]> {
         let s = self.slot[r * cols + c];
         (s != NO_SLOT).then(|| {
-            &self.windows[(s as usize * PER_CELL + k) * self.window_len..][..self.window_len]
+            &self.windows[(k * self.cells + s as usize) * self.window_len..][..self.window_len]
         })
     }
 
@@ -135,6 +129,36 @@ impl Visibility {
     pub fn seers(&self, cols: usize, r: usize, c: usize) -> Option<&[u64]> {
         self.at(cols, r, c, SEERS)
     }
+}
+
+/// The cells (r + dr, c + dc) whose robust window (`robust_of`) holds
+/// (r, c), as a window: line of sight between cell centres is symmetric,
+/// between sub-cell viewpoints it is not.
+fn gather_seers<'a>(
+    geo: &Geometry,
+    rows: usize,
+    cols: usize,
+    r: usize,
+    c: usize,
+    robust_of: impl Fn(usize, usize) -> Option<&'a [u64]>,
+) -> Vec<u64> {
+    let mut out = vec![0u64; geo.window_len()];
+    let rad = geo.radius as i16;
+    for dr in -rad..=rad {
+        for dc in -rad..=rad {
+            let (sr, sc) = (r as isize + dr as isize, c as isize + dc as isize);
+            if sr < 0 || sc < 0 || sr >= rows as isize || sc >= cols as isize {
+                continue;
+            }
+            if let Some(w) = robust_of(sr as usize, sc as usize) {
+                let (i, m) = geo.bit(-dr, -dc);
+                if w[i] & m != 0 {
+                    geo.set_bit(&mut out, dr, dc);
+                }
+            }
+        }
+    }
+    out
 }
 
 /// One offset's sight lines from every sub-cell whose range holds it.
