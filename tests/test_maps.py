@@ -1,3 +1,4 @@
+import os
 import struct
 import zlib
 
@@ -118,3 +119,48 @@ def test_team_sizes(n):
     env = robocover.parallel_env(scenario="warehouse", n_robots=n)
     env.reset(seed=0)
     assert len(env.agents) == n
+
+
+BILLION_LAUGHS = "a: &a [x, x, x, x, x, x, x, x, x]\n" + "".join(
+    f"{chr(98 + i)}: &{chr(98 + i)} [{', '.join(['*' + chr(97 + i)] * 9)}]\n" for i in range(8)
+)
+
+
+def test_yaml_aliases_are_refused_at_once(tmp_path):
+    bomb = tmp_path / "bomb.yaml"
+    bomb.write_text(f"image: m.pgm\nresolution: 0.5\norigin: [0, 0, 0]\n{BILLION_LAUGHS}")
+    with pytest.raises(robocover.MapError, match="anchors are not accepted"):
+        robocover.load_map(bomb)
+    anchored = tmp_path / "anchored.yaml"
+    anchored.write_text("image: &i m.pgm\nresolution: 0.5\norigin: [0, 0, 0]\n")
+    with pytest.raises(robocover.MapError, match="anchors are not accepted"):
+        robocover.load_map(anchored)
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="needs FIFOs")
+def test_special_files_are_refused_before_reading(tmp_path):
+    fifo = tmp_path / "map.pgm"
+    os.mkfifo(fifo)
+    with pytest.raises(robocover.MapError, match="not a regular file"):
+        robocover.load_map(fifo)
+    folder = tmp_path / "folder.pgm"
+    folder.mkdir()
+    with pytest.raises(robocover.MapError, match="not a regular file"):
+        robocover.load_map(folder)
+    for device in ("/dev/zero", "/dev/urandom"):
+        yaml = tmp_path / "dev.yaml"
+        yaml.write_text(f"image: {device}\nresolution: 0.5\norigin: [0, 0, 0]\n")
+        with pytest.raises(robocover.MapError, match=f"{device}: not a regular file"):
+            robocover.load_map(yaml)
+    # The image path is resolved from the YAML's folder and shown so.
+    yaml = tmp_path / "missing.yaml"
+    yaml.write_text("image: sub/none.pgm\nresolution: 0.5\norigin: [0, 0, 0]\n")
+    with pytest.raises(FileNotFoundError, match=str(tmp_path / "sub" / "none.pgm")):
+        robocover.load_map(yaml)
+
+
+def test_oversized_map_files_are_refused(tmp_path):
+    big = tmp_path / "big.yaml"
+    big.write_text("image: m.pgm\nresolution: 0.5\norigin: [0, 0, 0]\n" + "#" * (1 << 20))
+    with pytest.raises(robocover.MapError, match="larger than 1 MiB"):
+        robocover.load_map(big)

@@ -48,13 +48,80 @@ fn map_err(path: &Path, what: impl std::fmt::Display) -> Error {
     Error::Map(format!("{}: {what}", path.display()))
 }
 
-fn read(path: &Path) -> Result<Vec<u8>> {
-    std::fs::read(path).map_err(|e| Error::io(path, &e))
+/// Largest map YAML file read, bytes.
+pub const MAX_YAML_BYTES: u64 = 1 << 20;
+/// Largest map image read, bytes.
+pub const MAX_IMAGE_BYTES: u64 = 256 << 20;
+
+/// The bytes of the regular file at `path`, at most `cap` of them. Map
+/// files come from others: a FIFO would block forever and a device (or a
+/// file that grows) would be read until memory runs out, so anything but a
+/// regular file is refused before it is opened.
+fn read(path: &Path, cap: u64) -> Result<Vec<u8>> {
+    use std::io::Read;
+    let meta = std::fs::metadata(path).map_err(|e| Error::io(path, &e))?;
+    if !meta.is_file() {
+        return Err(map_err(
+            path,
+            "not a regular file (a directory, device or pipe)",
+        ));
+    }
+    let too_big = || {
+        map_err(
+            path,
+            format!(
+                "larger than {} MiB, the limit for this kind of map file",
+                cap >> 20
+            ),
+        )
+    };
+    if meta.len() > cap {
+        return Err(too_big());
+    }
+    let mut bytes = Vec::new();
+    std::fs::File::open(path)
+        .and_then(|f| f.take(cap + 1).read_to_end(&mut bytes))
+        .map_err(|e| Error::io(path, &e))?;
+    if bytes.len() as u64 > cap {
+        return Err(too_big());
+    }
+    Ok(bytes)
+}
+
+/// Refuses YAML with anchors or aliases: a map file has no use for them,
+/// and nested aliases expand exponentially ("billion laughs").
+fn refuse_aliases(path: &Path, text: &str) -> Result<()> {
+    use yaml_rust2::parser::Parser;
+    use yaml_rust2::Event;
+    let mut parser = Parser::new_from_str(text);
+    loop {
+        match parser.next_token() {
+            Ok((Event::StreamEnd, _)) => return Ok(()),
+            Ok((Event::Alias(_), mark)) => {
+                return Err(map_err(
+                    path,
+                    format!(
+                        "YAML aliases are not accepted in map files (line {})",
+                        mark.line()
+                    ),
+                ))
+            }
+            Ok((Event::Scalar(_, _, anchor, _), _))
+            | Ok((Event::SequenceStart(anchor, _), _))
+            | Ok((Event::MappingStart(anchor, _), _))
+                if anchor != 0 =>
+            {
+                return Err(map_err(path, "YAML anchors are not accepted in map files"))
+            }
+            Ok(_) => {}
+            Err(e) => return Err(map_err(path, e)),
+        }
+    }
 }
 
 /// Loads a PGM or PNG occupancy image (chosen by content, not extension).
 pub fn load_image(path: &Path, params: &ImageParams) -> Result<Map> {
-    let bytes = read(path)?;
+    let bytes = read(path, MAX_IMAGE_BYTES)?;
     let gray = if bytes.starts_with(b"P5") || bytes.starts_with(b"P2") {
         decode_pgm(&bytes).map_err(|m| map_err(path, m))?
     } else if bytes.starts_with(b"\x89PNG") {
@@ -226,7 +293,9 @@ fn decode_png(bytes: &[u8]) -> std::result::Result<Gray, String> {
 /// Loads a ROS map_server YAML file and the image it names (relative
 /// paths are taken from the YAML file's folder).
 pub fn load_ros_yaml(path: &Path) -> Result<Map> {
-    let text = String::from_utf8(read(path)?).map_err(|_| map_err(path, "not UTF-8 text"))?;
+    let text = String::from_utf8(read(path, MAX_YAML_BYTES)?)
+        .map_err(|_| map_err(path, "not UTF-8 text"))?;
+    refuse_aliases(path, &text)?;
     let docs = YamlLoader::load_from_str(&text).map_err(|e| map_err(path, e))?;
     let doc = docs
         .first()
