@@ -177,3 +177,28 @@ def test_robot_vec_env_gives_each_row_its_mask():
     assert len(per_row) == 6
     np.testing.assert_array_equal(np.stack(per_row), rows.action_masks())
     np.testing.assert_array_equal(rows.env_method("action_masks", indices=[4])[0], masks[4])
+
+
+def test_vector_envs_give_action_features_when_asked():
+    plain = robocover.VectorEnv(2, n_robots=3, seed=0)
+    _, info = plain.reset(seed=0)
+    assert "action_features" not in info
+    vec = robocover.VectorEnv(2, n_robots=3, seed=0, action_features=True)
+    _, info = vec.reset(seed=0)
+    feats = info["action_features"]
+    assert feats.shape == (2, 3, 3, 5) and feats.dtype == np.float32
+    # Env i is the single env reset with env_seeds[i]: the same features.
+    single = robocover.parallel_env(n_robots=3, action_features=True)
+    _, infos = single.reset(seed=vec.env_seeds[1])
+    np.testing.assert_array_equal(feats[1, 2], infos["robot_2"]["action_features"])
+    _, _, _, _, info = vec.step(np.zeros((2, 3), np.int64))
+    _, _, _, _, infos = single.step(dict.fromkeys(single.agents, 0))
+    np.testing.assert_array_equal(
+        info["action_features"][1, 0], infos["robot_0"]["action_features"]
+    )
+    rows = robocover.RobotVecEnv(2, n_robots=3, seed=0, action_features=True)
+    rows.reset()
+    _, _, _, infos = rows.step(np.zeros(6, np.int64))
+    assert len(infos) == 6 and infos[4]["action_features"].shape == (3, 5)
+    with pytest.raises(robocover.ConfigError, match="action_features must be True or False"):
+        robocover.VectorEnv(2, action_features=1)

@@ -111,7 +111,9 @@ class CoverageEnv(EnvBase, ParallelEnv):
     `"action_features"` `(n_actions, 5)`; `action_features=True` also puts
     them in `infos[agent]["action_features"]` in either mode (they cost about
     a ranking pass per step, so vector observations leave them out unless
-    asked).
+    asked); the vector classes take the same argument and give
+    `infos["action_features"]` `(num_envs, N, n_actions, 5)` (`RobotVecEnv`:
+    each row's `(n_actions, 5)` in its info).
 
     **Info** per agent: `action_mask`, `masked_action`, `reward_coverage`,
     `reward_time`, `reward_contact`, `contacts` (robot pairs in contact this

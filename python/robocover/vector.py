@@ -33,6 +33,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 
 from . import _core, convert
+from .errors import ConfigError
 from .maps import MapLike, as_map
 
 
@@ -69,6 +70,10 @@ class _Batch:
         )
         # Gymnasium's make_vec passes a render_mode; the batch draws nothing.
         self.render_mode = config.pop("render_mode", None)
+        features = config.pop("action_features", False)
+        if not isinstance(features, bool):
+            raise ConfigError(f"action_features must be True or False, got {features!r}")
+        self._info_features = features
         self._core = _core.CoreVectorEnv(
             num_envs,
             scenario=scenario,
@@ -84,6 +89,13 @@ class _Batch:
 
     def _setup(self) -> None:
         raise NotImplementedError
+
+    def _with_features(self, infos: dict[str, Any]) -> dict[str, Any]:
+        """`infos` with every robot's action features, when asked for:
+        (num_envs, N, actions, 5) float32, see the env card."""
+        if self._info_features:
+            infos["action_features"] = self._core.action_features()
+        return infos
 
     def get_state(self) -> bytes:
         """Every env's whole state as bytes; ``set_state`` on a batch built
@@ -141,13 +153,13 @@ class VectorEnv(_Batch):
     def reset(self, seed: int | None = None, options: dict | None = None):
         obs, masks = self._core.reset(seed)
         self._masks = masks
-        return obs, {"action_mask": masks}
+        return obs, self._with_features({"action_mask": masks})
 
     def step(self, actions: Any):
         acts = convert.int_array(actions, (self.num_envs, self.n_robots))
         obs, masks, rewards, terminated, truncated = self._core.step(acts)
         self._masks = masks
-        return obs, rewards, terminated, truncated, {"action_mask": masks}
+        return obs, rewards, terminated, truncated, self._with_features({"action_mask": masks})
 
     def action_masks(self) -> np.ndarray:
         return self._masks
@@ -180,7 +192,7 @@ class CoverageVectorEnv(_Batch, gymnasium.vector.VectorEnv):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         obs, masks = self._core.reset(seed)
         # Robot 0's observation is the state: its pose block leads either way.
-        return obs[:, 0, :], {"action_mask": masks}
+        return obs[:, 0, :], self._with_features({"action_mask": masks})
 
     def step(self, actions: Any):
         acts = convert.int_array(actions, (self.num_envs, self.n_robots))
@@ -190,7 +202,7 @@ class CoverageVectorEnv(_Batch, gymnasium.vector.VectorEnv):
             rewards[:, 0].astype(np.float64),
             terminated[:, 0],
             truncated[:, 0],
-            {"action_mask": masks},
+            self._with_features({"action_mask": masks}),
         )
 
 
@@ -237,6 +249,11 @@ class RobotVecEnv(_Batch):
                     truncated.reshape(-1)[i] and not terminated.reshape(-1)[i]
                 )
             self._core.reset_finished()
+        if self._info_features:
+            # After the resets: each row's actions from the observation it gets.
+            rows = self._core.action_features().reshape(self.num_envs, -1, 5)
+            for i, f in enumerate(rows):
+                infos[i]["action_features"] = f
         return flat.copy(), rewards.reshape(-1).copy(), done, infos
 
     def step(self, actions: np.ndarray):

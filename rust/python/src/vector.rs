@@ -1,12 +1,13 @@
 //! `CoreVectorEnv`: many envs stepped in the engine, writing into arrays
 //! numpy allocated once.
 
-use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray2};
+use numpy::{PyArray1, PyArray2, PyArray3, PyArray4, PyArrayMethods, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict};
 use robocover_core::episode::vector::{Outputs, VectorEnv};
 use robocover_core::obs::metrics::Metrics;
 use robocover_core::threads::Pool;
+use robocover_core::world::ranking::ACTION_FEATURES;
 use robocover_core::{Error, Result};
 
 use crate::args;
@@ -287,6 +288,25 @@ impl CoreVectorEnv {
     #[getter]
     fn bytes_per_env(&self) -> usize {
         self.inner.bytes_per_env()
+    }
+
+    /// Every env's action features, a new (num_envs, N, actions, 5)
+    /// float32 array (see `CoreEnv.action_features`).
+    fn action_features<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray4<f32>>> {
+        let (e, n, a) = (
+            self.inner.num_envs(),
+            self.inner.n_robots(),
+            self.inner.n_actions(),
+        );
+        let out = PyArray4::<f32>::zeros(py, [e, n, a, ACTION_FEATURES], false);
+        {
+            let mut rw = out.try_readwrite()?;
+            let slice = rw.as_slice_mut()?;
+            let (inner, pool, direct) = (&self.inner, &self.pool, self.direct);
+            py.detach(|| run(pool, direct, || inner.action_features(slice)))
+                .or_raise(py)?;
+        }
+        Ok(out)
     }
 
     /// Metrics of env `i`'s episode so far.

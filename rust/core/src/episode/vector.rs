@@ -18,6 +18,7 @@ use crate::error::{Error, Result};
 use crate::obs::encoding::{self, obs_len};
 use crate::rng::Rng;
 use crate::threads;
+use crate::world::ranking::ACTION_FEATURES;
 
 /// Output buffers of a batched step, env-major.
 pub struct Outputs<'a> {
@@ -291,6 +292,19 @@ impl VectorEnv {
             Ok(())
         })?;
         Ok(was)
+    }
+
+    /// Every env's action features, env-major (num_envs x N x actions x
+    /// [`ACTION_FEATURES`], see [`World::action_features`]).
+    ///
+    /// [`World::action_features`]: crate::world::World::action_features
+    pub fn action_features(&self, out: &mut [f32]) -> Result<()> {
+        let per_env = self.n_robots() * self.n_actions() * ACTION_FEATURES;
+        let items = self.envs.iter().zip(out.chunks_mut(per_env.max(1)));
+        for_each(self.parallel, items, |(env, o)| {
+            env.world().action_features(o);
+            Ok(())
+        })
     }
 
     /// Approximate bytes of one env's own state (shared tables excluded).
