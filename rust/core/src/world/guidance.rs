@@ -58,7 +58,6 @@ impl Fields {
         &self.cells[k]
     }
 
-    /// Fields for the `targets` largest components of `uncovered`.
     pub(crate) fn write(&self, w: &mut Writer) {
         self.uncovered.write(w);
         w.len(self.cells.len());
@@ -96,6 +95,7 @@ impl Fields {
         }))
     }
 
+    /// Fields for the `targets` largest components of `uncovered`.
     pub fn build(
         model: &MapModel,
         reach: &GridBits,
