@@ -11,25 +11,24 @@ use crate::grid::bits::{or64, read64, GridBits};
 use crate::grid::map::Map;
 use crate::threads;
 
-/// Windows per free cell: one per sub-cell, then `ROBUST` and `SEERS`.
+/// Windows per free cell: one per sub-cell, the robust one and the seers.
 const PER_CELL: usize = SUBS * SUBS + 2;
-/// Slot of the cells seen from every sub-cell of the cell: what a robot in
-/// the cell sees wherever in it it stands.
-const ROBUST: usize = SUBS * SUBS;
-/// Slot of the cells whose robust window holds this cell: where a robot
-/// can stand to see it.
-const SEERS: usize = SUBS * SUBS + 1;
 
-/// Per free cell: the line-of-sight windows.
+/// Per free cell: the line-of-sight windows, each kind in its own table in
+/// slot order, so the robust windows that every ranking reads sit together
+/// and a cell's sub-cell views, which sensing reads, sit together.
 #[derive(Clone, Debug)]
 pub struct Visibility {
     slot: Vec<u32>,
-    /// Kind-major: the windows of kind k (a sub-cell, `ROBUST`, `SEERS`)
-    /// of all free cells, in slot order, then kind k + 1.
-    windows: Vec<u64>,
+    /// The `SUBS`^2 sub-cell windows of each cell.
+    subs: Vec<u64>,
+    /// The cells seen from every sub-cell of the cell: what a robot in the
+    /// cell sees wherever in it it stands.
+    robust: Vec<u64>,
+    /// The cells whose robust window holds the cell: where a robot can
+    /// stand to see it.
+    seers: Vec<u64>,
     window_len: usize,
-    /// Free cells.
-    cells: usize,
 }
 
 const NO_SLOT: u32 = u32::MAX;
@@ -59,18 +58,17 @@ impl Visibility {
         let blocked: Vec<bool> = (0..rows * cols)
             .map(|i| map.blocks(i / cols, i % cols))
             .collect();
-        let mut windows = vec![0u64; free.len() * PER_CELL * n];
+        let mut subs = vec![0u64; free.len() * SUBS * SUBS * n];
+        let mut robust = vec![0u64; free.len() * n];
         threads::install(|| {
-            windows
-                .par_chunks_mut((PER_CELL * n).max(1))
+            subs.par_chunks_mut(SUBS * SUBS * n)
+                .zip(robust.par_chunks_mut(n))
                 .zip(free.par_iter())
-                .for_each(|(cell, &(r, c))| {
-                    let (subs, rest) = cell.split_at_mut(ROBUST * n);
-                    lines.line_of_sight(map, &blocked, r, c, subs, &views[0]);
-                    let robust = &mut rest[..n];
-                    robust.copy_from_slice(&subs[..n]);
-                    for window in subs.chunks(n.max(1)).skip(1) {
-                        for (a, b) in robust.iter_mut().zip(window) {
+                .for_each(|((cell, all), &(r, c))| {
+                    lines.line_of_sight(map, &blocked, r, c, cell, &views[0]);
+                    all.copy_from_slice(&cell[..n]);
+                    for window in cell.chunks(n).skip(1) {
+                        for (a, b) in all.iter_mut().zip(window) {
                             *a &= b;
                         }
                     }
@@ -78,62 +76,56 @@ impl Visibility {
         })?;
         let robust_of = |r: usize, c: usize| {
             let s = slot[r * cols + c];
-            (s != NO_SLOT).then(|| &windows[(s as usize * PER_CELL + ROBUST) * n..][..n])
+            (s != NO_SLOT).then(|| &robust[s as usize * n..][..n])
         };
-        let seers: Vec<Vec<u64>> = threads::install(|| {
-            free.par_iter()
-                .map(|&(r, c)| gather_seers(&views[0], rows, cols, r, c, robust_of))
-                .collect()
+        let mut seers = vec![0u64; free.len() * n];
+        threads::install(|| {
+            seers
+                .par_chunks_mut(n)
+                .zip(free.par_iter())
+                .for_each(|(out, &(r, c))| {
+                    gather_seers(&views[0], rows, cols, r, c, robust_of, out)
+                });
         })?;
-        // Stored kind by kind: the robust windows that every ranking reads
-        // then sit together, apart from the sub-cell views sensing reads.
-        let cells = free.len();
-        let mut by_kind = vec![0u64; windows.len()];
-        for s in 0..cells {
-            for k in 0..PER_CELL {
-                let from = match k {
-                    SEERS => &seers[s][..],
-                    _ => &windows[(s * PER_CELL + k) * n..][..n],
-                };
-                by_kind[(k * cells + s) * n..][..n].copy_from_slice(from);
-            }
-        }
         Ok(Visibility {
             slot,
-            windows: by_kind,
+            subs,
+            robust,
+            seers,
             window_len: n,
-            cells,
         })
     }
 
-    fn at(&self, cols: usize, r: usize, c: usize, k: usize) -> Option<&[u64]> {
+    fn slot_of(&self, cols: usize, r: usize, c: usize) -> Option<usize> {
         let s = self.slot[r * cols + c];
-        (s != NO_SLOT).then(|| {
-            &self.windows[(k * self.cells + s as usize) * self.window_len..][..self.window_len]
-        })
+        (s != NO_SLOT).then_some(s as usize)
     }
 
     /// What free cell (r, c) sees from sub-cell `sub`, all round; None for
     /// blocked cells.
     pub fn window(&self, cols: usize, r: usize, c: usize, sub: usize) -> Option<&[u64]> {
-        debug_assert!(sub < ROBUST);
-        self.at(cols, r, c, sub)
+        debug_assert!(sub < SUBS * SUBS);
+        let n = self.window_len;
+        self.slot_of(cols, r, c)
+            .map(|s| &self.subs[(s * SUBS * SUBS + sub) * n..][..n])
     }
 
     /// What free cell (r, c) sees from every one of its sub-cells.
     pub fn robust(&self, cols: usize, r: usize, c: usize) -> Option<&[u64]> {
-        self.at(cols, r, c, ROBUST)
+        let n = self.window_len;
+        self.slot_of(cols, r, c).map(|s| &self.robust[s * n..][..n])
     }
 
     /// The cells whose robust window holds free cell (r, c).
     pub fn seers(&self, cols: usize, r: usize, c: usize) -> Option<&[u64]> {
-        self.at(cols, r, c, SEERS)
+        let n = self.window_len;
+        self.slot_of(cols, r, c).map(|s| &self.seers[s * n..][..n])
     }
 }
 
-/// The cells (r + dr, c + dc) whose robust window (`robust_of`) holds
-/// (r, c), as a window: line of sight between cell centres is symmetric,
-/// between sub-cell viewpoints it is not.
+/// Writes into `out` the cells (r + dr, c + dc) whose robust window
+/// (`robust_of`) holds (r, c): line of sight between cell centres is
+/// symmetric, between sub-cell viewpoints it is not.
 fn gather_seers<'a>(
     geo: &Geometry,
     rows: usize,
@@ -141,8 +133,8 @@ fn gather_seers<'a>(
     r: usize,
     c: usize,
     robust_of: impl Fn(usize, usize) -> Option<&'a [u64]>,
-) -> Vec<u64> {
-    let mut out = vec![0u64; geo.window_len()];
+    out: &mut [u64],
+) {
     let rad = geo.radius as i16;
     for dr in -rad..=rad {
         for dc in -rad..=rad {
@@ -153,12 +145,11 @@ fn gather_seers<'a>(
             if let Some(w) = robust_of(sr as usize, sc as usize) {
                 let (i, m) = geo.bit(-dr, -dc);
                 if w[i] & m != 0 {
-                    geo.set_bit(&mut out, dr, dc);
+                    geo.set_bit(out, dr, dc);
                 }
             }
         }
     }
-    out
 }
 
 /// One offset's sight lines from every sub-cell whose range holds it.
