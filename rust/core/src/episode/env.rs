@@ -121,6 +121,12 @@ impl Env {
         let mut rng = Rng::new(seed);
         // A map given with a scenario replaces the scenario's map, and the
         // start zone becomes the whole map.
+        // A procedural map is built straight from the seed the first
+        // episode draws, not built once for nothing beforehand.
+        let mut map_seed = match (&spec.map, named.procedural) {
+            (None, true) => rng.clone().next_u64(),
+            _ => 0,
+        };
         let (scenario, mut model, zone) = match spec.map {
             Some(map) => {
                 let zone = Rect {
@@ -131,10 +137,11 @@ impl Env {
                 };
                 (None, MapModel::shared(map, &cfg)?, zone)
             }
-            None => {
-                let map = scenario::build_map(named.name, 0)?;
-                (Some(named), MapModel::shared(map, &cfg)?, named.start_zone)
-            }
+            None => (
+                Some(named),
+                scenario_model(named, map_seed, &cfg)?,
+                named.start_zone,
+            ),
         };
         let source = Source {
             scenario,
@@ -145,7 +152,7 @@ impl Env {
             max_cycles: spec.max_cycles,
         };
         let mut cache = EpisodeCache::default();
-        let (world, map_seed) = source.episode(&mut rng, &mut model, &mut cache)?;
+        let world = source.episode(&mut rng, &mut model, &mut map_seed, &mut cache)?;
         Ok(Env {
             max_cycles: spec.max_cycles,
             episodes: 0,
@@ -178,8 +185,12 @@ impl Env {
             zone: &self.zone,
             max_cycles: self.max_cycles,
         };
-        (self.world, self.map_seed) =
-            source.episode(&mut self.rng, &mut self.model, &mut self.cache)?;
+        self.world = source.episode(
+            &mut self.rng,
+            &mut self.model,
+            &mut self.map_seed,
+            &mut self.cache,
+        )?;
         Ok(())
     }
 
@@ -251,7 +262,7 @@ impl Env {
         let map_seed = r.u64()?;
         let model = match self.scenario {
             Some(s) if s.procedural && map_seed != self.map_seed => {
-                MapModel::new(scenario::build_map(s.name, map_seed)?, &self.cfg)?
+                scenario_model(s, map_seed, &self.cfg)?
             }
             _ => self.model.clone(),
         };
@@ -349,23 +360,24 @@ struct Source<'a> {
 }
 
 impl Source<'_> {
-    /// Draws the next episode's map (procedural scenarios) and start poses;
-    /// returns its world and the map's seed.
+    /// Draws the next episode's map (procedural scenarios: `model` is
+    /// rebuilt unless `map_seed`, the seed it was built from, is the one
+    /// drawn) and start poses.
     fn episode(
         &self,
         rng: &mut Rng,
         model: &mut Arc<MapModel>,
+        map_seed: &mut u64,
         cache: &mut EpisodeCache,
-    ) -> Result<(World, u64)> {
-        let mut seed = 0;
+    ) -> Result<World> {
         if let Some(s) = self.scenario {
             // Every scenario takes its map seed first, so streams line up
             // whether or not the layout is procedural.
-            let map_seed = rng.next_u64();
-            seed = map_seed;
-            if s.procedural {
-                *model = MapModel::new(scenario::build_map(s.name, map_seed)?, self.cfg)?;
+            let seed = rng.next_u64();
+            if s.procedural && seed != *map_seed {
+                *model = scenario_model(s, seed, self.cfg)?;
             }
+            *map_seed = seed;
         }
         let starts = match self.starts {
             Some(s) => s.to_vec(),
@@ -381,8 +393,14 @@ impl Source<'_> {
         if self.max_cycles.is_none() {
             world.set_max_cycles(default_max_cycles(&world))?;
         }
-        Ok((world, seed))
+        Ok(world)
     }
+}
+
+/// The model of scenario `s`'s map drawn with `seed` (fixed layouts ignore
+/// it), shared with the live envs that hold the same map.
+fn scenario_model(s: &Scenario, seed: u64, cfg: &Config) -> Result<Arc<MapModel>> {
+    MapModel::shared(scenario::build_map(s.name, seed)?, cfg)
 }
 
 /// Uniform start poses inside `zone`: each on a navigable cell, clear of
