@@ -151,32 +151,29 @@ impl Map {
     /// The cell holding world point (x, y), if it lies on the map.
     #[inline]
     pub fn cell_of(&self, x: f64, y: f64) -> Option<(usize, usize)> {
-        let c = self.in_cells(x - self.origin[0]);
-        let r = self.in_cells(y - self.origin[1]);
-        // Truncation is floor for the non-negative values that pass (NaN
-        // fails). Through u32, which saturates above any grid side
-        // (MAX_CELLS), the casts take half the instructions of usize's.
-        let (ci, ri) = (c as u32 as usize, r as u32 as usize);
-        if c >= 0.0 && r >= 0.0 && ci < self.cols && ri < self.rows {
-            Some((ri, ci))
-        } else {
-            None
-        }
+        self.locate(x, y).map(|(r, c, _, _)| (r, c))
     }
 
     /// The cell holding (x, y) and, with every cell split into `subs` x
     /// `subs` squares, the row-major index of the square holding it.
     #[inline]
     pub fn sub_cell_of(&self, x: f64, y: f64, subs: usize) -> Option<(usize, usize, usize)> {
-        let cx = self.in_cells(x - self.origin[0]);
-        let cy = self.in_cells(y - self.origin[1]);
-        // As in `cell_of`: truncation is floor for the values that pass.
-        let (c, r) = (cx as u32 as usize, cy as u32 as usize);
-        if !(cx >= 0.0 && cy >= 0.0 && c < self.cols && r < self.rows) {
-            return None;
-        }
+        let (r, c, cy, cx) = self.locate(x, y)?;
         let part = |v: f64, i: usize| (((v - i as f64) * subs as f64) as usize).min(subs - 1);
         Some((r, c, part(cy, r) * subs + part(cx, c)))
+    }
+
+    /// The cell (r, c) holding (x, y) and the point in cell units from the
+    /// map's origin (rows, then columns).
+    #[inline]
+    fn locate(&self, x: f64, y: f64) -> Option<(usize, usize, f64, f64)> {
+        let c = self.in_cells(x - self.origin[0]);
+        let r = self.in_cells(y - self.origin[1]);
+        // Truncation is floor for the non-negative values that pass (NaN
+        // fails). Through u32, which saturates above any grid side
+        // (MAX_CELLS), the casts take half the instructions of usize's.
+        let (ci, ri) = (c as u32 as usize, r as u32 as usize);
+        (c >= 0.0 && r >= 0.0 && ci < self.cols && ri < self.rows).then_some((ri, ci, r, c))
     }
 
     /// World coordinates of the centre of cell (r, c).
