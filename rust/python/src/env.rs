@@ -4,6 +4,7 @@ use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict, PyList};
 use robocover_core::episode::env::{Env, EnvSpec};
+use robocover_core::grid::bits::GridBits;
 use robocover_core::obs::encoding::{self, obs_len};
 use robocover_core::obs::metrics::Metrics;
 use robocover_core::threads::Pool;
@@ -84,6 +85,11 @@ fn run_then_observe<'py, T: Send>(
         .or_raise(py)?
     };
     Ok((out, (obs, masks)))
+}
+
+/// A bitmap as a new bool array of its (rows, cols).
+fn bool_grid<'py>(py: Python<'py>, bits: &GridBits) -> PyResult<Bound<'py, PyArray2<bool>>> {
+    PyArray1::from_vec(py, bits.to_bools()).reshape([bits.rows(), bits.cols()])
 }
 
 #[pymethods]
@@ -206,8 +212,7 @@ impl CoreEnv {
     /// Coverable cells, bool, map shape.
     fn coverable<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<bool>>> {
         let w = self.env.world();
-        let m = &w.model().map;
-        PyArray1::from_vec(py, w.coverage().coverable().to_bools()).reshape([m.rows(), m.cols()])
+        bool_grid(py, w.coverage().coverable())
     }
 
     /// The sensor: "lidar" or "footprint".
@@ -222,8 +227,7 @@ impl CoreEnv {
     /// Coverable cells not yet seen k times, bool, map shape.
     fn uncovered<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<bool>>> {
         let w = self.env.world();
-        let m = &w.model().map;
-        PyArray1::from_vec(py, w.coverage().uncovered().to_bools()).reshape([m.rows(), m.cols()])
+        bool_grid(py, w.coverage().uncovered())
     }
 
     /// How many times the env has been reset since it was built.
@@ -245,8 +249,7 @@ impl CoreEnv {
     /// Cells the robots can reach, bool, map shape.
     fn reachable<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<bool>>> {
         let w = self.env.world();
-        let m = &w.model().map;
-        PyArray1::from_vec(py, w.reachable().to_bools()).reshape([m.rows(), m.cols()])
+        bool_grid(py, w.reachable())
     }
 
     /// For each robot, the action that best steers it toward its target
