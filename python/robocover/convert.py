@@ -28,6 +28,13 @@ def number(name: str, value: Any) -> float:
     return float(value)
 
 
+def flag(name: str, value: Any) -> bool:
+    """A Python-side switch: True or False, nothing that merely converts."""
+    if not isinstance(value, bool):
+        raise ConfigError(f"{name} must be True or False, got {value!r}")
+    return value
+
+
 def optional_number(name: str, value: Any) -> float | None:
     return None if value is None else number(name, value)
 

@@ -81,9 +81,7 @@ class EnvBase:
             )
         if "seed" in config:
             raise ConfigError("seed is not a constructor argument: pass it to reset(seed=...)")
-        features = config.pop("action_features", False)
-        if not isinstance(features, bool):
-            raise ConfigError(f"action_features must be True or False, got {features!r}")
+        features = convert.flag("action_features", config.pop("action_features", False))
         self.render_mode = render_mode
         self._window = None
         map = as_map(map)

@@ -85,12 +85,10 @@ class SweepPolicy:
         if self._episode is None or self._episode[0] is not core or self._episode[1] != episode[1]:
             self._plan(core)
         self._episode = episode
-        uncovered = core.uncovered().ravel()
+        grid = core.uncovered()
         if core.sensor_kind == "lidar":
             # A lane cell is worth driving to while it or a neighbour is
             # uncovered: the LiDAR sees far more than the cell itself.
-            rows, cols = core.uncovered().shape
-            grid = uncovered.reshape(rows, cols)
             near = grid.copy()
             near[1:] |= grid[:-1]
             near[:-1] |= grid[1:]
@@ -98,7 +96,7 @@ class SweepPolicy:
             near[:, :-1] |= grid[:, 1:]
             pending = near.ravel()
         else:
-            pending = uncovered
+            pending = grid.ravel()
         poses = core.poses()
         targets: list[int | None] = []
         for i, route in enumerate(self._routes):

@@ -33,7 +33,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 
 from . import _core, convert
-from .errors import ConfigError
+from .env_base import ACTION_FEATURES
 from .maps import MapLike, as_map
 
 
@@ -70,10 +70,7 @@ class _Batch:
         )
         # Gymnasium's make_vec passes a render_mode; the batch draws nothing.
         self.render_mode = config.pop("render_mode", None)
-        features = config.pop("action_features", False)
-        if not isinstance(features, bool):
-            raise ConfigError(f"action_features must be True or False, got {features!r}")
-        self._info_features = features
+        self._info_features = convert.flag("action_features", config.pop("action_features", False))
         self._core = _core.CoreVectorEnv(
             num_envs,
             scenario=scenario,
@@ -251,7 +248,7 @@ class RobotVecEnv(_Batch):
             self._core.reset_finished()
         if self._info_features:
             # After the resets: each row's actions from the observation it gets.
-            rows = self._core.action_features().reshape(self.num_envs, -1, 5)
+            rows = self._core.action_features().reshape(self.num_envs, -1, ACTION_FEATURES)
             for i, f in enumerate(rows):
                 infos[i]["action_features"] = f
         return flat.copy(), rewards.reshape(-1).copy(), done, infos
