@@ -1,6 +1,7 @@
 """The planner benchmark: MCTS, greedy and random over seeds, to the end of
 each episode, on one scenario; then MCTS iterations per second by team size
-and thread count, and the memory its trees hold.
+and thread count, and the memory its trees hold; then how well decisions
+keep a time limit, timed from Python around ``act()``.
 
     python benchmarks/planner.py                 # warehouse, 3 robots, 10 seeds
     python benchmarks/planner.py --seeds 3 --iterations 300 --quick
@@ -119,6 +120,39 @@ def speed(args: Args) -> list[dict]:
     return rows
 
 
+def deadlines(args: Args) -> list[dict]:
+    rows = []
+    teams = (3,) if args.quick else (3, 8, 16)
+    for n in teams:
+        for limit in (0.05,) if args.quick else (0.05, 0.2):
+            env = robocover.parallel_env(scenario=args.scenario, n_robots=n)
+            env.reset(seed=0)
+            # An iteration budget no decision reaches: the clock ends each.
+            policy = robocover.MCTSPolicy(
+                iterations=10**7, time_limit=limit, threads=2, seed=0, cleanup_cpr=None
+            )
+            walls, its = [], []
+            for _ in range(5 if args.quick else 15):
+                t = time.perf_counter()
+                actions = policy.act(env)
+                walls.append(time.perf_counter() - t)
+                its.append(policy.last_stats["iterations"])
+                env.step(actions)
+                if not env.agents:
+                    env.reset(seed=1)
+            rows.append(
+                {
+                    "robots": n,
+                    "limit_ms": limit * 1000,
+                    "act_ms_p50": float(np.percentile(walls, 50)) * 1000,
+                    "act_ms_worst": max(walls) * 1000,
+                    "worst_over_limit": max(walls) / limit,
+                    "iterations_p50": float(np.percentile(its, 50)),
+                }
+            )
+    return rows
+
+
 def show(rows: list[dict]) -> None:
     keys = list(rows[0])
     cells = [
@@ -146,6 +180,9 @@ def main() -> None:
     print(f"\nMCTS speed ({args.iterations} iterations, no time limit)")
     s = speed(args)
     show(s)
+    print("\nDeadlines (2 threads, timed around act())")
+    d = deadlines(args)
+    show(d)
     result = {
         "args": asdict(args),
         "machine": {
@@ -155,6 +192,7 @@ def main() -> None:
         },
         "quality": q,
         "speed": s,
+        "deadlines": d,
         "seconds": time.perf_counter() - t0,
     }
     out = Path(args.out)

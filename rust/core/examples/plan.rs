@@ -1,17 +1,39 @@
-//! Plans a warehouse episode with MCTS and prints decision latency.
-//! `cargo run --release --example plan -- [iterations] [threads] [steps]`;
+//! Plans a warehouse episode with MCTS and prints decision latency and the
+//! memory the trees hold.
+//! `cargo run --release --example plan -- [iterations] [threads] [steps] [robots] [reuse]`;
 //! also a profiling target.
 
+use std::alloc::{GlobalAlloc, Layout};
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use robocover_core::config::Config;
 use robocover_core::episode::env::{Env, EnvSpec};
-use robocover_core::mcts::{search, MctsConfig};
+use robocover_core::mcts::{MctsConfig, Planner};
 use robocover_core::obs::metrics::Metrics;
 
-// The allocator the Python extension ships with.
+/// The allocator the Python extension ships with, counting live bytes and
+/// their peak so that tree memory is measured, not estimated.
+struct Counting;
+
+static LIVE: AtomicUsize = AtomicUsize::new(0);
+static PEAK: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        let now = LIVE.fetch_add(layout.size(), Ordering::Relaxed) + layout.size();
+        PEAK.fetch_max(now, Ordering::Relaxed);
+        unsafe { mimalloc::MiMalloc.alloc(layout) }
+    }
+
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        LIVE.fetch_sub(layout.size(), Ordering::Relaxed);
+        unsafe { mimalloc::MiMalloc.dealloc(ptr, layout) }
+    }
+}
+
 #[global_allocator]
-static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+static GLOBAL: Counting = Counting;
 
 fn main() {
     let arg = |i: usize, d: u64| {
@@ -22,38 +44,60 @@ fn main() {
     };
     let (iterations, threads, steps) =
         (arg(1, 1200) as u32, arg(2, 1) as usize, arg(3, 60) as usize);
+    let (robots, reuse) = (arg(4, 3) as usize, arg(5, 0) == 1);
     let spec = EnvSpec {
         scenario: Some("warehouse".into()),
+        n_robots: Some(robots),
         ..EnvSpec::default()
     };
     let mut env = Env::new(spec, Config::default(), 0).expect("warehouse builds");
-    let cfg = MctsConfig {
+    let mut planner = Planner::new(MctsConfig {
         iterations,
         time_limit: None,
+        reuse,
         ..MctsConfig::default()
-    };
+    })
+    .expect("valid config");
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
         .expect("pool");
-    let mut ms = Vec::new();
+    // A first decision, not counted, allocates what lives on without trees
+    // (thread-local scratch, lazily built tables); the peak counts from what
+    // the process holds after it, its trees dropped.
+    pool.install(|| planner.plan(env.world())).expect("search");
+    planner.clear();
+    let treeless = LIVE.load(Ordering::Relaxed);
+    let (mut ms, mut peak_mb) = (Vec::new(), 0f64);
+    // A checksum of every decision's actions and search counts: without a
+    // time limit it must not change under an optimisation.
+    let mut h = 0xcbf29ce484222325u64;
+    let mut mix = |x: u64| h = (h ^ x).wrapping_mul(0x100000001b3);
     for _ in 0..steps {
         if env.world().done() {
             break;
         }
+        PEAK.store(LIVE.load(Ordering::Relaxed), Ordering::Relaxed);
         let t = Instant::now();
-        let d = pool.install(|| search(env.world(), &cfg)).expect("search");
+        let d = pool.install(|| planner.plan(env.world())).expect("search");
         ms.push(t.elapsed().as_secs_f64() * 1e3);
+        peak_mb = peak_mb.max((PEAK.load(Ordering::Relaxed) - treeless) as f64 / 1e6);
+        d.actions.iter().for_each(|&a| mix(a as u64));
+        mix(u64::from(d.iterations) << 32 | d.nodes as u64);
+        mix(d.expected_gain.to_bits());
         env.world_mut().step(&d.actions).expect("step");
     }
     ms.sort_by(f64::total_cmp);
     let pct = |p: f64| ms[((ms.len() - 1) as f64 * p).round() as usize];
     let m = Metrics::of(env.world());
     println!(
-        "{iterations} iterations, {threads} threads: {} decisions, p50 {:.1} ms, p99 {:.1} ms; cpr {:.3} after {} steps, overlap_max {:.3}",
+        "{robots} robots, {iterations} iterations, {threads} threads, reuse {reuse}: {} decisions, \
+         p50 {:.1} ms, p99 {:.1} ms, peak {:.1} MB; cpr {:.3} after {} steps, overlap_max {:.3}, \
+         decisions {h:016x}",
         ms.len(),
         pct(0.5),
         pct(0.99),
+        peak_mb,
         m.cpr,
         m.steps,
         m.overlap_max

@@ -146,10 +146,26 @@ fn time_limit_stops_the_search() {
         time_limit: Some(0.05),
         ..MctsConfig::default()
     };
-    // Ten million iterations would take hours; the clock ends it. (How
-    // close to the limit it stops is measured in the benchmarks, not here.)
-    let d = search(e.world(), &cfg).unwrap();
-    assert!(d.iterations > 0 && d.iterations < 10_000_000);
+    // Ten million iterations would take hours; the clock ends it. How
+    // close to the limit it stops is measured in the benchmarks; here only
+    // with a margin no loaded machine should reach.
+    for threads in [1, 2] {
+        let d = on_threads(threads, || search(e.world(), &cfg).unwrap());
+        assert!(d.iterations > 0 && d.iterations < 10_000_000);
+        assert!(d.seconds < 0.5, "{} s on {threads} threads", d.seconds);
+    }
+    // More trees than threads take turns within the same deadline.
+    let d = on_threads(1, || {
+        search(
+            e.world(),
+            &MctsConfig {
+                trees: 4,
+                ..cfg.clone()
+            },
+        )
+        .unwrap()
+    });
+    assert!(d.seconds < 0.5, "{} s with 4 trees", d.seconds);
 }
 
 #[test]

@@ -61,6 +61,11 @@ impl GridBits {
         }
     }
 
+    /// Bytes of the words on the heap.
+    pub fn heap_bytes(&self) -> usize {
+        self.words.capacity() * 8
+    }
+
     pub fn rows(&self) -> usize {
         self.rows
     }

@@ -3,7 +3,7 @@
 //! the clean-up phase and the final choice: the most visited ("robust")
 //! child, robot by robot in decoupled trees.
 
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use rayon::prelude::*;
 
@@ -91,54 +91,89 @@ impl Planner {
         let replan = cfg
             .replan_components
             .is_some_and(|limit| world.components().len() > limit);
-        let old = std::mem::take(&mut self.trees);
-        let mut trees: Vec<Tree> = match (&self.last, cfg.reuse && !replan) {
-            (Some(last), true) if old.len() == cfg.trees => old
-                .into_iter()
-                .map(|t| {
-                    t.reroot(last, world)
-                        .unwrap_or_else(|| Tree::new(world, &cfg))
-                })
-                .collect(),
-            _ => (0..cfg.trees).map(|_| Tree::new(world, &cfg)).collect(),
-        };
+        let reuse = cfg.reuse && !replan && self.trees.len() == cfg.trees;
+        // Old trees are cut down or emptied before the search grows them
+        // again, their node slots kept.
+        let mut trees = Vec::with_capacity(cfg.trees);
+        for tree in std::mem::take(&mut self.trees).into_iter().take(cfg.trees) {
+            trees.push(match &self.last {
+                Some(last) if reuse => tree.reroot(&cfg, last, world)?,
+                _ => tree.restart(world, &cfg),
+            });
+        }
+        trees.resize_with(cfg.trees, || Tree::new(world, &cfg));
         let reused = trees.iter().map(|t| t.nodes.len() - 1).sum();
         let root = RootValue::of(world);
-        let (its, count) = (cfg.iterations as usize, cfg.trees);
-        let per_tree: Vec<u32> = (0..count)
-            .map(|k| (its / count + usize::from(k < its % count)) as u32)
-            .collect();
-        // With fewer threads than trees, trees run in turns: each gets its
-        // share of the time limit, measured from its own start.
-        let done: Vec<Result<u32>> = crate::threads::install(|| {
-            let turns = count.div_ceil(rayon::current_num_threads().max(1));
-            let budget = cfg.time_limit.map(|t| t / turns as f64);
-            trees
-                .par_iter_mut()
-                .enumerate()
-                .map(|(k, tree)| {
-                    let mut rng = Rng::new(Rng::derive(cfg.seed, k as u64));
-                    let began = Instant::now();
-                    let mut n = 0;
-                    while n < per_tree[k]
-                        && budget.is_none_or(|t| began.elapsed().as_secs_f64() < t)
-                    {
-                        tree.iterate(&cfg, &mut rng, &root)?;
-                        n += 1;
-                    }
-                    Ok(n)
-                })
-                .collect()
-        })?;
-        let mut iterations = 0;
-        for d in done {
-            iterations += d?;
-        }
+        let deadline = cfg.time_limit.map(|t| start + Duration::from_secs_f64(t));
+        let iterations = grow(&mut trees, &cfg, &root, deadline)?;
         let decision = decide(&trees, world, iterations, reused, start);
         self.last = Some(decision.actions.clone());
         self.trees = trees;
         Ok(decision)
     }
+}
+
+/// Runs the trees' iterations, `cfg.iterations` in all, on the current
+/// thread pool; returns how many ran. Each worker takes every w-th tree
+/// and gives its trees one iteration each in turn, so that with fewer
+/// threads than trees every tree searches until the deadline. The search
+/// stops when the next iteration would end past the deadline, by twice
+/// the mean of the iterations measured so far (one always runs, so that
+/// every decision is searched). Each tree has its own generator, so
+/// without a deadline the result does not depend on the threads.
+fn grow(
+    trees: &mut Vec<Tree>,
+    cfg: &MctsConfig,
+    root: &RootValue,
+    deadline: Option<Instant>,
+) -> Result<u32> {
+    let (its, count) = (cfg.iterations as usize, trees.len());
+    let quota = |k: usize| (its / count + usize::from(k < its % count)) as u32;
+    let mut groups: Vec<Vec<(usize, Tree)>> = Vec::new();
+    let runs: Vec<Result<u32>> = crate::threads::install(|| {
+        let workers = count.min(rayon::current_num_threads().max(1));
+        groups = (0..workers).map(|_| Vec::new()).collect();
+        for (k, tree) in trees.drain(..).enumerate() {
+            groups[k % workers].push((k, tree));
+        }
+        groups
+            .par_iter_mut()
+            .map(|group| {
+                let mut rngs: Vec<Rng> = group
+                    .iter()
+                    .map(|(k, _)| Rng::new(Rng::derive(cfg.seed, *k as u64)))
+                    .collect();
+                let mut done = vec![0u32; group.len()];
+                let (mut spent, mut ran) = (Duration::ZERO, 0u32);
+                loop {
+                    let mut progressed = false;
+                    for (j, (k, tree)) in group.iter_mut().enumerate() {
+                        if done[j] >= quota(*k) {
+                            continue;
+                        }
+                        let now = Instant::now();
+                        if let Some(d) = deadline {
+                            if ran > 0 && now + 2 * spent / ran > d {
+                                return Ok(ran);
+                            }
+                        }
+                        tree.iterate(cfg, &mut rngs[j], root)?;
+                        spent += now.elapsed();
+                        (done[j], ran, progressed) = (done[j] + 1, ran + 1, true);
+                    }
+                    if !progressed {
+                        return Ok(ran);
+                    }
+                }
+            })
+            .collect()
+    })?;
+    let mut slots: Vec<Option<Tree>> = (0..count).map(|_| None).collect();
+    for (k, tree) in groups.into_iter().flatten() {
+        slots[k] = Some(tree);
+    }
+    trees.extend(slots.into_iter().map(|t| t.expect("every tree comes back")));
+    runs.into_iter().sum()
 }
 
 /// Each robot's best-ranked action, unsearched.
@@ -173,7 +208,7 @@ pub(super) fn decide(
     reused: usize,
     start: Instant,
 ) -> Decision {
-    let root = &trees[0].nodes[0];
+    let root = trees[0].body(0);
     let legal = &root.legal;
     let mean = |value: f64, visits: u32| (visits > 0).then(|| value / visits as f64);
     let argmax = |visits: &[u32], values: &[f64]| {
@@ -203,7 +238,7 @@ pub(super) fn decide(
             let mut visits = vec![0u32; children.len()];
             let mut values = vec![0f64; children.len()];
             for t in trees {
-                if let Edges::Joint { children, .. } = &t.nodes[0].edges {
+                if let Edges::Joint { children, .. } = &t.body(0).edges {
                     for (j, &c) in children.iter().enumerate() {
                         if c != NONE {
                             visits[j] += t.nodes[c as usize].visits;
@@ -238,7 +273,7 @@ pub(super) fn decide(
             let robots = stats.arms.len();
             let searches: Vec<_> = trees
                 .iter()
-                .filter_map(|t| match &t.nodes[0].edges {
+                .filter_map(|t| match &t.body(0).edges {
                     Edges::Decoupled { stats, .. } => Some(stats),
                     _ => None,
                 })
@@ -306,7 +341,7 @@ pub(super) fn decide(
         tree_bytes: trees
             .iter()
             .flat_map(|t| t.nodes.iter())
-            .map(|n| n.world.own_bytes() + std::mem::size_of::<Node>())
+            .map(Node::bytes)
             .sum(),
     }
 }

@@ -27,28 +27,23 @@ impl RootValue {
     /// the overlap penalty. The penalty never takes the value below zero:
     /// crossing a teammate's swept cells to reach what is left must not
     /// look worse than standing still, or a late team would park.
-    pub(super) fn value(&self, leaf: &World, cfg: &MctsConfig, rng: &mut Rng) -> Result<f64> {
+    pub(super) fn value(&self, leaf: World, cfg: &MctsConfig, rng: &mut Rng) -> Result<f64> {
+        let cpr = leaf.cpr();
         let (gain, end) = rollout(leaf, cfg, rng)?;
-        let shared = end.map_or(leaf.shared_sweeps(), |w| w.shared_sweeps());
-        let overlap =
-            cfg.overlap_weight * shared.saturating_sub(self.shared) as f64 / self.coverable;
-        let covered = leaf.cpr() - self.cpr + gain;
+        let overlap = cfg.overlap_weight * end.shared_sweeps().saturating_sub(self.shared) as f64
+            / self.coverable;
+        let covered = cpr - self.cpr + gain;
         Ok((covered - overlap).max(0.0_f64.min(covered)))
     }
 }
 
-/// Discounted CPR gain of a few steps of the light policy, and the world it
-/// ends in (None when no step was taken).
-pub(super) fn rollout(
-    start: &World,
-    cfg: &MctsConfig,
-    rng: &mut Rng,
-) -> Result<(f64, Option<World>)> {
-    if cfg.depth == 0 || start.done() {
-        return Ok((0.0, None));
+/// Discounted CPR gain of a few steps of the light policy from `world`,
+/// and the world it ends in.
+pub(super) fn rollout(mut world: World, cfg: &MctsConfig, rng: &mut Rng) -> Result<(f64, World)> {
+    if cfg.depth == 0 || world.done() {
+        return Ok((0.0, world));
     }
-    let set = start.config().action_set;
-    let mut world = start.clone();
+    let set = world.config().action_set;
     let (mut total, mut weight) = (0.0, cfg.discount);
     let mut actions = Vec::with_capacity(world.n_robots());
     for t in 0..cfg.depth {
@@ -87,5 +82,5 @@ pub(super) fn rollout(
             break;
         }
     }
-    Ok((total, Some(world)))
+    Ok((total, world))
 }

@@ -137,6 +137,23 @@ impl Decoupled {
         }
     }
 
+    /// Heap bytes of these statistics.
+    pub(super) fn bytes(&self) -> usize {
+        use std::mem::size_of;
+        let arms: usize = self
+            .arms
+            .iter()
+            .map(|a| size_of::<Vec<Arm>>() + a.capacity() * size_of::<Arm>())
+            .sum();
+        let priors: usize = self
+            .priors
+            .iter()
+            .map(|p| size_of::<Vec<f64>>() + p.capacity() * 8)
+            .sum();
+        let turns: usize = self.turns.iter().map(|t| t.next.capacity() * 4).sum();
+        arms + priors + self.turns.capacity() * size_of::<Turn>() + turns
+    }
+
     /// Regret matching, mixed with uniform exploration. Before any regret
     /// is positive it plays the prior, so a fresh node starts on the
     /// guidance's ranking rather than uniformly.

@@ -1,7 +1,7 @@
 //! The search tree of Monte Carlo Tree Search (Kocsis & Szepesvári 2006,
-//! "Bandit based Monte-Carlo Planning"): nodes holding worlds, selection
-//! by the rules of `selection`, expansion, backup, and re-rooting between
-//! decisions.
+//! "Bandit based Monte-Carlo Planning"): nodes in one vector, a world kept
+//! only at nodes the search comes back to, selection by the rules of
+//! `selection`, expansion, backup, and re-rooting between decisions.
 
 use super::config::{MctsConfig, TreeMode, MAX_JOINT};
 use super::joint::Legal;
@@ -24,10 +24,22 @@ pub(super) enum Edges {
     Leaf,
 }
 
-pub(super) struct Node {
+/// What a node needs once the search comes back to it: its world, its
+/// legal actions and its edges. Most nodes of a tree are leaves visited
+/// once, so a node gets its body on its second visit, its world replayed
+/// by one step from its parent's; a tree then holds a world per inner
+/// node instead of one per node.
+pub(super) struct Body {
     pub(super) world: World,
     pub(super) legal: Legal,
     pub(super) edges: Edges,
+}
+
+pub(super) struct Node {
+    pub(super) body: Option<Box<Body>>,
+    /// The world's CPR and end flag, which the terminal test needs.
+    pub(super) cpr: f64,
+    pub(super) done: bool,
     pub(super) parent: u32,
     /// Picks (legal-list indices per robot) that led here from the parent.
     pub(super) via: Vec<u8>,
@@ -36,61 +48,126 @@ pub(super) struct Node {
     pub(super) depth: u32,
 }
 
+impl Node {
+    fn new(world: &World, parent: u32, via: Vec<u8>, depth: u32) -> Node {
+        Node {
+            body: None,
+            cpr: world.cpr(),
+            done: world.done(),
+            parent,
+            via,
+            visits: 0,
+            value: 0.0,
+            depth,
+        }
+    }
+
+    /// Heap and inline bytes this node holds.
+    pub(super) fn bytes(&self) -> usize {
+        std::mem::size_of::<Node>()
+            + self.via.capacity()
+            + self.body.as_ref().map_or(0, |b| b.bytes())
+    }
+}
+
 pub(super) struct Tree {
     pub(super) nodes: Vec<Node>,
     pub(super) lo: f64,
     pub(super) hi: f64,
 }
 
-pub(super) fn make_node(
-    world: World,
-    parent: u32,
-    via: Vec<u8>,
-    depth: u32,
-    cfg: &MctsConfig,
-) -> Node {
-    let legal = if world.done() {
-        Legal(vec![])
-    } else {
-        Legal::of(&world)
-    };
-    let joint = match cfg.mode {
-        TreeMode::Joint => legal.joint_size(MAX_JOINT),
-        TreeMode::Decoupled => None,
-        TreeMode::Auto => legal.joint_size(cfg.joint_limit.min(MAX_JOINT)),
-    };
-    let edges = if world.done() {
-        Edges::Leaf
-    } else if let Some(n) = joint {
-        Edges::Joint {
-            children: vec![NONE; n],
-            prior: joint_prior(&legal, &priors(&world, &legal), n),
+impl Body {
+    pub(super) fn new(world: World, cfg: &MctsConfig) -> Body {
+        let legal = if world.done() {
+            Legal(vec![])
+        } else {
+            Legal::of(&world)
+        };
+        let joint = match cfg.mode {
+            TreeMode::Joint => legal.joint_size(MAX_JOINT),
+            TreeMode::Decoupled => None,
+            TreeMode::Auto => legal.joint_size(cfg.joint_limit.min(MAX_JOINT)),
+        };
+        let edges = if world.done() {
+            Edges::Leaf
+        } else if let Some(n) = joint {
+            Edges::Joint {
+                children: vec![NONE; n],
+                prior: joint_prior(&legal, &priors(&world, &legal), n),
+            }
+        } else {
+            Edges::Decoupled {
+                stats: Decoupled::new(priors(&world, &legal)),
+                children: Vec::new(),
+            }
+        };
+        Body {
+            world,
+            legal,
+            edges,
         }
-    } else {
-        Edges::Decoupled {
-            stats: Decoupled::new(priors(&world, &legal)),
-            children: Vec::new(),
-        }
-    };
-    Node {
-        world,
-        legal,
-        edges,
-        parent,
-        via,
-        visits: 0,
-        value: 0.0,
-        depth,
+    }
+
+    fn bytes(&self) -> usize {
+        use std::mem::size_of;
+        let legal: usize = self
+            .legal
+            .0
+            .iter()
+            .map(|l| size_of::<Vec<u8>>() + l.capacity())
+            .sum();
+        let edges = match &self.edges {
+            Edges::Joint { children, prior } => children.capacity() * 4 + prior.capacity() * 8,
+            Edges::Decoupled { stats, children } => {
+                stats.bytes()
+                    + children.capacity() * size_of::<(Vec<u8>, u32)>()
+                    + children.iter().map(|c| c.0.capacity()).sum::<usize>()
+            }
+            Edges::Leaf => 0,
+        };
+        // own_bytes counts the world inline, as the body holds it.
+        self.world.own_bytes() + size_of::<Body>() - size_of::<World>() + legal + edges
     }
 }
 
 impl Tree {
     pub(super) fn new(root: &World, cfg: &MctsConfig) -> Tree {
+        let mut node = Node::new(root, NONE, vec![], 0);
+        node.body = Some(Box::new(Body::new(root.clone(), cfg)));
         Tree {
-            nodes: vec![make_node(root.clone(), NONE, vec![], 0, cfg)],
+            nodes: vec![node],
             lo: f64::INFINITY,
             hi: f64::NEG_INFINITY,
         }
+    }
+
+    /// This tree emptied and started again at `root`, its node slots kept.
+    pub(super) fn restart(mut self, root: &World, cfg: &MctsConfig) -> Tree {
+        self.nodes.clear();
+        let Tree { nodes, .. } = Tree::new(root, cfg);
+        self.nodes.extend(nodes);
+        (self.lo, self.hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        self
+    }
+
+    /// The body of a node that has one (the root, and nodes visited twice).
+    pub(super) fn body(&self, i: usize) -> &Body {
+        self.nodes[i]
+            .body
+            .as_deref()
+            .expect("the node has its body")
+    }
+
+    /// Gives node `i` its body, its world replayed from its parent's.
+    fn materialise(&mut self, cfg: &MctsConfig, i: usize) -> Result<()> {
+        if self.nodes[i].body.is_some() {
+            return Ok(());
+        }
+        let parent = self.body(self.nodes[i].parent as usize);
+        let mut world = parent.world.clone();
+        world.step(&parent.legal.actions(&self.nodes[i].via))?;
+        self.nodes[i].body = Some(Box::new(Body::new(world, cfg)));
+        Ok(())
     }
 
     pub(super) fn norm(&self, value: f64) -> f64 {
@@ -103,8 +180,7 @@ impl Tree {
 
     pub(super) fn terminal(&self, cfg: &MctsConfig, i: usize) -> bool {
         let n = &self.nodes[i];
-        matches!(n.edges, Edges::Leaf)
-            || (n.world.cpr() >= cfg.terminal_cpr && n.visits >= cfg.terminal_visits)
+        n.done || (n.cpr >= cfg.terminal_cpr && n.visits >= cfg.terminal_visits)
     }
 
     /// Either an existing child to descend into, or picks to expand.
@@ -115,7 +191,8 @@ impl Tree {
         rng: &mut Rng,
     ) -> std::result::Result<usize, Vec<u8>> {
         let node = &self.nodes[i];
-        match &node.edges {
+        let body = self.body(i);
+        match &body.edges {
             Edges::Joint { children, prior } => {
                 // Unexpanded children count at the node's own mean (first
                 // play urgency), so the prior decides which to try first.
@@ -134,7 +211,7 @@ impl Tree {
                     rng,
                 );
                 match children[j] {
-                    NONE => Err(node.legal.decode(j)),
+                    NONE => Err(body.legal.decode(j)),
                     ch => Ok(ch as usize),
                 }
             }
@@ -149,21 +226,26 @@ impl Tree {
         }
     }
 
-    pub(super) fn expand(&mut self, cfg: &MctsConfig, i: usize, picks: Vec<u8>) -> Result<usize> {
-        let actions = self.nodes[i].legal.actions(&picks);
-        let mut world = self.nodes[i].world.clone();
-        world.step(&actions)?;
+    /// Adds the child of node `i` reached by `picks`; returns it and its
+    /// world, which the caller rolls out from.
+    pub(super) fn expand(&mut self, i: usize, picks: Vec<u8>) -> Result<(usize, World)> {
+        let body = self.body(i);
+        let mut world = body.world.clone();
+        world.step(&body.legal.actions(&picks))?;
         let child = self.nodes.len() as u32;
         let depth = self.nodes[i].depth + 1;
-        let encoded = self.nodes[i].legal.encode(&picks);
-        match &mut self.nodes[i].edges {
+        let body = self.nodes[i]
+            .body
+            .as_deref_mut()
+            .expect("expanded nodes have bodies");
+        let encoded = body.legal.encode(&picks);
+        match &mut body.edges {
             Edges::Joint { children, .. } => children[encoded] = child,
             Edges::Decoupled { children, .. } => children.push((picks.clone(), child)),
             Edges::Leaf => unreachable!("terminal nodes are not expanded"),
         }
-        self.nodes
-            .push(make_node(world, i as u32, picks, depth, cfg));
-        Ok(child as usize)
+        self.nodes.push(Node::new(&world, i as u32, picks, depth));
+        Ok((child as usize, world))
     }
 
     pub(super) fn iterate(
@@ -173,30 +255,39 @@ impl Tree {
         root: &RootValue,
     ) -> Result<()> {
         let mut i = 0;
-        while !self.terminal(cfg, i) {
+        let leaf = loop {
+            self.materialise(cfg, i)?;
+            if self.terminal(cfg, i) {
+                break self.body(i).world.clone();
+            }
             match self.choose(cfg, i, rng) {
                 Ok(child) => i = child,
                 Err(picks) => {
-                    i = self.expand(cfg, i, picks)?;
-                    break;
+                    let (child, world) = self.expand(i, picks)?;
+                    i = child;
+                    break world;
                 }
             }
-        }
-        let value = root.value(&self.nodes[i].world, cfg, rng)?;
+        };
+        let value = root.value(leaf, cfg, rng)?;
         self.lo = self.lo.min(value);
         self.hi = self.hi.max(value);
         let normalised = self.norm(value);
         let mut at = i;
         loop {
             let parent = self.nodes[at].parent;
-            let via = std::mem::take(&mut self.nodes[at].via);
             let node = &mut self.nodes[at];
             node.visits += 1;
             node.value += value;
             if parent == NONE {
                 break;
             }
-            if let Edges::Decoupled { stats, .. } = &mut self.nodes[parent as usize].edges {
+            let via = std::mem::take(&mut self.nodes[at].via);
+            if let Some(Body {
+                edges: Edges::Decoupled { stats, .. },
+                ..
+            }) = self.nodes[parent as usize].body.as_deref_mut()
+            {
                 stats.backup(&via, value, normalised);
             }
             self.nodes[at].via = via;
@@ -211,7 +302,10 @@ impl Tree {
         let mut at = self.child(0, picks);
         while let Some(i) = at {
             let node = &self.nodes[i];
-            let next: Option<Vec<u8>> = match &node.edges {
+            let Some(body) = node.body.as_deref().filter(|_| node.visits >= 2) else {
+                break;
+            };
+            let next: Option<Vec<u8>> = match &body.edges {
                 Edges::Joint { children, .. } => children
                     .iter()
                     .enumerate()
@@ -222,7 +316,7 @@ impl Tree {
                             .cmp(&self.nodes[*b.1 as usize].visits)
                             .then(b.0.cmp(&a.0))
                     })
-                    .map(|(j, _)| node.legal.decode(j)),
+                    .map(|(j, _)| body.legal.decode(j)),
                 Edges::Decoupled { stats, .. } => Some(
                     stats
                         .arms
@@ -236,12 +330,12 @@ impl Tree {
                 ),
                 Edges::Leaf => None,
             };
-            let Some(p) = next.filter(|_| node.visits >= 2) else {
+            let Some(p) = next else {
                 break;
             };
             match self.child(i, &p) {
                 Some(c) => {
-                    out.push(node.legal.actions(&p));
+                    out.push(body.legal.actions(&p));
                     at = Some(c);
                 }
                 None => break,
@@ -252,9 +346,9 @@ impl Tree {
 
     /// The child of node `i` reached by `picks`.
     pub(super) fn child(&self, i: usize, picks: &[u8]) -> Option<usize> {
-        let node = &self.nodes[i];
-        let c = match &node.edges {
-            Edges::Joint { children, .. } => children[node.legal.encode(picks)],
+        let body = self.nodes[i].body.as_deref()?;
+        let c = match &body.edges {
+            Edges::Joint { children, .. } => children[body.legal.encode(picks)],
             Edges::Decoupled { children, .. } => children
                 .iter()
                 .find(|(p, _)| p == picks)
@@ -264,21 +358,40 @@ impl Tree {
         (c != NONE).then_some(c as usize)
     }
 
-    /// The subtree under the root's child reached by `actions`, if its world
-    /// is `world`.
-    pub(super) fn reroot(mut self, actions: &[usize], world: &World) -> Option<Tree> {
-        let root = &self.nodes[0];
+    /// The expanded children of node `i`.
+    fn children(&self, i: usize) -> Vec<u32> {
+        match self.nodes[i].body.as_deref().map(|b| &b.edges) {
+            Some(Edges::Joint { children, .. }) => {
+                children.iter().copied().filter(|&c| c != NONE).collect()
+            }
+            Some(Edges::Decoupled { children, .. }) => children.iter().map(|c| c.1).collect(),
+            Some(Edges::Leaf) | None => vec![],
+        }
+    }
+
+    /// The subtree under the root's child reached by `actions` if its world
+    /// is `world`, else this tree restarted at `world`.
+    pub(super) fn reroot(
+        mut self,
+        cfg: &MctsConfig,
+        actions: &[usize],
+        world: &World,
+    ) -> Result<Tree> {
+        let root = self.body(0);
         if root.legal.0.len() != actions.len() {
-            return None;
+            return Ok(self.restart(world, cfg));
         }
         let picks: Option<Vec<u8>> = actions
             .iter()
             .zip(&root.legal.0)
             .map(|(&a, l)| l.iter().position(|&x| x as usize == a).map(|k| k as u8))
             .collect();
-        let child = self.child(0, &picks?)?;
-        if !self.nodes[child].world.same_state(world) {
-            return None;
+        let Some(child) = picks.and_then(|p| self.child(0, &p)) else {
+            return Ok(self.restart(world, cfg));
+        };
+        self.materialise(cfg, child)?;
+        if !self.body(child).world.same_state(world) {
+            return Ok(self.restart(world, cfg));
         }
         // Kept values stay as measured from the old root, so they include
         // the gain of the step just taken: the reused line starts ahead of
@@ -294,20 +407,14 @@ impl Tree {
         while head < order.len() {
             let i = order[head];
             head += 1;
-            let kids: Vec<u32> = match &self.nodes[i].edges {
-                Edges::Joint { children, .. } => {
-                    children.iter().copied().filter(|&c| c != NONE).collect()
-                }
-                Edges::Decoupled { children, .. } => children.iter().map(|c| c.1).collect(),
-                Edges::Leaf => vec![],
-            };
-            for k in kids {
+            for k in self.children(i) {
                 map[k as usize] = order.len() as u32;
                 order.push(k as usize);
             }
         }
+        // The kept nodes go back into the same vector, so that its slots
+        // serve the next decision without a new allocation.
         let mut slots: Vec<Option<Node>> = self.nodes.drain(..).map(Some).collect();
-        let mut nodes = Vec::with_capacity(order.len());
         for (new, &old) in order.iter().enumerate() {
             let mut n = slots[old].take().expect("each node is copied once");
             n.parent = if new == 0 {
@@ -316,22 +423,89 @@ impl Tree {
                 map[n.parent as usize]
             };
             n.depth = n.depth.saturating_sub(1);
-            match &mut n.edges {
-                Edges::Joint { children, .. } => children
+            match n.body.as_deref_mut().map(|b| &mut b.edges) {
+                Some(Edges::Joint { children, .. }) => children
                     .iter_mut()
                     .filter(|c| **c != NONE)
                     .for_each(|c| *c = map[*c as usize]),
-                Edges::Decoupled { children, .. } => {
+                Some(Edges::Decoupled { children, .. }) => {
                     children.iter_mut().for_each(|c| c.1 = map[c.1 as usize])
                 }
-                Edges::Leaf => {}
+                Some(Edges::Leaf) | None => {}
             }
-            nodes.push(n);
+            self.nodes.push(n);
         }
-        Some(Tree {
-            nodes,
-            lo: self.lo,
-            hi: self.hi,
-        })
+        Ok(self)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+    use crate::episode::env::{Env, EnvSpec};
+
+    fn grown(iterations: usize) -> (Env, MctsConfig, Tree) {
+        let spec = EnvSpec {
+            scenario: Some("warehouse".into()),
+            ..EnvSpec::default()
+        };
+        let env = Env::new(spec, Config::default(), 4).unwrap();
+        let cfg = MctsConfig::default();
+        let mut tree = Tree::new(env.world(), &cfg);
+        let (root, mut rng) = (RootValue::of(env.world()), Rng::new(1));
+        for _ in 0..iterations {
+            tree.iterate(&cfg, &mut rng, &root).unwrap();
+        }
+        (env, cfg, tree)
+    }
+
+    #[test]
+    fn worlds_are_kept_only_where_the_search_came_back() {
+        let (_, _, tree) = grown(400);
+        let mut bodies = 0;
+        for (i, n) in tree.nodes.iter().enumerate() {
+            assert_eq!(n.body.is_some(), i == 0 || n.visits >= 2, "node {i}");
+            bodies += usize::from(n.body.is_some());
+        }
+        assert!(
+            bodies * 3 < tree.nodes.len(),
+            "{bodies} bodies in {} nodes",
+            tree.nodes.len()
+        );
+        // A replayed world is the one the expansion stepped to.
+        for (i, n) in tree.nodes.iter().enumerate().skip(1) {
+            if let Some(body) = &n.body {
+                let parent = tree.body(n.parent as usize);
+                let mut world = parent.world.clone();
+                world.step(&parent.legal.actions(&n.via)).unwrap();
+                assert!(world.same_state(&body.world), "node {i}");
+                assert_eq!(world.cpr(), n.cpr);
+            }
+        }
+    }
+
+    #[test]
+    fn rerooting_and_restarting_keep_the_node_slots() {
+        let (mut env, cfg, tree) = grown(300);
+        let (slots, capacity) = (tree.nodes.as_ptr(), tree.nodes.capacity());
+        let picks = tree.body(0).legal.decode(0);
+        let actions = tree.body(0).legal.actions(&picks);
+        let kept = tree.child(0, &picks).map(|c| tree.nodes[c].visits);
+        env.world_mut().step(&actions).unwrap();
+        let tree = tree.reroot(&cfg, &actions, env.world()).unwrap();
+        assert_eq!(
+            (tree.nodes.as_ptr(), tree.nodes.capacity()),
+            (slots, capacity)
+        );
+        assert_eq!(
+            Some(tree.nodes[0].visits),
+            kept,
+            "the played child is the root"
+        );
+        assert!(tree.nodes[0].body.is_some() && tree.nodes[0].parent == NONE);
+        let tree = tree.restart(env.world(), &cfg);
+        assert_eq!((tree.nodes.as_ptr(), tree.nodes.len()), (slots, 1));
+        assert_eq!(tree.nodes[0].visits, 0);
     }
 }

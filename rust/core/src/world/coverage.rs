@@ -288,6 +288,15 @@ impl Coverage {
         }
     }
 
+    /// Bytes of this coverage's own heap (the shared tables excluded).
+    pub fn heap_bytes(&self) -> usize {
+        self.counts.capacity()
+            + self.uncovered.heap_bytes()
+            + self.at_least.capacity() * std::mem::size_of::<[u64; LEVELS]>()
+            + self.block_sum.capacity() * 4
+            + self.heat.capacity() * 4
+    }
+
     pub fn k(&self) -> u8 {
         self.k
     }

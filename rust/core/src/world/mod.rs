@@ -263,17 +263,24 @@ impl World {
             && Arc::ptr_eq(&self.model, &other.model)
     }
 
-    /// Approximate heap bytes of this world's own state (shared tables
-    /// excluded), for memory accounting.
+    /// Bytes this world owns, inline and on the heap (tables shared with
+    /// other worlds excluded), for memory accounting and budgets.
     pub fn own_bytes(&self) -> usize {
-        let grid = self.coverage.counts().len();
-        let bitmap = self.coverage.uncovered().words().len() * 8;
+        fn vec<T>(v: &Vec<T>) -> usize {
+            v.capacity() * std::mem::size_of::<T>()
+        }
+        let bitmaps =
+            |b: &Vec<GridBits>| vec(b) + b.iter().map(GridBits::heap_bytes).sum::<usize>();
         std::mem::size_of::<World>()
-            + grid
-            + bitmap * (1 + self.swept.len() + 2 * self.counted.len())
-            + self.robots.len()
-                * (std::mem::size_of::<State>() + std::mem::size_of::<Ranking>() + 8)
-            + 256 * 4
+            + vec(&self.robots)
+            + self.coverage.heap_bytes()
+            + vec(&self.rankings)
+            + bitmaps(&self.swept)
+            + vec(&self.viewpoint)
+            + bitmaps(&self.counted)
+            + bitmaps(&self.looked)
+            + vec(&self.path_length)
+            + self.components.get().map_or(0, vec)
     }
 
     /// Cells robots swept that a teammate had swept before them.
