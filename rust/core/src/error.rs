@@ -23,6 +23,10 @@ pub enum Error {
     /// or from an env of another configuration.
     #[error("{0}")]
     Snapshot(String),
+    /// A watched call stopped early because its caller asked it to (see
+    /// [`crate::threads::Pool::watched`]).
+    #[error("interrupted")]
+    Interrupted,
     /// A file that could not be read.
     #[error("{path}: {message}")]
     Io {

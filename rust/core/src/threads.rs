@@ -4,8 +4,16 @@
 //! default on Linux). So the engine never uses rayon's global pool: every
 //! parallel call runs inside a [`Pool`], which starts its threads again
 //! when it finds itself in another process.
+//!
+//! Long calls (a search, a batch step, table building) can also be
+//! interrupted: [`Pool::watched`] runs them on the pool while the calling
+//! thread keeps asking its caller (the binding, which checks for Ctrl-C)
+//! whether to stop, and their loops call [`check_interrupt`] between units
+//! of work.
 
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
+use std::time::Duration;
 
 use rayon::{ThreadPool, ThreadPoolBuilder};
 
@@ -49,6 +57,64 @@ impl Pool {
     pub fn install<R: Send>(&self, f: impl FnOnce() -> R + Send) -> Result<R> {
         Ok(self.get()?.install(f))
     }
+
+    /// Runs `f` on this process's pool while the calling thread asks
+    /// `stop` every [`POLL`] whether to interrupt it. Once `stop` says yes,
+    /// [`check_interrupt`] fails in every watched call until this one
+    /// returns, so `f` ends at its next check with [`Error::Interrupted`]
+    /// (or with its result, if it finished first).
+    pub fn watched<R: Send>(
+        &self,
+        f: impl FnOnce() -> Result<R> + Send,
+        mut stop: impl FnMut() -> bool,
+    ) -> Result<R> {
+        let pool = self.get()?;
+        let caller = std::thread::current();
+        let done = AtomicBool::new(false);
+        let mut out = None;
+        let mut asked = false;
+        WATCHED.fetch_add(1, Ordering::SeqCst);
+        pool.in_place_scope(|s| {
+            s.spawn(|_| {
+                out = Some(f());
+                done.store(true, Ordering::Release);
+                caller.unpark();
+            });
+            while !done.load(Ordering::Acquire) {
+                std::thread::park_timeout(POLL);
+                if !asked && !done.load(Ordering::Acquire) && stop() {
+                    asked = true;
+                    INTERRUPT.store(true, Ordering::SeqCst);
+                }
+            }
+        });
+        // The last watched call to end lifts the request.
+        if WATCHED.fetch_sub(1, Ordering::SeqCst) == 1 {
+            INTERRUPT.store(false, Ordering::SeqCst);
+        }
+        match out.expect("the watched job ran") {
+            Ok(_) if asked => Err(Error::Interrupted),
+            result => result,
+        }
+    }
+}
+
+/// How often a watched call's caller is asked whether to stop.
+pub const POLL: Duration = Duration::from_millis(5);
+
+/// Set while some watched call's caller has asked it to stop.
+static INTERRUPT: AtomicBool = AtomicBool::new(false);
+/// Watched calls running now.
+static WATCHED: AtomicUsize = AtomicUsize::new(0);
+
+/// Fails with [`Error::Interrupted`] once a watched call's caller has asked
+/// it to stop: long loops call it between units of work (an iteration, an
+/// env's step, a row of a table).
+pub fn check_interrupt() -> Result<()> {
+    if INTERRUPT.load(Ordering::Relaxed) {
+        return Err(Error::Interrupted);
+    }
+    Ok(())
 }
 
 /// The pool of parallel work not run inside a caller's pool (map tables).
@@ -62,4 +128,12 @@ pub fn install<R: Send>(f: impl FnOnce() -> R + Send) -> Result<R> {
         return Ok(f());
     }
     DEFAULT.install(f)
+}
+
+/// [`Pool::watched`] on the engine's own pool.
+pub fn watched<R: Send>(
+    f: impl FnOnce() -> Result<R> + Send,
+    stop: impl FnMut() -> bool,
+) -> Result<R> {
+    DEFAULT.watched(f, stop)
 }

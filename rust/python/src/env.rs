@@ -13,7 +13,7 @@ use robocover_core::{render, Error};
 
 use crate::args;
 use crate::config::{self, ObsMode};
-use crate::errors::{to_py, OrRaise};
+use crate::errors::{to_py, watched, OrRaise};
 use crate::map::PyMap;
 
 /// Observations (N, obs_len) float32 and action masks (N, actions) int8.
@@ -110,7 +110,7 @@ impl CoreEnv {
         let parsed = config::parse(py, config)?;
         let spec = env_spec(scenario, map, n_robots, starts, parsed.max_cycles);
         let cfg = parsed.cfg;
-        let env = py.detach(|| Env::new(spec, cfg, seed)).or_raise(py)?;
+        let env = watched(py, None, || Env::new(spec, cfg, seed))?;
         Ok(CoreEnv {
             actions: Vec::with_capacity(env.n_robots()),
             env,

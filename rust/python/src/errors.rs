@@ -4,9 +4,10 @@
 //! derive from both `RobocoverError` and `ValueError`; this module only
 //! decides which class a core error becomes.
 
-use pyo3::exceptions::{PyFileNotFoundError, PyOSError, PyValueError};
+use pyo3::exceptions::{PyFileNotFoundError, PyKeyboardInterrupt, PyOSError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyType;
+use robocover_core::threads::{self, Pool};
 use robocover_core::Error;
 
 fn class<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyType>> {
@@ -25,6 +26,9 @@ pub fn to_py(py: Python<'_>, err: Error) -> PyErr {
         Error::Start(_) => "StartError",
         Error::Action(_) => "ActionError",
         Error::Snapshot(_) => return PyValueError::new_err(msg),
+        // Another thread's Ctrl-C stopped this call (this thread's own is
+        // raised by `watched` as its handler raised it).
+        Error::Interrupted => return PyKeyboardInterrupt::new_err(msg),
         Error::Io {
             not_found: true, ..
         } => return PyFileNotFoundError::new_err(msg),
@@ -44,5 +48,36 @@ pub trait OrRaise<T> {
 impl<T> OrRaise<T> for robocover_core::Result<T> {
     fn or_raise(self, py: Python<'_>) -> PyResult<T> {
         self.map_err(|e| to_py(py, e))
+    }
+}
+
+/// Runs a long engine call with the GIL released, on `pool` or the
+/// engine's own, checking for signals every few milliseconds: Ctrl-C stops
+/// it at its next check and raises what the signal handler raised
+/// (`KeyboardInterrupt` by default).
+pub fn watched<R: Send>(
+    py: Python<'_>,
+    pool: Option<&Pool>,
+    f: impl FnOnce() -> robocover_core::Result<R> + Send,
+) -> PyResult<R> {
+    let mut raised = None;
+    let result = py.detach(|| {
+        let stop = || {
+            Python::attach(|py| match py.check_signals() {
+                Ok(()) => false,
+                Err(e) => {
+                    raised = Some(e);
+                    true
+                }
+            })
+        };
+        match pool {
+            Some(pool) => pool.watched(f, stop),
+            None => threads::watched(f, stop),
+        }
+    });
+    match raised {
+        Some(e) => Err(e),
+        None => result.or_raise(py),
     }
 }

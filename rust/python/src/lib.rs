@@ -32,15 +32,16 @@ fn bench_world_steps(
     n_robots: usize,
     seed: u64,
 ) -> PyResult<f64> {
-    use errors::OrRaise;
     use robocover_core::episode::env::{Env, EnvSpec};
     let spec = EnvSpec {
         scenario: Some(scenario.into()),
         n_robots: Some(n_robots),
         ..EnvSpec::default()
     };
-    let mut env = Env::new(spec, robocover_core::Config::default(), seed).or_raise(py)?;
-    py.detach(|| env.random_play_rate(steps, seed)).or_raise(py)
+    let mut env = errors::watched(py, None, || {
+        Env::new(spec, robocover_core::Config::default(), seed)
+    })?;
+    errors::watched(py, None, || env.random_play_rate(steps, seed))
 }
 
 #[pymodule]

@@ -8,7 +8,7 @@ use robocover_core::Error;
 
 use crate::args;
 use crate::env::{thread_pool, CoreEnv};
-use crate::errors::{to_py, OrRaise};
+use crate::errors::{to_py, watched, OrRaise};
 
 /// An MCTS planner with its own thread pool; its trees carry over between
 /// decisions of one episode.
@@ -79,9 +79,12 @@ impl CorePlanner {
     ) -> PyResult<(Vec<usize>, Bound<'py, PyDict>)> {
         self.planner.set_seed(seed);
         let (planner, pool, world) = (&mut self.planner, &self.pool, env.world());
-        let d = py
-            .detach(|| pool.install(|| planner.plan(world)).and_then(|d| d))
-            .or_raise(py)?;
+        let d = watched(py, Some(pool), || planner.plan(world));
+        if d.is_err() {
+            // An interrupted search leaves partial trees.
+            planner.clear();
+        }
+        let d = d?;
         let stats = PyDict::new(py);
         stats.set_item("phase", d.phase)?;
         stats.set_item("iterations", d.iterations)?;

@@ -2,6 +2,7 @@
 //! numpy allocated once.
 
 use numpy::{PyArray1, PyArray2, PyArray3, PyArray4, PyArrayMethods, PyReadonlyArray2};
+use pyo3::exceptions::PyKeyboardInterrupt;
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict};
 use robocover_core::episode::vector::{Outputs, VectorEnv};
@@ -13,7 +14,7 @@ use robocover_core::{Error, Result};
 use crate::args;
 use crate::config::{self, ObsMode};
 use crate::env::{env_spec, thread_pool};
-use crate::errors::{to_py, OrRaise};
+use crate::errors::{to_py, watched, OrRaise};
 use crate::map::PyMap;
 
 /// Observations (num_envs, N, obs_len) and masks (num_envs, N, actions).
@@ -63,13 +64,38 @@ pub struct CoreVectorEnv {
     reset_once: bool,
 }
 
-/// Runs `f` in the calling thread when `direct`, which saves handing each
-/// call to a pool thread, and inside `pool` otherwise.
-fn run<R: Send>(pool: &Pool, direct: bool, f: impl FnOnce() -> Result<R> + Send) -> Result<R> {
-    if direct {
-        f()
+/// Batches below this many envs finish in a few milliseconds: with one
+/// thread they run in the calling thread, unwatched (Ctrl-C is handled as
+/// they return), which saves handing each call to a pool thread.
+const WATCH_ENVS: usize = 64;
+
+/// Runs `f` with the GIL released: in the calling thread when `direct` and
+/// the batch is small, and watched for Ctrl-C on `pool` otherwise.
+fn run<R: Send>(
+    py: Python<'_>,
+    pool: &Pool,
+    direct: bool,
+    envs: usize,
+    f: impl FnOnce() -> Result<R> + Send,
+) -> PyResult<R> {
+    if direct && envs < WATCH_ENVS {
+        py.detach(f).or_raise(py)
     } else {
-        pool.install(f).and_then(|r| r)
+        watched(py, Some(pool), f)
+    }
+}
+
+impl CoreVectorEnv {
+    /// Passes on a batch call's result; an interrupted call left some envs
+    /// stepped or reset and others not, so the batch needs a reset.
+    fn settle<R>(&mut self, py: Python<'_>, result: PyResult<R>) -> PyResult<R> {
+        if result
+            .as_ref()
+            .is_err_and(|e| e.is_instance_of::<PyKeyboardInterrupt>(py))
+        {
+            self.reset_once = false;
+        }
+        result
     }
 }
 
@@ -99,12 +125,9 @@ impl CoreVectorEnv {
         let (cfg, max_cycles) = (parsed.cfg, parsed.max_cycles);
         let spec = env_spec(scenario, map, n_robots, starts, max_cycles);
         let pool = thread_pool(py, threads)?;
-        let mut inner = py
-            .detach(|| {
-                pool.install(|| VectorEnv::new(spec, cfg, num_envs, seed))
-                    .and_then(|v| v)
-            })
-            .or_raise(py)?;
+        let mut inner = watched(py, Some(&pool), || {
+            VectorEnv::new(spec, cfg, num_envs, seed)
+        })?;
         // One thread steps the envs in order in the calling thread, unless
         // resets build maps, whose tables are built on the pool.
         inner.set_parallel(threads > 1);
@@ -147,8 +170,9 @@ impl CoreVectorEnv {
             let (mut o, mut m) = (writable(py, &obs)?, writable(py, &masks)?);
             let (os, ms) = (o.as_slice_mut()?, m.as_slice_mut()?);
             let (inner, pool, direct) = (&mut self.inner, &self.pool, self.direct);
-            py.detach(|| run(pool, direct, || inner.reset(seed, os, ms)))
-                .or_raise(py)?;
+            let envs = inner.num_envs();
+            let done = run(py, pool, direct, envs, || inner.reset(seed, os, ms));
+            self.settle(py, done)?;
         }
         self.reset_once = true;
         Ok((obs, masks))
@@ -235,9 +259,9 @@ impl CoreVectorEnv {
                 truncated: tr.as_slice_mut()?,
             };
             let (inner, pool, acts) = (&mut self.inner, &self.pool, &self.actions);
-            let direct = self.direct;
-            py.detach(|| run(pool, direct, || inner.step(acts, out)))
-                .or_raise(py)?;
+            let (direct, envs) = (self.direct, inner.num_envs());
+            let stepped = run(py, pool, direct, envs, || inner.step(acts, out));
+            self.settle(py, stepped)?;
         }
         Ok((obs, masks, rew, term, trunc))
     }
@@ -252,9 +276,9 @@ impl CoreVectorEnv {
         let (mut o, mut m) = (writable(py, &obs)?, writable(py, &masks)?);
         let (os, ms) = (o.as_slice_mut()?, m.as_slice_mut()?);
         let (inner, pool, direct) = (&mut self.inner, &self.pool, self.direct);
-        let was = py
-            .detach(|| run(pool, direct, || inner.reset_finished(os, ms)))
-            .or_raise(py)?;
+        let envs = inner.num_envs();
+        let was = run(py, pool, direct, envs, || inner.reset_finished(os, ms));
+        let was = self.settle(py, was)?;
         Ok(PyArray1::from_vec(py, was))
     }
 
@@ -303,8 +327,7 @@ impl CoreVectorEnv {
             let mut rw = out.try_readwrite()?;
             let slice = rw.as_slice_mut()?;
             let (inner, pool, direct) = (&self.inner, &self.pool, self.direct);
-            py.detach(|| run(pool, direct, || inner.action_features(slice)))
-                .or_raise(py)?;
+            run(py, pool, direct, e, || inner.action_features(slice))?;
         }
         Ok(out)
     }

@@ -297,7 +297,10 @@ impl Env {
         let mut actions = Vec::with_capacity(self.world.n_robots());
         let mut episode = seed;
         let t = std::time::Instant::now();
-        for _ in 0..steps {
+        for step in 0..steps {
+            if step % 1024 == 0 {
+                crate::threads::check_interrupt()?;
+            }
             if self.world.done() {
                 episode += 1;
                 self.reset(Some(episode))?;

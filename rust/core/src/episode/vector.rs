@@ -55,6 +55,10 @@ fn for_each<T: Send>(
     mut items: impl Iterator<Item = T>,
     f: impl Fn(T) -> Result<()> + Sync + Send,
 ) -> Result<()> {
+    let f = |item| {
+        threads::check_interrupt()?;
+        f(item)
+    };
     if parallel {
         let items: Vec<T> = items.collect();
         threads::install(|| items.into_par_iter().try_for_each(f))?
@@ -90,7 +94,10 @@ impl VectorEnv {
             envs.par_iter_mut()
                 .zip(seeds.par_iter())
                 .skip(1)
-                .try_for_each(|(env, &s)| env.reset(Some(s)))
+                .try_for_each(|(env, &s)| {
+                    threads::check_interrupt()?;
+                    env.reset(Some(s))
+                })
         })??;
         Ok(VectorEnv {
             pending_reset: vec![false; num_envs],

@@ -157,6 +157,7 @@ fn grow(
                                 return Ok(ran);
                             }
                         }
+                        crate::threads::check_interrupt()?;
                         tree.iterate(cfg, &mut rngs[j], root)?;
                         spent += now.elapsed();
                         (done[j], ran, progressed) = (done[j] + 1, ran + 1, true);

@@ -64,7 +64,8 @@ impl Visibility {
             subs.par_chunks_mut(SUBS * SUBS * n)
                 .zip(robust.par_chunks_mut(n))
                 .zip(free.par_iter())
-                .for_each(|((cell, all), &(r, c))| {
+                .try_for_each(|((cell, all), &(r, c))| {
+                    threads::check_interrupt()?;
                     lines.line_of_sight(map, &blocked, r, c, cell, &views[0]);
                     all.copy_from_slice(&cell[..n]);
                     for window in cell.chunks(n).skip(1) {
@@ -72,8 +73,9 @@ impl Visibility {
                             *a &= b;
                         }
                     }
-                });
-        })?;
+                    Ok(())
+                })
+        })??;
         let robust_of = |r: usize, c: usize| {
             let s = slot[r * cols + c];
             (s != NO_SLOT).then(|| &robust[s as usize * n..][..n])
