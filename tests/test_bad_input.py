@@ -1,6 +1,10 @@
 """Every malformed input is a ValueError (a robocover error) that names the problem."""
 
 import math
+import subprocess
+import sys
+import threading
+import time
 
 import numpy as np
 import pytest
@@ -237,7 +241,7 @@ def test_masked_action_runs_as_hold_and_is_flagged():
         (lambda: robocover.VectorEnv(2**40), r"num_envs must be in \[1, 65536\]"),
         (
             lambda: robocover.VectorEnv(60_000, scenario="open", n_robots=64),
-            r"need about \d+ MiB of state and output buffers \(limit 4096 MiB\)",
+            r"need about \d+ MiB of state and output buffers \(limit 3072 MiB\)",
         ),
         (lambda: robocover.VectorEnv(2, obs_mode="dict"), 'obs_mode must be "vector"'),
         (lambda: robocover.VectorEnv(2).metrics(2), r"env index must be in \[0, 1\]"),
@@ -269,3 +273,78 @@ def test_vector_step_before_reset_is_refused():
 def test_a_seed_keyword_says_where_seeds_go():
     with pytest.raises(robocover.ConfigError, match=r"reset\(seed="):
         robocover.parallel_env(seed=3)
+
+
+# Each case in a child process whose address space is limited to 4 GiB:
+# what the checks let through must then allocate, and what they refuse must
+# be refused before anything large is allocated. A case prints the class of
+# the error it got; an abort would end the child without a line.
+HOSTILE = {
+    "batch": ("robocover.VectorEnv(65536, scenario='warehouse', n_robots=16)", "ConfigError"),
+    "wide batch": ("robocover.VectorEnv(60000, scenario='open', n_robots=64)", "ConfigError"),
+    "uint8 grid": ("robocover.parallel_env(map=np.zeros((20000, 20000), np.uint8))", "MapError"),
+    "float grid": ("robocover.parallel_env(map=np.zeros((20000, 20000), np.float32))", "MapError"),
+    "tables": (
+        "robocover.parallel_env(map=np.zeros((300, 300), np.uint8), sensor_range=30.0)",
+        "MapError",
+    ),
+    "billion laughs": ("robocover.load_map(sys.argv[2])", "MapError"),
+}
+
+CHILD = """
+import resource, sys
+resource.setrlimit(resource.RLIMIT_AS, (4 << 30, 4 << 30))
+import numpy as np, robocover
+try:
+    exec(sys.argv[1])
+    print("accepted")
+except (ValueError, MemoryError) as e:
+    print(type(e).__name__)
+"""
+
+
+@pytest.mark.parametrize("case", list(HOSTILE))
+def test_hostile_input_fails_cleanly_in_a_4_gib_address_space(case, tmp_path):
+    from test_maps import BILLION_LAUGHS
+
+    bomb = tmp_path / "bomb.yaml"
+    bomb.write_text(f"image: m.pgm\nresolution: 0.5\norigin: [0, 0, 0]\n{BILLION_LAUGHS}")
+    code, error = HOSTILE[case]
+    child = subprocess.run(
+        [sys.executable, "-c", CHILD, code, str(bomb)], capture_output=True, text=True, timeout=60
+    )
+    assert child.stdout.split() == [error], child.stderr[-2000:]
+
+
+def test_a_batch_the_checks_let_through_runs_in_a_4_gib_address_space():
+    code = (
+        "v = robocover.VectorEnv(65536, scenario='warehouse', threads=2); v.reset(seed=0)\n"
+        "for _ in range(3): v.step(np.zeros((65536, 3), np.int64))"
+    )
+    child = subprocess.run(
+        [sys.executable, "-c", CHILD, code], capture_output=True, text=True, timeout=300
+    )
+    assert child.stdout.split() == ["accepted"], child.stderr[-2000:]
+
+
+def test_an_env_used_from_two_threads_at_once_says_so():
+    env = robocover.parallel_env(scenario="warehouse", n_robots=3)
+    env.reset(seed=0)
+    policy = robocover.MCTSPolicy(iterations=10**9, time_limit=1.0, threads=1, seed=0)
+    searching = threading.Thread(target=policy.act, args=(env,))
+    searching.start()
+    time.sleep(0.3)
+    # The search reads the env for a second yet; stepping it meanwhile is refused.
+    with pytest.raises(robocover.ConcurrentUseError, match="two threads at once"):
+        env.step(robocover.GreedyPolicy().act(env))
+    searching.join()
+    vec = robocover.VectorEnv(20_000, scenario="warehouse", threads=1)
+    vec.reset(seed=0)
+    actions = np.zeros((20_000, 3), np.int64)
+    stepping = threading.Thread(target=lambda: [vec.step(actions) for _ in range(5)])
+    stepping.start()
+    time.sleep(0.3)
+    with pytest.raises(robocover.ConcurrentUseError, match="VectorEnv is in use"):
+        vec.step(actions)
+    stepping.join()
+    assert issubclass(robocover.ConcurrentUseError, RuntimeError)

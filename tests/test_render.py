@@ -1,4 +1,8 @@
+import json
 import os
+import shutil
+import subprocess
+import sys
 
 os.environ.setdefault("MPLBACKEND", "Agg")
 
@@ -105,3 +109,93 @@ def test_demo_end_to_end(tmp_path, capsys):
     assert "mcts policy" in text and "planning latency p50 / p99" in text
     assert iio.imread(out / "coverage.gif", index=None).shape[0] == 9
     assert (out / "summary.png").stat().st_size > 10_000
+
+
+@pytest.fixture(scope="module")
+def map_run(tmp_path_factory):
+    """A short run on a map file, as ``robocover run --map`` records it."""
+    folder = tmp_path_factory.mktemp("map_run")
+    grid = np.zeros((16, 16), np.uint8)
+    grid[0, :] = grid[-1, :] = grid[:, 0] = grid[:, -1] = 1
+    np.save(folder / "room.npy", grid)
+    out = folder / "run"
+    argv = ["run", "--map", str(folder / "room.npy"), "--policy", "greedy", "--steps", "5"]
+    assert main([*argv, "--out", str(out), "--quiet", "--no-compare"]) == 0
+    return out
+
+
+def render_cli(*argv):
+    return subprocess.run(
+        [sys.executable, "-m", "robocover.cli", "render", *map(str, argv)],
+        capture_output=True,
+        text=True,
+    )
+
+
+def one_line_exit_2(proc, message):
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
+    assert len(lines) == 1 and message in lines[0], lines
+
+
+def test_a_run_folder_opens_no_file_it_names_unless_trusted(map_run, tmp_path):
+    run = tmp_path / "run"
+    shutil.copytree(map_run, run)
+    meta = json.loads((run / "run.json").read_text())
+    meta["env"]["map"] = "/etc/passwd"
+    (run / "run.json").write_text(json.dumps(meta))
+    # The recorded grid stands in for the map file: the replay matches.
+    assert render_cli(run).returncode == 0
+    assert (run / "coverage.gif").exists()
+    # Trusted, the named file is loaded, and it is no map.
+    one_line_exit_2(render_cli(run, "--trust"), "/etc/passwd")
+
+
+@pytest.mark.parametrize(
+    "edit, message",
+    [
+        (lambda run: (run / "run.json").write_text("{not json"), "not valid JSON"),
+        (lambda run: (run / "run.json").write_text("[1, 2]"), "'env' object"),
+        (
+            lambda run: (run / "run.json").write_text(
+                json.dumps({"env": {"map": None, "shell": "rm -rf /"}, "seed": 0})
+            ),
+            "unknown env settings ['shell']",
+        ),
+        (
+            lambda run: (run / "run.json").write_text(json.dumps({"env": {}, "seed": -3})),
+            "seed must be an integer",
+        ),
+        (
+            lambda run: (run / "episode.npz").write_bytes((run / "episode.npz").read_bytes()[:100]),
+            "not a readable .npz file",
+        ),
+        (
+            lambda run: np.savez(run / "episode.npz", actions=np.zeros((2, 3))),
+            "'poses' missing",
+        ),
+    ],
+)
+def test_a_malformed_run_folder_is_one_line_and_exit_2(map_run, tmp_path, edit, message):
+    run = tmp_path / "run"
+    shutil.copytree(map_run, run)
+    edit(run)
+    one_line_exit_2(render_cli(run), message)
+
+
+@pytest.mark.parametrize("fps", ["0", "-1", "nan", "fast"])
+def test_render_refuses_a_bad_frame_rate(map_run, fps):
+    proc = render_cli(map_run, "--fps", fps)
+    assert proc.returncode == 2 and "--fps" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_run_checks_its_output_folder_before_planning(tmp_path):
+    taken = tmp_path / "file"
+    taken.write_text("")
+    proc = subprocess.run(
+        [sys.executable, "-m", "robocover.cli", "run", "--out", str(taken), "--quiet"],
+        capture_output=True,
+        text=True,
+    )
+    one_line_exit_2(proc, "exists and is not a folder")
+    assert "robocover: mcts policy" not in proc.stdout, "nothing was planned"

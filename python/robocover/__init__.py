@@ -12,7 +12,15 @@ from __future__ import annotations
 import gymnasium
 
 from . import _core
-from .errors import ActionError, ConfigError, MapError, RobocoverError, StartError
+from .errors import (
+    ActionError,
+    ConcurrentUseError,
+    ConfigError,
+    MapError,
+    RobocoverError,
+    RunError,
+    StartError,
+)
 from .maps import Map, load_map
 from .parallel import CoverageEnv, env, parallel_env, raw_env
 from .policies import POLICIES, GreedyPolicy, MCTSPolicy, RandomPolicy, SweepPolicy, make_policy
@@ -40,6 +48,7 @@ if "robocover/Coverage-v0" not in gymnasium.registry:
 
 __all__ = [
     "ActionError",
+    "ConcurrentUseError",
     "ConfigError",
     "CoverageEnv",
     "GreedyPolicy",
@@ -50,6 +59,7 @@ __all__ = [
     "POLICIES",
     "RandomPolicy",
     "RobocoverError",
+    "RunError",
     "RobotVecEnv",
     "StartError",
     "VectorEnv",

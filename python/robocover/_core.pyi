@@ -22,11 +22,13 @@ __all__ = [
     "config_keys",
     "bench_world_steps",
     "__version__",
+    "MAX_MAP_CELLS",
     "ROBOT_COLOURS",
     "MIN_COMPONENT_AREA",
 ]
 
 __version__: str
+MAX_MAP_CELLS: int
 ROBOT_COLOURS: list[tuple[int, int, int]]
 MIN_COMPONENT_AREA: float
 

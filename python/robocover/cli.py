@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -14,7 +15,7 @@ from . import _core
 from .errors import RobocoverError
 from .parallel import CoverageEnv, parallel_env
 from .policies import POLICIES, make_policy
-from .record import VIDEO_KINDS, Recorder, mp4_available, replay, write_video
+from .record import VIDEO_KINDS, Recorder, load_run, mp4_available, replay, write_video
 from .summary import extent_of, summary_figure
 
 FPS = 5
@@ -96,7 +97,20 @@ def video_path(out: Path, kind: str) -> Path | None:
     return out / f"coverage.{kind}"
 
 
+def output_folder(path: str) -> Path:
+    """The run's output folder, made (or found writable) before anything is
+    planned, so that a bad --out fails at once."""
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise RobocoverError(f"--out {out}: exists and is not a folder")
+    out.mkdir(parents=True, exist_ok=True)
+    if not os.access(out, os.W_OK | os.X_OK):
+        raise RobocoverError(f"--out {out}: not writable")
+    return out
+
+
 def cmd_run(args: argparse.Namespace) -> int:
+    out = output_folder(args.out)
     if args.k is None:
         args.k = 2 if args.sensor == "lidar" else 1
     env_args = {
@@ -124,8 +138,6 @@ def cmd_run(args: argparse.Namespace) -> int:
         seed=args.seed,
     )
     print(table(metrics, args.k))
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     env_meta = {**env_args, "map": str(Path(args.map).resolve()) if args.map else None}
     rec.save(out, {"env": env_meta, "seed": args.seed, "policy": args.policy})
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
@@ -159,17 +171,15 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def cmd_render(args: argparse.Namespace) -> int:
     run = Path(args.run_dir)
-    if not (run / "run.json").exists() or not (run / "episode.npz").exists():
-        raise FileNotFoundError(f"{run}: not a run directory (no run.json and episode.npz)")
+    meta, _ = load_run(run)
     if args.style == "matplotlib":
         from .animation import animate
 
-        meta = json.loads((run / "run.json").read_text())
         path = run / f"animation.{args.video}"
         animate(run, path, args.fps, k=meta["env"].get("k", 2))
         print(f"robocover: drew {path}")
         return 0
-    rec = replay(run)
+    rec = replay(run, trust=args.trust)
     video = video_path(run, args.video)
     if video is None:
         raise RobocoverError("render needs --video gif or mp4")
@@ -193,6 +203,17 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
             f"{area:>8.1f} m2 {core.max_cycles:>9}  {info['description']}"
         )
     return 0
+
+
+def fps(text: str) -> float:
+    """A frame rate in (0, 100]."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not 0 < value <= 100:
+        raise argparse.ArgumentTypeError(f"must be in (0, 100], got {text}")
+    return value
 
 
 def parser() -> argparse.ArgumentParser:
@@ -277,7 +298,15 @@ def parser() -> argparse.ArgumentParser:
     render.add_argument(
         "--video", choices=("gif", "mp4"), default="gif", help="video kind (default gif)"
     )
-    render.add_argument("--fps", type=float, default=FPS, help=f"frames per second (default {FPS})")
+    render.add_argument(
+        "--fps", type=fps, default=FPS, help=f"frames per second, (0, 100] (default {FPS})"
+    )
+    render.add_argument(
+        "--trust",
+        action="store_true",
+        help="load the map file run.json names (by default the grid recorded in episode.npz "
+        "stands in for it, so that a folder from elsewhere opens no other file)",
+    )
     render.add_argument(
         "--style",
         choices=("engine", "matplotlib"),

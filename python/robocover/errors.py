@@ -23,3 +23,13 @@ class StartError(RobocoverError, ValueError):
 
 class ActionError(RobocoverError, ValueError):
     """An action outside the action space, for an unknown agent, or of a wrong type."""
+
+
+class RunError(RobocoverError, ValueError):
+    """A run folder whose ``run.json`` or ``episode.npz`` is malformed, or
+    names a map file it may not (see ``robocover render --trust``)."""
+
+
+class ConcurrentUseError(RobocoverError, RuntimeError):
+    """A call on an env, vector env or planner while another thread's call
+    on it runs; each thread needs its own."""

@@ -31,6 +31,12 @@ def grid_from_array(array: object) -> np.ndarray:
         raise MapError(f"map array must be 2-D (rows, cols), got shape {a.shape}")
     if a.size == 0:
         raise MapError(f"map array is empty (shape {a.shape})")
+    # Before any check that makes arrays of the grid's size.
+    if a.size > _core.MAX_MAP_CELLS:
+        rows, cols = a.shape
+        raise MapError(
+            f"map grid of {rows} x {cols} cells is larger than the {_core.MAX_MAP_CELLS}-cell limit"
+        )
     if a.dtype.kind == "f":
         if np.isnan(a).any():
             raise MapError(
@@ -98,7 +104,9 @@ def as_map(value: MapLike | None) -> Map | None:
     if isinstance(value, (str, os.PathLike)):
         return load_map(value)
     if isinstance(value, (np.ndarray, list, tuple)):
-        return Map(grid_from_array(value), 0.5, (0.0, 0.0, 0.0))
+        # Map checks a uint8 grid itself and sends other arrays through
+        # grid_from_array.
+        return Map(value, 0.5, (0.0, 0.0, 0.0))
     raise MapError(
         f"map must be a path, a 2-D array of 0/1/255 or a robocover.Map, got {type(value).__name__}"
     )

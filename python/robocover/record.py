@@ -6,18 +6,43 @@ planning it again: ``run.json`` (how the env was made and its seed),
 counts and CPR). Because the engine is deterministic, replaying the actions
 on a new env of the same seed reproduces every frame; :func:`replay` checks
 that the poses agree.
+
+A run folder may come from anyone, so :func:`load_run` checks it before
+anything is built from it: ``run.json`` may name only the env settings
+``robocover run`` writes, and its map file is not opened (the recorded grid
+stands in for it) unless the caller trusts the folder.
 """
 
 from __future__ import annotations
 
 import json
+import zipfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from . import _core
+from .errors import RunError
+
 VIDEO_KINDS = ("gif", "mp4", "none")
+
+#: The env settings ``run.json`` may hold: what ``robocover run`` writes,
+#: and the engine's config keys.
+RUN_ENV_KEYS = frozenset({"scenario", "n_robots", "map", "max_cycles", *_core.config_keys()})
+
+#: The arrays of ``episode.npz``, with their number of dimensions.
+EPISODE_ARRAYS = {
+    "actions": 2,
+    "poses": 3,
+    "counts": 3,
+    "cpr": 1,
+    "coverable": 2,
+    "grid": 2,
+    "resolution": 0,
+    "origin": 1,
+}
 
 
 class Recorder:
@@ -86,13 +111,59 @@ def mp4_available() -> bool:
     return True
 
 
-def replay(run_dir: Path) -> Recorder:
-    """Re-runs a recorded episode from its actions; raises if it diverges."""
+def load_run(run_dir: Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """Reads and checks a run folder's ``run.json`` and ``episode.npz``;
+    raises RunError naming what is wrong."""
+    files = [run_dir / "run.json", run_dir / "episode.npz"]
+    if not all(f.is_file() for f in files):
+        raise RunError(f"{run_dir}: not a run directory (no run.json and episode.npz)")
+    try:
+        meta = json.loads(files[0].read_text())
+    except (UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise RunError(f"{files[0]}: not valid JSON ({err})") from None
+    if not isinstance(meta, dict) or not isinstance(meta.get("env"), dict):
+        raise RunError(f"{files[0]}: expected an object with an 'env' object")
+    unknown = sorted(set(meta["env"]) - RUN_ENV_KEYS)
+    if unknown:
+        raise RunError(f"{files[0]}: unknown env settings {unknown}")
+    seed = meta.get("seed")
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**64:
+        raise RunError(f"{files[0]}: seed must be an integer in [0, 2**64), got {seed!r}")
+    if not isinstance(meta["env"].get("map"), (str, type(None))):
+        raise RunError(f"{files[0]}: map must be a path or null")
+    try:
+        with np.load(files[1], allow_pickle=False) as npz:
+            arrays = {name: npz[name] for name in EPISODE_ARRAYS if name in npz}
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as err:
+        raise RunError(f"{files[1]}: not a readable .npz file ({err})") from None
+    for name, ndim in EPISODE_ARRAYS.items():
+        a = arrays.get(name)
+        if a is None or a.ndim != ndim or a.dtype.kind not in "biuf":
+            raise RunError(f"{files[1]}: {name!r} missing or not a {ndim}-D numeric array")
+    steps = len(arrays["actions"])
+    if not len(arrays["poses"]) == len(arrays["counts"]) == len(arrays["cpr"]) == steps + 1:
+        raise RunError(f"{files[1]}: poses, counts and cpr must hold one more step than actions")
+    if not arrays["counts"].shape[1:] == arrays["grid"].shape == arrays["coverable"].shape:
+        raise RunError(f"{files[1]}: counts, grid and coverable must have one shape")
+    return meta, arrays
+
+
+def replay(run_dir: Path, trust: bool = False) -> Recorder:
+    """Re-runs a recorded episode from its actions; raises if it diverges.
+    The env's map is the recorded grid, unless `trust` lets ``run.json``'s
+    map file be loaded instead."""
+    from .maps import Map
     from .parallel import parallel_env
 
-    meta = json.loads((run_dir / "run.json").read_text())
-    episode = np.load(run_dir / "episode.npz")
-    env = parallel_env(**meta["env"])
+    meta, episode = load_run(run_dir)
+    settings = dict(meta["env"])
+    if settings.get("map") is not None and not trust:
+        settings["map"] = Map(
+            episode["grid"].astype(np.uint8),
+            float(episode["resolution"]),
+            tuple(float(v) for v in episode["origin"]),
+        )
+    env = parallel_env(**settings)
     env.reset(seed=meta["seed"])
     rec = Recorder(env)
 

@@ -13,7 +13,7 @@ use robocover_core::{render, Error};
 
 use crate::args;
 use crate::config::{self, ObsMode};
-use crate::errors::{to_py, watched, OrRaise};
+use crate::errors::{exclusive, to_py, watched, OrRaise};
 use crate::map::PyMap;
 
 /// Observations (N, obs_len) float32 and action masks (N, actions) int8.
@@ -122,11 +122,13 @@ impl CoreEnv {
     /// Starts a new episode; returns (observations, action masks).
     #[pyo3(signature = (seed=None))]
     fn reset<'py>(
-        &mut self,
+        slf: &Bound<'_, Self>,
         py: Python<'py>,
         #[pyo3(from_py_with = args::optional_seed)] seed: Option<u64>,
     ) -> PyResult<Observed<'py>> {
-        let ((), observed) = run_then_observe(py, &mut self.env, |env| env.reset(seed))?;
+        let mut this = exclusive(slf)?;
+        let this = &mut *this;
+        let ((), observed) = run_then_observe(py, &mut this.env, |env| env.reset(seed))?;
         Ok(observed)
     }
 
@@ -139,15 +141,27 @@ impl CoreEnv {
     /// Takes a state `get_state` gave (from an env built with the same
     /// arguments); returns (observations, masks) there. Bad bytes raise
     /// ValueError and leave the env as it was.
-    fn set_state<'py>(&mut self, py: Python<'py>, state: &[u8]) -> PyResult<Observed<'py>> {
-        let ((), observed) = run_then_observe(py, &mut self.env, |env| env.restore(state))?;
+    fn set_state<'py>(
+        slf: &Bound<'_, Self>,
+        py: Python<'py>,
+        state: &[u8],
+    ) -> PyResult<Observed<'py>> {
+        let mut this = exclusive(slf)?;
+        let this = &mut *this;
+        let ((), observed) = run_then_observe(py, &mut this.env, |env| env.restore(state))?;
         Ok(observed)
     }
 
     /// Executes one joint action, one integer per robot.
-    fn step(&mut self, py: Python<'_>, actions: Vec<Bound<'_, PyAny>>) -> PyResult<StepResult> {
-        let size = self.env.world().config().action_set.size();
-        self.actions.clear();
+    fn step(
+        slf: &Bound<'_, Self>,
+        py: Python<'_>,
+        actions: Vec<Bound<'_, PyAny>>,
+    ) -> PyResult<StepResult> {
+        let mut this = exclusive(slf)?;
+        let this = &mut *this;
+        let size = this.env.world().config().action_set.size();
+        this.actions.clear();
         for (i, a) in actions.iter().enumerate() {
             let action = match args::int::<usize>(a) {
                 args::Int::Fits(x) => x,
@@ -173,12 +187,12 @@ impl CoreEnv {
                     ))
                 }
             };
-            self.actions.push(action);
+            this.actions.push(action);
         }
-        let acts = &self.actions;
+        let acts = &this.actions;
         let (info, (observations, masks)) =
-            run_then_observe(py, &mut self.env, |env| env.world_mut().step(acts))?;
-        let n = self.env.n_robots();
+            run_then_observe(py, &mut this.env, |env| env.world_mut().step(acts))?;
+        let n = this.env.n_robots();
         Ok(StepResult {
             observations: observations.unbind(),
             masks: masks.unbind(),
@@ -190,7 +204,7 @@ impl CoreEnv {
             masked: (0..n).map(|i| info.masked >> i & 1 == 1).collect(),
             terminated: info.terminated,
             truncated: info.truncated,
-            cpr: self.env.world().cpr(),
+            cpr: this.env.world().cpr(),
         })
     }
 
@@ -390,11 +404,17 @@ impl CoreEnv {
     }
 
     #[setter]
-    fn set_max_cycles(&mut self, py: Python<'_>, value: &Bound<'_, PyAny>) -> PyResult<()> {
+    fn set_max_cycles(
+        slf: &Bound<'_, Self>,
+        py: Python<'_>,
+        value: &Bound<'_, PyAny>,
+    ) -> PyResult<()> {
+        let mut this = exclusive(slf)?;
+        let this = &mut *this;
         let v = args::integer("max_cycles", value, 1, u32::MAX)
             .map_err(Error::Config)
             .or_raise(py)?;
-        self.env.set_max_cycles(v).or_raise(py)
+        this.env.set_max_cycles(v).or_raise(py)
     }
 
     /// "vector" or "dict": how the Python env hands out observations.

@@ -7,6 +7,7 @@
 use pyo3::exceptions::{PyFileNotFoundError, PyKeyboardInterrupt, PyOSError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyType;
+use pyo3::PyClass;
 use robocover_core::threads::{self, Pool};
 use robocover_core::Error;
 
@@ -80,4 +81,30 @@ pub fn watched<R: Send>(
         Some(e) => Err(e),
         None => result.or_raise(py),
     }
+}
+
+/// The error of a call on an object another thread is using.
+fn in_use(py: Python<'_>, name: &str) -> PyErr {
+    let msg = format!(
+        "this {name} is in use by another thread: an env, vector env or planner must not be \
+         used from two threads at once (give each thread its own; copy.deepcopy makes one)"
+    );
+    match class(py, "ConcurrentUseError") {
+        Ok(ty) => PyErr::from_type(ty, msg),
+        Err(import_failed) => import_failed,
+    }
+}
+
+/// `slf` borrowed for a call that changes it; a second thread's call while
+/// one runs raises ConcurrentUseError (pyo3's own would say only "Already
+/// borrowed").
+pub fn exclusive<'py, T: PyClass<Frozen = pyo3::pyclass::boolean_struct::False>>(
+    slf: &Bound<'py, T>,
+) -> PyResult<PyRefMut<'py, T>> {
+    slf.try_borrow_mut().map_err(|_| in_use(slf.py(), T::NAME))
+}
+
+/// `obj` borrowed for reading, with the error of [`exclusive`].
+pub fn shared<'py, T: PyClass>(obj: &Bound<'py, T>) -> PyResult<PyRef<'py, T>> {
+    obj.try_borrow().map_err(|_| in_use(obj.py(), T::NAME))
 }

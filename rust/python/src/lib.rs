@@ -58,6 +58,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(config::config_keys, m)?)?;
     m.add_function(wrap_pyfunction!(bench_world_steps, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add("MAX_MAP_CELLS", robocover_core::grid::map::MAX_CELLS)?;
     let colours: Vec<(u8, u8, u8)> = (0..9)
         .map(|i| {
             let c = robocover_core::render::robot_colour(i);

@@ -43,6 +43,8 @@ impl PyMap {
         };
         let view = grid.as_array();
         let (rows, cols) = view.dim();
+        // Refused before the cells are copied.
+        Map::check_size(rows, cols).or_raise(py)?;
         let cells: Vec<u8> = view.iter().copied().collect();
         let inner = Map::new(
             rows,

@@ -8,7 +8,7 @@ use robocover_core::Error;
 
 use crate::args;
 use crate::env::{thread_pool, CoreEnv};
-use crate::errors::{to_py, watched, OrRaise};
+use crate::errors::{exclusive, shared, to_py, watched, OrRaise};
 
 /// An MCTS planner with its own thread pool; its trees carry over between
 /// decisions of one episode.
@@ -72,13 +72,16 @@ impl CorePlanner {
     /// Plans the next joint action of `env` (the GIL is released while it
     /// searches); returns (actions, stats).
     fn plan<'py>(
-        &mut self,
+        slf: &Bound<'_, Self>,
         py: Python<'py>,
-        env: PyRef<'py, CoreEnv>,
+        env: &Bound<'py, CoreEnv>,
         seed: u64,
     ) -> PyResult<(Vec<usize>, Bound<'py, PyDict>)> {
-        self.planner.set_seed(seed);
-        let (planner, pool, world) = (&mut self.planner, &self.pool, env.world());
+        let mut this = exclusive(slf)?;
+        let this = &mut *this;
+        this.planner.set_seed(seed);
+        let env = shared(env)?;
+        let (planner, pool, world) = (&mut this.planner, &this.pool, env.world());
         let d = watched(py, Some(pool), || planner.plan(world));
         if d.is_err() {
             // An interrupted search leaves partial trees.
@@ -101,7 +104,10 @@ impl CorePlanner {
     }
 
     /// Forgets the trees (call at a new episode).
-    fn clear(&mut self) {
-        self.planner.clear();
+    fn clear(slf: &Bound<'_, Self>) -> PyResult<()> {
+        let mut this = exclusive(slf)?;
+        let this = &mut *this;
+        this.planner.clear();
+        Ok(())
     }
 }

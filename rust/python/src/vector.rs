@@ -1,7 +1,10 @@
 //! `CoreVectorEnv`: many envs stepped in the engine, writing into arrays
 //! numpy allocated once.
 
-use numpy::{PyArray1, PyArray2, PyArray3, PyArray4, PyArrayMethods, PyReadonlyArray2};
+use numpy::ndarray::{Dimension, Ix2, Ix3, Ix4};
+use numpy::{
+    Element, PyArray, PyArray1, PyArray2, PyArray3, PyArray4, PyArrayMethods, PyReadonlyArray2,
+};
 use pyo3::exceptions::PyKeyboardInterrupt;
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict};
@@ -14,7 +17,7 @@ use robocover_core::{Error, Result};
 use crate::args;
 use crate::config::{self, ObsMode};
 use crate::env::{env_spec, thread_pool};
-use crate::errors::{to_py, watched, OrRaise};
+use crate::errors::{exclusive, to_py, watched, OrRaise};
 use crate::map::PyMap;
 
 /// Observations (num_envs, N, obs_len) and masks (num_envs, N, actions).
@@ -62,6 +65,18 @@ pub struct CoreVectorEnv {
     actions: Vec<usize>,
     /// False until the first reset: the buffers hold no observation yet.
     reset_once: bool,
+}
+
+/// A zeroed array made by numpy, so that an allocation that fails is a
+/// MemoryError (rust-numpy's constructors panic on it).
+fn zeros<'py, T: Element, D: Dimension>(
+    py: Python<'py>,
+    shape: impl IntoPyObject<'py>,
+) -> PyResult<Bound<'py, PyArray<T, D>>> {
+    let array = py
+        .import("numpy")?
+        .call_method1("zeros", (shape, numpy::dtype::<T>(py)))?;
+    Ok(array.cast_into::<PyArray<T, D>>()?)
 }
 
 /// Batches below this many envs finish in a few milliseconds: with one
@@ -139,11 +154,11 @@ impl CoreVectorEnv {
             inner.n_actions(),
         );
         let buffers = (
-            PyArray3::<f32>::zeros(py, [e, n, l], false).unbind(),
-            PyArray3::<i8>::zeros(py, [e, n, a], false).unbind(),
-            PyArray2::<f32>::zeros(py, [e, n], false).unbind(),
-            PyArray2::<bool>::zeros(py, [e, n], false).unbind(),
-            PyArray2::<bool>::zeros(py, [e, n], false).unbind(),
+            zeros::<f32, Ix3>(py, (e, n, l))?.unbind(),
+            zeros::<i8, Ix3>(py, (e, n, a))?.unbind(),
+            zeros::<f32, Ix2>(py, (e, n))?.unbind(),
+            zeros::<bool, Ix2>(py, (e, n))?.unbind(),
+            zeros::<bool, Ix2>(py, (e, n))?.unbind(),
         );
         Ok(CoreVectorEnv {
             reset_once: false,
@@ -158,23 +173,25 @@ impl CoreVectorEnv {
     /// Resets every env; returns (observations, masks), the env's buffers.
     #[pyo3(signature = (seed=None))]
     fn reset<'py>(
-        &mut self,
+        slf: &Bound<'_, Self>,
         py: Python<'py>,
         #[pyo3(from_py_with = args::optional_seed)] seed: Option<u64>,
     ) -> PyResult<Observed<'py>> {
+        let mut this = exclusive(slf)?;
+        let this = &mut *this;
         let (obs, masks) = (
-            self.buffers.0.bind(py).clone(),
-            self.buffers.1.bind(py).clone(),
+            this.buffers.0.bind(py).clone(),
+            this.buffers.1.bind(py).clone(),
         );
         {
             let (mut o, mut m) = (writable(py, &obs)?, writable(py, &masks)?);
             let (os, ms) = (o.as_slice_mut()?, m.as_slice_mut()?);
-            let (inner, pool, direct) = (&mut self.inner, &self.pool, self.direct);
+            let (inner, pool, direct) = (&mut this.inner, &this.pool, this.direct);
             let envs = inner.num_envs();
             let done = run(py, pool, direct, envs, || inner.reset(seed, os, ms));
-            self.settle(py, done)?;
+            this.settle(py, done)?;
         }
-        self.reset_once = true;
+        this.reset_once = true;
         Ok((obs, masks))
     }
 
@@ -185,9 +202,16 @@ impl CoreVectorEnv {
 
     /// Takes a state `get_state` gave; `started` says whether the vector it
     /// came from had been reset (steps are refused until then).
-    fn set_state(&mut self, py: Python<'_>, state: &[u8], started: bool) -> PyResult<()> {
-        self.inner.restore(state).or_raise(py)?;
-        self.reset_once = started;
+    fn set_state(
+        slf: &Bound<'_, Self>,
+        py: Python<'_>,
+        state: &[u8],
+        started: bool,
+    ) -> PyResult<()> {
+        let mut this = exclusive(slf)?;
+        let this = &mut *this;
+        this.inner.restore(state).or_raise(py)?;
+        this.reset_once = started;
         Ok(())
     }
 
@@ -200,17 +224,19 @@ impl CoreVectorEnv {
     /// Steps every env with an int64 (num_envs, N) action array; returns
     /// (observations, masks, rewards, terminations, truncations).
     fn step<'py>(
-        &mut self,
+        slf: &Bound<'_, Self>,
         py: Python<'py>,
         actions: PyReadonlyArray2<'py, i64>,
     ) -> PyResult<Stepped<'py>> {
-        if !self.reset_once {
+        let mut this = exclusive(slf)?;
+        let this = &mut *this;
+        if !this.reset_once {
             return Err(to_py(
                 py,
                 Error::Action("call reset() before the first step()".into()),
             ));
         }
-        let (e, n) = (self.inner.num_envs(), self.inner.n_robots());
+        let (e, n) = (this.inner.num_envs(), this.inner.n_robots());
         let view = actions.as_array();
         if view.dim() != (e, n) {
             return Err(to_py(
@@ -221,7 +247,7 @@ impl CoreVectorEnv {
                 )),
             ));
         }
-        self.actions.clear();
+        this.actions.clear();
         for (i, &a) in view.iter().enumerate() {
             if a < 0 {
                 return Err(to_py(
@@ -233,9 +259,9 @@ impl CoreVectorEnv {
                     )),
                 ));
             }
-            self.actions.push(a as usize);
+            this.actions.push(a as usize);
         }
-        let b = &self.buffers;
+        let b = &this.buffers;
         let (obs, masks, rew, term, trunc) = (
             b.0.bind(py).clone(),
             b.1.bind(py).clone(),
@@ -258,27 +284,32 @@ impl CoreVectorEnv {
                 terminated: te.as_slice_mut()?,
                 truncated: tr.as_slice_mut()?,
             };
-            let (inner, pool, acts) = (&mut self.inner, &self.pool, &self.actions);
-            let (direct, envs) = (self.direct, inner.num_envs());
+            let (inner, pool, acts) = (&mut this.inner, &this.pool, &this.actions);
+            let (direct, envs) = (this.direct, inner.num_envs());
             let stepped = run(py, pool, direct, envs, || inner.step(acts, out));
-            self.settle(py, stepped)?;
+            this.settle(py, stepped)?;
         }
         Ok((obs, masks, rew, term, trunc))
     }
 
     /// Resets the envs that ended at the last step now; returns which, as
     /// a (num_envs,) bool array. Their rows of the buffers are rewritten.
-    fn reset_finished<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<bool>>> {
+    fn reset_finished<'py>(
+        slf: &Bound<'_, Self>,
+        py: Python<'py>,
+    ) -> PyResult<Bound<'py, PyArray1<bool>>> {
+        let mut this = exclusive(slf)?;
+        let this = &mut *this;
         let (obs, masks) = (
-            self.buffers.0.bind(py).clone(),
-            self.buffers.1.bind(py).clone(),
+            this.buffers.0.bind(py).clone(),
+            this.buffers.1.bind(py).clone(),
         );
         let (mut o, mut m) = (writable(py, &obs)?, writable(py, &masks)?);
         let (os, ms) = (o.as_slice_mut()?, m.as_slice_mut()?);
-        let (inner, pool, direct) = (&mut self.inner, &self.pool, self.direct);
+        let (inner, pool, direct) = (&mut this.inner, &this.pool, this.direct);
         let envs = inner.num_envs();
         let was = run(py, pool, direct, envs, || inner.reset_finished(os, ms));
-        let was = self.settle(py, was)?;
+        let was = this.settle(py, was)?;
         Ok(PyArray1::from_vec(py, was))
     }
 
@@ -322,7 +353,7 @@ impl CoreVectorEnv {
             self.inner.n_robots(),
             self.inner.n_actions(),
         );
-        let out = PyArray4::<f32>::zeros(py, [e, n, a, ACTION_FEATURES], false);
+        let out = zeros::<f32, Ix4>(py, (e, n, a, ACTION_FEATURES))?;
         {
             let mut rw = out.try_readwrite()?;
             let slice = rw.as_slice_mut()?;

@@ -18,6 +18,7 @@ use crate::error::{Error, Result};
 use crate::obs::encoding::{self, obs_len};
 use crate::rng::Rng;
 use crate::threads;
+use crate::world::guidance::Fields;
 use crate::world::ranking::ACTION_FEATURES;
 
 /// Output buffers of a batched step, env-major.
@@ -35,8 +36,10 @@ pub struct Outputs<'a> {
 
 /// Most envs one batch holds.
 pub const MAX_ENVS: usize = 1 << 16;
-/// Most bytes of state and output buffers one batch may take.
-pub const MAX_BATCH_BYTES: usize = 4 << 30;
+/// Most bytes of state and output buffers one batch may take: three
+/// quarters of a 4 GiB address space, so that a batch the check lets
+/// through does not then fail to allocate in a job limited to 4 GiB.
+pub const MAX_BATCH_BYTES: usize = 3 << 30;
 
 /// The kind byte of a vector snapshot.
 const VECTOR_SNAPSHOT: u8 = 2;
@@ -67,6 +70,15 @@ fn for_each<T: Send>(
     }
 }
 
+/// Bytes one env of a batch holds at most: its world, the guidance fields
+/// it builds as it goes, and the env itself (shared tables excluded).
+fn bytes_per_env(env: &Env) -> usize {
+    let world = env.world();
+    world.own_bytes()
+        + Fields::max_bytes(&world.model().map, world.n_robots())
+        + std::mem::size_of::<Env>()
+}
+
 impl VectorEnv {
     pub fn new(spec: EnvSpec, cfg: Config, num_envs: usize, seed: u64) -> Result<VectorEnv> {
         if !(1..=MAX_ENVS).contains(&num_envs) {
@@ -80,7 +92,7 @@ impl VectorEnv {
         // before anything is allocated for them.
         let n = first.n_robots();
         let rows = n * (4 * obs_len(n) + first.world().config().action_set.size() + 6);
-        let per_env = first.world().own_bytes() + rows;
+        let per_env = bytes_per_env(&first) + rows;
         if per_env.saturating_mul(num_envs) > MAX_BATCH_BYTES {
             return Err(Error::Config(format!(
                 "{num_envs} envs of {n} robots need about {} MiB of state and output buffers \
@@ -316,7 +328,7 @@ impl VectorEnv {
 
     /// Approximate bytes of one env's own state (shared tables excluded).
     pub fn bytes_per_env(&self) -> usize {
-        self.envs[0].world().own_bytes() + std::mem::size_of::<Env>()
+        bytes_per_env(&self.envs[0])
     }
 }
 

@@ -27,6 +27,21 @@ pub struct Map {
 }
 
 impl Map {
+    /// Refuses a grid shape with no cell or more than [`MAX_CELLS`].
+    pub fn check_size(rows: usize, cols: usize) -> Result<()> {
+        if rows == 0 || cols == 0 {
+            return Err(Error::Map(format!(
+                "map grid is empty (shape ({rows}, {cols})); it needs a row and a column at least"
+            )));
+        }
+        if rows.saturating_mul(cols) > MAX_CELLS {
+            return Err(Error::Map(format!(
+                "map grid of {rows} x {cols} cells is larger than the {MAX_CELLS}-cell limit"
+            )));
+        }
+        Ok(())
+    }
+
     /// Validates and builds a map. `grid` is row-major, row 0 lowest y,
     /// values 0 (free), 1 (occupied) or 255 (unknown).
     pub fn new(
@@ -36,16 +51,7 @@ impl Map {
         resolution: f64,
         origin: [f64; 3],
     ) -> Result<Map> {
-        if rows == 0 || cols == 0 {
-            return Err(Error::Map(format!(
-                "map grid must have at least one row and one column, got shape ({rows}, {cols})"
-            )));
-        }
-        if rows.saturating_mul(cols) > MAX_CELLS {
-            return Err(Error::Map(format!(
-                "map grid of {rows} x {cols} cells is larger than the {MAX_CELLS}-cell limit"
-            )));
-        }
+        Map::check_size(rows, cols)?;
         if grid.len() != rows * cols {
             return Err(Error::Map(format!(
                 "map grid has {} values for shape ({rows}, {cols})",

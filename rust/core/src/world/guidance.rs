@@ -20,6 +20,7 @@ use std::sync::Arc;
 use crate::bytes::{Reader, Writer};
 use crate::error::{Error, Result};
 use crate::grid::bits::GridBits;
+use crate::grid::map::Map;
 use crate::sensing::or_window;
 use crate::world::model::MapModel;
 
@@ -43,6 +44,21 @@ pub struct Fields {
 }
 
 impl Fields {
+    /// Most bytes the fields of a world on `map` with `robots` robots hold:
+    /// a field per target component (one per robot and one more), the
+    /// components' cells, two bitmaps and, on maps wider than a word, the
+    /// padded search grid.
+    pub fn max_bytes(map: &Map, robots: usize) -> usize {
+        let cells = map.cells();
+        let bitmap = map.rows() * map.cols().div_ceil(64) * 8;
+        let padded = if map.cols() > 64 {
+            (map.rows() + 2) * (map.cols() + 2) * 2
+        } else {
+            0
+        };
+        (robots + 1) * cells * 2 + cells * 4 + 2 * bitmap + padded
+    }
+
     /// True when these fields were built for exactly this uncovered set.
     pub fn exact(&self, uncovered: &GridBits) -> bool {
         self.uncovered == *uncovered
