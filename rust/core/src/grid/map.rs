@@ -275,7 +275,8 @@ mod tests {
         assert!(err(1, 2, vec![0, 0], f64::NAN, [0.0; 3]).contains("resolution"));
         assert!(err(1, 2, vec![0, 0], 0.5, [f64::INFINITY, 0.0, 0.0]).contains("origin"));
         assert!(err(1, 2, vec![0, 0], 0.5, [0.0, 0.0, 0.3]).contains("yaw"));
-        assert!(err(0, 2, vec![], 0.5, [0.0; 3]).contains("at least one row"));
+        assert!(err(0, 2, vec![], 0.5, [0.0; 3]).contains("empty"));
+        assert!(err(5000, 5000, vec![], 0.5, [0.0; 3]).contains("-cell limit"));
     }
 
     #[test]
