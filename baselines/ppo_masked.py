@@ -74,7 +74,7 @@ class Args:
     vf_coef: float = 0.5
     max_grad_norm: float = 0.5
     out: str = "runs/ppo_masked"
-    reference_seeds: int = 10
+    reference_seeds: int = 30
     """seeds greedy and random legal play are measured on, for the curve's reference lines"""
 
 
@@ -170,9 +170,9 @@ class PPOPolicy:
         return dict(zip(agents, actions.tolist()))
 
 
-def reference(args: Args) -> dict[str, float]:
-    """Mean steps to full coverage of greedy and random legal play (None
-    where an episode never finished) on seeds past the training ones."""
+def reference(args: Args) -> dict[str, float | None]:
+    """Mean steps to full coverage of greedy and random legal play on seeds
+    past the training ones; None where an episode never finished."""
     out = {}
     for name in ("greedy", "random"):
         steps = []
@@ -184,13 +184,12 @@ def reference(args: Args) -> dict[str, float]:
             policy = robocover.make_policy(name, seed=seed)
             while env.agents:
                 env.step(policy.act(env))
-            full = env.metrics()["steps_to_full"]
-            steps.append(np.nan if full is None else full)
-        out[name] = float(np.mean(steps))
+            steps.append(env.metrics()["steps_to_full"])
+        out[name] = None if None in steps else float(np.mean(steps))
     return out
 
 
-def plot(rows: list[dict], refs: dict[str, float], path: Path) -> None:
+def plot(rows: list[dict], refs: dict[str, float | None], seeds: int, path: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -198,9 +197,13 @@ def plot(rows: list[dict], refs: dict[str, float], path: Path) -> None:
 
     x = [r["env_steps"] for r in rows]
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
-    top.plot(x, [r["steps_to_full"] for r in rows], label="PPO (training episodes)")
+    # The first rollout's finished episodes are only those shorter than it,
+    # which flatters its mean; the curve starts at the second.
+    top.plot(x[1:], [r["steps_to_full"] for r in rows[1:]], label="PPO (training episodes)")
     for (name, value), style in zip(refs.items(), ("--", ":")):
-        top.axhline(value, color="grey", linestyle=style, label=f"{name} (mean)")
+        if value is None:
+            continue
+        top.axhline(value, color="grey", linestyle=style, label=f"{name} ({seeds} seeds)")
     top.set_ylabel("steps to full coverage")
     top.legend()
     bottom.plot(x, [r["action0"] for r in rows], label="share of action 0 (the greedy move)")
@@ -357,7 +360,7 @@ def train(args: Args) -> Path:
         },
         out / "checkpoint.pt",
     )
-    plot(log_rows, refs, out / "learning_curve.png")
+    plot(log_rows, refs, args.reference_seeds, out / "learning_curve.png")
     total = time.perf_counter() - start
     summary = {
         "env_steps": step,
@@ -431,9 +434,9 @@ def _update(args, agent, optimizer, next_obs, next_feat, next_mask, rollout, out
     var = b_ret.var()
     explained = float(1 - (b_ret - b_val).var() / var) if var > 0 else float("nan")
     return {
-        "policy_loss": float(pg_loss),
-        "value_loss": float(v_loss),
-        "entropy": float(entropy),
+        "policy_loss": pg_loss.item(),
+        "value_loss": v_loss.item(),
+        "entropy": entropy.item(),
         "approx_kl": float(np.mean(kls)),
         "clipfrac": float(np.mean(clipfracs)),
         "explained_variance": explained,
