@@ -288,7 +288,22 @@ HOSTILE = {
         "robocover.parallel_env(map=np.zeros((300, 300), np.uint8), sensor_range=30.0)",
         "MapError",
     ),
-    "billion laughs": ("robocover.load_map(sys.argv[2])", "MapError"),
+    "billion laughs": ("robocover.load_map(sys.argv[2] + '/bomb.yaml')", "MapError"),
+    "device image": ("robocover.load_map(sys.argv[2] + '/zero.yaml')", "MapError"),
+    "v_max": ("robocover.parallel_env(v_max=300)", "ConfigError"),
+    "dt": ("robocover.parallel_env(dt=1e3)", "ConfigError"),
+    "long range": (
+        "robocover.parallel_env(map=np.zeros((300, 300), np.uint8), sensor_range=63.5)",
+        "MapError",
+    ),
+    "2**40 envs": ("robocover.VectorEnv(2**40)", "ConfigError"),
+    "threads": ("robocover.VectorEnv(4, threads=10**5)", "ConfigError"),
+    "resolution": ("robocover.Map(np.zeros((8, 8), np.uint8), resolution=1e154)", "MapError"),
+    "accel_table": (
+        "robocover.parallel_env(accel_table=[(0.1 * i, 1.0) for i in range(100_000)])",
+        "ConfigError",
+    ),
+    "tiny fov": ("robocover.parallel_env(fov_deg=1e-300)", "ConfigError"),
 }
 
 CHILD = """
@@ -307,11 +322,17 @@ except (ValueError, MemoryError) as e:
 def test_hostile_input_fails_cleanly_in_a_4_gib_address_space(case, tmp_path):
     from test_maps import BILLION_LAUGHS
 
-    bomb = tmp_path / "bomb.yaml"
-    bomb.write_text(f"image: m.pgm\nresolution: 0.5\norigin: [0, 0, 0]\n{BILLION_LAUGHS}")
+    (tmp_path / "bomb.yaml").write_text(
+        f"image: m.pgm\nresolution: 0.5\norigin: [0, 0, 0]\n{BILLION_LAUGHS}"
+    )
+    (tmp_path / "zero.yaml").write_text("image: /dev/zero\nresolution: 0.5\norigin: [0, 0, 0]\n")
     code, error = HOSTILE[case]
+    # Well within the 10 s a refusal may take, even on a loaded machine.
     child = subprocess.run(
-        [sys.executable, "-c", CHILD, code, str(bomb)], capture_output=True, text=True, timeout=60
+        [sys.executable, "-c", CHILD, code, str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=30,
     )
     assert child.stdout.split() == [error], child.stderr[-2000:]
 

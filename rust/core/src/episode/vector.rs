@@ -101,7 +101,10 @@ impl VectorEnv {
                 MAX_BATCH_BYTES >> 20
             )));
         }
-        let mut envs = vec![first; num_envs];
+        let mut envs = Vec::new();
+        envs.try_reserve_exact(num_envs)
+            .map_err(|_| Error::Config(format!("could not allocate {num_envs} envs; use fewer")))?;
+        envs.resize(num_envs, first);
         threads::install(|| {
             envs.par_iter_mut()
                 .zip(seeds.par_iter())

@@ -3,7 +3,7 @@
 //! Row 0 is the lowest y. Cell (r, c) covers
 //! x in [ox + c*res, ox + (c+1)*res) and y in [oy + r*res, oy + (r+1)*res).
 
-use crate::error::{Error, Result};
+use crate::error::{short, Error, Result};
 
 pub const FREE: u8 = 0;
 pub const OCCUPIED: u8 = 1;
@@ -12,6 +12,13 @@ pub const UNKNOWN: u8 = 255;
 /// Largest grid a map may hold; the engine's own limit on the visibility
 /// tables is tighter and is checked when a world is built.
 pub const MAX_CELLS: usize = 1 << 24;
+/// The map resolutions accepted, metres per cell: from a millimetre scan to
+/// 10 m blocks; beyond them positions, ranges and the encoding's
+/// normalisations lose their precision (1e154 m gave NaN observations).
+pub const MIN_RESOLUTION: f64 = 0.001;
+pub const MAX_RESOLUTION: f64 = 10.0;
+/// Farthest a map's origin may lie from 0, metres.
+pub const MAX_ORIGIN: f64 = 1e6;
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct Map {
@@ -58,14 +65,18 @@ impl Map {
                 grid.len()
             )));
         }
-        if !(resolution.is_finite() && resolution > 0.0) {
+        if !(MIN_RESOLUTION..=MAX_RESOLUTION).contains(&resolution) {
             return Err(Error::Map(format!(
-                "map resolution must be a finite number > 0 (metres per cell), got {resolution}"
+                "map resolution must be in [{MIN_RESOLUTION}, {MAX_RESOLUTION}] m per cell, got {}",
+                short(resolution)
             )));
         }
-        if origin.iter().any(|v| !v.is_finite()) {
+        if origin.iter().any(|v| !(v.abs() <= MAX_ORIGIN)) {
             return Err(Error::Map(format!(
-                "map origin must be finite, got {origin:?}"
+                "map origin must be finite and within {} m of 0 (where f64 still resolves \
+                 millimetres), got [{}]",
+                short(MAX_ORIGIN),
+                origin.map(short).join(", ")
             )));
         }
         if origin[2].abs() > 1e-9 {

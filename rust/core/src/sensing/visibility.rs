@@ -6,7 +6,7 @@
 use rayon::prelude::*;
 
 use super::geometry::{Geometry, SUBS};
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::grid::bits::{or64, read64, GridBits};
 use crate::grid::map::Map;
 use crate::threads;
@@ -33,6 +33,21 @@ pub struct Visibility {
 
 const NO_SLOT: u32 = u32::MAX;
 
+/// `len` zero words, or an error where the allocation fails (a job with a
+/// capped address space) instead of an abort.
+fn zeroed(len: usize) -> Result<Vec<u64>> {
+    let mut words = Vec::new();
+    words.try_reserve_exact(len).map_err(|_| {
+        Error::Map(format!(
+            "could not allocate {} MiB of line-of-sight tables; load the map at a coarser \
+             resolution or use a shorter sensor range",
+            (len * 8) >> 20
+        ))
+    })?;
+    words.resize(len, 0);
+    Ok(words)
+}
+
 impl Visibility {
     /// Bytes the tables would take for `free_cells` cells.
     pub fn table_bytes(geo: &Geometry, free_cells: usize) -> usize {
@@ -58,8 +73,8 @@ impl Visibility {
         let blocked: Vec<bool> = (0..rows * cols)
             .map(|i| map.blocks(i / cols, i % cols))
             .collect();
-        let mut subs = vec![0u64; free.len() * SUBS * SUBS * n];
-        let mut robust = vec![0u64; free.len() * n];
+        let mut subs = zeroed(free.len() * SUBS * SUBS * n)?;
+        let mut robust = zeroed(free.len() * n)?;
         threads::install(|| {
             subs.par_chunks_mut(SUBS * SUBS * n)
                 .zip(robust.par_chunks_mut(n))
@@ -80,7 +95,7 @@ impl Visibility {
             let s = slot[r * cols + c];
             (s != NO_SLOT).then(|| &robust[s as usize * n..][..n])
         };
-        let mut seers = vec![0u64; free.len() * n];
+        let mut seers = zeroed(free.len() * n)?;
         threads::install(|| {
             seers
                 .par_chunks_mut(n)
