@@ -71,7 +71,10 @@ impl Map {
                 short(resolution)
             )));
         }
-        if origin.iter().any(|v| !(v.abs() <= MAX_ORIGIN)) {
+        if origin
+            .iter()
+            .any(|v| !v.is_finite() || v.abs() > MAX_ORIGIN)
+        {
             return Err(Error::Map(format!(
                 "map origin must be finite and within {} m of 0 (where f64 still resolves \
                  millimetres), got [{}]",
