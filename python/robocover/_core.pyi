@@ -173,6 +173,12 @@ class CoreEnv:
     @property
     def dt(self) -> float: ...
     @property
+    def sensor_range(self) -> float:
+        """The LiDAR's range, metres."""
+    @property
+    def fov_deg(self) -> float:
+        """The LiDAR's field of view, degrees."""
+    @property
     def n_robots(self) -> int: ...
     @property
     def obs_len(self) -> int: ...

@@ -114,13 +114,13 @@ def animate(run_dir: Path, path: Path, fps: float = 5.0, k: int = 2) -> Path:
             anim = animation.FuncAnimation(fig, draw, frames=steps, blit=False)
             anim.save(path, writer=animation.FFMpegWriter(fps=fps))
         else:
-            _save_gif(fig, draw, steps, path, fps)
+            save_gif(fig, draw, steps, path, fps)
     finally:
         plt.close(fig)
     return path
 
 
-def _save_gif(fig: Any, draw: Any, steps: int, path: Path, fps: float) -> None:
+def save_gif(fig: Any, draw: Any, steps: int, path: Path, fps: float) -> None:
     """Writes the frames to the file one at a time, each as a palette image
     with its own colour table, so memory stays flat however many there are
     (matplotlib's PillowWriter, like Pillow's ``save_all``, holds every

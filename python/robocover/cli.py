@@ -13,18 +13,28 @@ from typing import Any
 from . import _core
 from .errors import RobocoverError
 from .parallel import CoverageEnv, parallel_env
-from .policies import POLICIES, make_policy
+from .policies import POLICIES, make_policy, plan_line
 from .record import VIDEO_KINDS, Recorder, mp4_available, replay, write_video
 from .summary import extent_of, summary_figure
 
 FPS = 5
+#: Samples per second of bags and live streams unless --rate says otherwise.
+RATE_HZ = 2.0
 
 
 def episode(
-    env: CoverageEnv, policy: Any, seed: int, quiet: bool, record: bool = True
+    env: CoverageEnv,
+    policy: Any,
+    seed: int,
+    quiet: bool,
+    record: bool = True,
+    stream: Any = None,
 ) -> tuple[dict, Recorder]:
-    """Runs one episode; returns its metrics and recording."""
+    """Runs one episode; returns its metrics and recording. A ``stream``
+    (robocover.ros.timeline.Stream) steps the env and publishes each step."""
     env.reset(seed=seed)
+    if stream is not None:
+        stream.begin()
     rec = Recorder(env, frames=record)
     limit = env.max_cycles
     live = sys.stdout.isatty()
@@ -36,8 +46,12 @@ def episode(
         stats = getattr(policy, "last_stats", None)
         if stats and stats.get("phase") != "cleanup":
             latency.append(stats["wall_ms"])
-        env.step(actions)
-        rec.step(actions)
+        line = plan_line(policy)
+        if stream is not None:
+            stream.step(actions, line)
+        else:
+            env.step(actions)
+        rec.step(actions, line)
         last = not env.agents or t == limit
         if quiet or not (last or (t % 5 == 0 if live else t % 50 == 0)):
             if not env.agents:
@@ -96,10 +110,11 @@ def video_path(out: Path, kind: str) -> Path | None:
     return out / f"coverage.{kind}"
 
 
-def cmd_run(args: argparse.Namespace) -> int:
+def env_args_of(args: argparse.Namespace) -> dict[str, Any]:
+    """The env's arguments from the episode options."""
     if args.k is None:
         args.k = 2 if args.sensor == "lidar" else 1
-    env_args = {
+    return {
         "scenario": args.scenario,
         "n_robots": args.robots,
         "map": args.map,
@@ -107,16 +122,35 @@ def cmd_run(args: argparse.Namespace) -> int:
         "sensor": args.sensor,
         "k": args.k,
     }
+
+
+def policy_of(args: argparse.Namespace) -> Any:
+    return make_policy(
+        args.policy, seed=args.seed, iterations=args.iterations, time_limit=args.time_limit
+    )
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    env_args = env_args_of(args)
     env = parallel_env(**env_args)
     source = args.map if args.map else args.scenario
     print(
         f"robocover: {args.policy} policy, {len(env.possible_agents)} robots, {source}, "
         f"seed {args.seed}"
     )
-    policy = make_policy(
-        args.policy, seed=args.seed, iterations=args.iterations, time_limit=args.time_limit
-    )
-    metrics, rec = episode(env, policy, args.seed, args.quiet)
+    policy = policy_of(args)
+    if args.bag is None:
+        metrics, rec = episode(env, policy, args.seed, args.quiet)
+    else:
+        from .ros.bag import BagWriter
+        from .ros.timeline import Stream, check_start, plans
+
+        stream = Stream(env, print, args.rate, check_start(args.start_time), plans(policy))
+        # The bag file is opened first, so an unwritable path fails at once.
+        with BagWriter(args.bag, stream.topics) as bag:
+            stream.emit = bag.write
+            metrics, rec = episode(env, policy, args.seed, args.quiet, stream=stream)
+        metrics["bag_messages"] = bag.messages
     metrics.update(
         policy=args.policy,
         scenario=None if args.map else args.scenario,
@@ -153,11 +187,101 @@ def cmd_run(args: argparse.Namespace) -> int:
             out / "summary.png",
         )
     )
+    if args.bag is not None:
+        written.append(Path(args.bag))
     print("  wrote " + ", ".join(str(p) for p in written))
     return 0
 
 
+def cmd_record(args: argparse.Namespace) -> int:
+    from .record import Run
+    from .ros.bag import BagWriter
+    from .ros.timeline import Stream, check_start
+
+    run = Run(Path(args.run_dir))
+    start = check_start(args.start_time)
+    env = run.env()
+    stream = Stream(env, print, args.rate, start, plans=run.lines is not None)
+    with BagWriter(args.bag, stream.topics) as bag:
+        stream.emit = bag.write
+        stream.begin()
+        run.check(env, 0)
+        for t, actions in run.joint_actions(env):
+            stream.step(actions, run.lines[t - 1] if run.lines else None)
+            run.check(env, t)
+    plans = ", with MCTS plans" if run.lines else ""
+    print(
+        f"robocover: replayed {len(run.actions)} steps{plans}; wrote {bag.messages} messages "
+        f"on {len(stream.topics)} topics at {args.rate:g} Hz to {args.bag}"
+    )
+    return 0
+
+
+def cmd_serve(args: argparse.Namespace) -> int:
+    import threading
+
+    from .ros.live import play
+    from .ros.serve import LAYOUT, LiveServer
+
+    env_args = env_args_of(args)
+    make_env = lambda: parallel_env(**env_args)  # noqa: E731
+    policy = policy_of(args)
+    server = LiveServer(args.host, args.port)
+    print(
+        f"robocover: serving {args.policy} episodes on {server.url} at {args.rate:g} Hz, "
+        f"{'unpaced' if args.speed == 0 else f'{args.speed:g}x real time'}; Ctrl-C stops\n"
+        f"  Foxglove: Open connection > Foxglove WebSocket > {server.url}; "
+        f"layout: {LAYOUT}",
+        flush=True,
+    )
+    stop = threading.Event()
+    try:
+        done = play(
+            make_env,
+            policy,
+            args.seed,
+            args.episodes,
+            args.rate,
+            args.speed,
+            server.publish,
+            server.advertise,
+            stop,
+        )
+    except KeyboardInterrupt:
+        stop.set()
+        done = None
+    finally:
+        server.stop()
+    if done is not None:
+        print(f"robocover: served {done} episodes")
+    return 0
+
+
+def cmd_ros(args: argparse.Namespace) -> int:
+    from .ros.node import import_rclpy, run
+
+    import_rclpy()
+    env_args = env_args_of(args)
+    print(
+        f"robocover: publishing {args.policy} episodes on ROS 2 at {args.rate:g} Hz; Ctrl-C stops"
+    )
+    try:
+        run(
+            lambda: parallel_env(**env_args),
+            policy_of(args),
+            args.seed,
+            args.episodes,
+            args.rate,
+            args.speed,
+        )
+    except KeyboardInterrupt:
+        pass
+    return 0
+
+
 def cmd_render(args: argparse.Namespace) -> int:
+    if args.run_dir.endswith(".mcap"):
+        return render_bag(args)
     run = Path(args.run_dir)
     if not (run / "run.json").exists() or not (run / "episode.npz").exists():
         raise FileNotFoundError(f"{run}: not a run directory (no run.json and episode.npz)")
@@ -175,6 +299,20 @@ def cmd_render(args: argparse.Namespace) -> int:
         raise RobocoverError("render needs --video gif or mp4")
     write_video(rec.frames, video, args.fps)
     print(f"robocover: replayed {len(rec.actions)} steps, wrote {video}")
+    return 0
+
+
+def render_bag(args: argparse.Namespace) -> int:
+    from .ros.render import render_bag as draw
+
+    bag = Path(args.run_dir)
+    kind = args.video
+    if kind == "mp4" and not mp4_available():
+        print("  (no MP4: install imageio-ffmpeg, pip install 'robocover[mp4]'; writing a GIF)")
+        kind = "gif"
+    out = Path(args.out) if args.out else bag.with_suffix(f".{kind}")
+    path, frames = draw(bag, out, args.fps)
+    print(f"robocover: drew {frames} frames from {bag}'s messages, wrote {path}")
     return 0
 
 
@@ -203,7 +341,7 @@ def parser() -> argparse.ArgumentParser:
     )
     sub = p.add_subparsers(dest="command", metavar="COMMAND", required=True)
 
-    def add_run_options(sp: argparse.ArgumentParser, out: str) -> None:
+    def add_episode_options(sp: argparse.ArgumentParser) -> None:
         sp.add_argument(
             "--scenario", default="warehouse", help="built-in scenario (see `robocover scenarios`)"
         )
@@ -252,6 +390,43 @@ def parser() -> argparse.ArgumentParser:
             default=0.75,
             help="MCTS seconds per decision at most (default 0.75)",
         )
+
+    def add_rate_option(sp: argparse.ArgumentParser) -> None:
+        sp.add_argument(
+            "--rate",
+            type=float,
+            default=RATE_HZ,
+            help=f"ROS samples per second of simulated time (default {RATE_HZ:g} Hz)",
+        )
+
+    def add_bag_options(sp: argparse.ArgumentParser) -> None:
+        add_rate_option(sp)
+        sp.add_argument(
+            "--start-time",
+            type=float,
+            default=0.0,
+            help="ROS stamp of the episode's start, seconds (default 0: a bag of the same "
+            "run is the same file)",
+        )
+
+    def add_live_options(sp: argparse.ArgumentParser) -> None:
+        add_episode_options(sp)
+        add_rate_option(sp)
+        sp.add_argument(
+            "--speed",
+            type=float,
+            default=1.0,
+            help="simulated seconds per wall-clock second (default 1: real time; 0: unpaced)",
+        )
+        sp.add_argument(
+            "--episodes",
+            type=int,
+            default=0,
+            help="episodes to play, seeds seed, seed+1, ... (default 0: until Ctrl-C)",
+        )
+
+    def add_run_options(sp: argparse.ArgumentParser, out: str) -> None:
+        add_episode_options(sp)
         sp.add_argument(
             "--video", choices=VIDEO_KINDS, default="gif", help="video of the run (default gif)"
         )
@@ -263,6 +438,13 @@ def parser() -> argparse.ArgumentParser:
         )
         sp.add_argument("--out", default=out, help=f"output folder (default {out})")
         sp.add_argument("--quiet", action="store_true", help="no progress bar")
+        sp.add_argument(
+            "--bag",
+            default=None,
+            metavar="PATH.mcap",
+            help="also write the run as a ROS 2 bag (MCAP; needs the ros extra)",
+        )
+        add_bag_options(sp)
 
     demo = sub.add_parser(
         "demo", help="MCTS drives three robots over the warehouse; writes robocover-demo/"
@@ -270,10 +452,34 @@ def parser() -> argparse.ArgumentParser:
     add_run_options(demo, "robocover-demo")
     run = sub.add_parser("run", help="any scenario or map, any built-in policy")
     add_run_options(run, "robocover-run")
-    render = sub.add_parser(
-        "render", help="re-render the video of a run directory from its recording"
+    record = sub.add_parser(
+        "record", help="write a recorded run folder as a ROS 2 bag (MCAP), replaying its actions"
     )
-    render.add_argument("run_dir", help="a folder written by `robocover run` or `robocover demo`")
+    record.add_argument("run_dir", help="a folder written by `robocover run` or `robocover demo`")
+    record.add_argument("bag", help="the bag to write, e.g. run.mcap")
+    add_bag_options(record)
+    serve = sub.add_parser("serve", help="stream live runs to Foxglove over its WebSocket protocol")
+    add_live_options(serve)
+    serve.add_argument(
+        "--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1)"
+    )
+    serve.add_argument(
+        "--port", type=int, default=8765, help="port (default 8765; 0: any free one)"
+    )
+    ros = sub.add_parser("ros", help="publish live runs on ROS 2 through rclpy (needs ROS 2)")
+    add_live_options(ros)
+    render = sub.add_parser(
+        "render",
+        help="re-render the video of a run directory, or draw one from a ROS 2 bag (.mcap)",
+    )
+    render.add_argument(
+        "run_dir",
+        help="a folder written by `robocover run` or `robocover demo`, or a bag (.mcap): "
+        "its video is drawn from the bag's messages",
+    )
+    render.add_argument(
+        "--out", default=None, help="video path for a bag (default: beside it, .gif or .mp4)"
+    )
     render.add_argument(
         "--video", choices=("gif", "mp4"), default="gif", help="video kind (default gif)"
     )
@@ -302,6 +508,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             return cmd_scenarios(args)
         if args.command == "render":
             return cmd_render(args)
+        if args.command == "record":
+            return cmd_record(args)
+        if args.command == "serve":
+            return cmd_serve(args)
+        if args.command == "ros":
+            return cmd_ros(args)
         return cmd_run(args)
     except (RobocoverError, OSError, RuntimeError) as err:
         p.exit(2, f"robocover: error: {err}\n")

@@ -321,3 +321,13 @@ class MCTSPolicy:
             self._planner.clear()
         actions, self.last_stats = self._planner.plan(core, int(self._rng.integers(2**63)))
         return actions
+
+
+def plan_line(policy: Any) -> list[list[int]] | None:
+    """The line of joint actions an MCTS policy's last decision expected
+    (what its plan follows; its decision alone in the clean-up phase), or
+    None for the other policies."""
+    stats = getattr(policy, "last_stats", None)
+    if not isinstance(policy, MCTSPolicy) or not stats:
+        return None
+    return stats.get("line") or [stats["actions"]]

@@ -3,15 +3,16 @@
 A run directory holds everything needed to see an episode again without
 planning it again: ``run.json`` (how the env was made and its seed),
 ``episode.npz`` (the joint actions, and per step the robot poses, detection
-counts and CPR). Because the engine is deterministic, replaying the actions
-on a new env of the same seed reproduces every frame; :func:`replay` checks
-that the poses agree.
+counts and CPR; for MCTS runs also the line of joint actions each decision
+expected, from which its plan is rebuilt). Because the engine is
+deterministic, replaying the actions on a new env of the same seed
+reproduces every frame; :func:`replay` checks that the poses agree.
 """
 
 from __future__ import annotations
 
 import json
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -28,6 +29,7 @@ class Recorder:
         self.keep_frames = frames
         self.frames: list[np.ndarray] = []
         self.actions: list[list[int]] = []
+        self.lines: list[list[list[int]] | None] = []
         self.poses: list[np.ndarray] = []
         self.counts: list[np.ndarray] = []
         self.cpr: list[float] = []
@@ -41,15 +43,20 @@ class Recorder:
         self.counts.append(core.counts())
         self.cpr.append(core.cpr)
 
-    def step(self, actions: dict[str, int]) -> None:
-        """Records a joint action the env has just executed."""
+    def step(self, actions: dict[str, int], line: list[list[int]] | None = None) -> None:
+        """Records a joint action the env has just executed, and the line of
+        joint actions the planner expected when it chose it (MCTS)."""
         self.actions.append([int(actions[a]) for a in self.env.possible_agents])
+        self.lines.append(line)
         self._snapshot()
 
     def save(self, out: Path, meta: dict[str, Any]) -> dict[str, Path]:
         """Writes ``run.json`` and ``episode.npz`` into ``out``."""
         out.mkdir(parents=True, exist_ok=True)
         m = self.env.map
+        extra = {}
+        if any(line for line in self.lines):
+            extra["plan_lines"] = pad_lines(self.lines, len(self.env.possible_agents))
         np.savez_compressed(
             out / "episode.npz",
             actions=np.asarray(self.actions, np.int16).reshape(
@@ -62,9 +69,25 @@ class Recorder:
             grid=m.grid,
             resolution=m.resolution,
             origin=np.asarray(m.origin),
+            **extra,
         )
         (out / "run.json").write_text(json.dumps(meta, indent=2) + "\n")
         return {"episode": out / "episode.npz", "run": out / "run.json"}
+
+
+def pad_lines(lines: Sequence[list[list[int]] | None], n: int) -> np.ndarray:
+    """Lines of joint actions of unequal length as one (steps, longest, n)
+    int16 array, padded with -1."""
+    longest = max(len(line or ()) for line in lines)
+    out = np.full((len(lines), longest, n), -1, np.int16)
+    for t, line in enumerate(lines):
+        if line:
+            out[t, : len(line)] = line
+    return out
+
+
+def unpad_line(padded: np.ndarray) -> list[list[int]]:
+    return [list(map(int, joint)) for joint in padded if joint[0] >= 0]
 
 
 def write_video(frames: Sequence[np.ndarray], path: Path, fps: float) -> Path:
@@ -86,33 +109,73 @@ def mp4_available() -> bool:
     return True
 
 
-def replay(run_dir: Path) -> Recorder:
-    """Re-runs a recorded episode from its actions; raises if it diverges."""
-    from .parallel import parallel_env
+class Run:
+    """A recorded run folder, checked on load: how its env was made, and the
+    episode's arrays. Run folders are untrusted input."""
 
-    meta = json.loads((run_dir / "run.json").read_text())
-    episode = np.load(run_dir / "episode.npz")
-    env = parallel_env(**meta["env"])
-    env.reset(seed=meta["seed"])
-    rec = Recorder(env)
+    def __init__(self, run_dir: Path) -> None:
+        from .errors import RobocoverError
 
-    def check(t: int) -> None:
+        self.dir = Path(run_dir)
+        if not (self.dir / "run.json").is_file() or not (self.dir / "episode.npz").is_file():
+            raise FileNotFoundError(
+                f"{self.dir}: not a run directory (no run.json and episode.npz)"
+            )
+        try:
+            self.meta = json.loads((self.dir / "run.json").read_text())
+            with np.load(self.dir / "episode.npz") as ep:
+                self.episode = {k: ep[k] for k in ep.files}
+            self.env_args = dict(self.meta["env"])
+            self.seed = self.meta["seed"]
+            actions, poses = self.episode["actions"], self.episode["poses"]
+        except (ValueError, KeyError, TypeError, OSError, EOFError) as err:
+            raise RobocoverError(f"{self.dir}: unreadable run directory ({err})") from None
+        if actions.ndim != 2 or len(poses) != len(actions) + 1:
+            raise RobocoverError(f"{self.dir}: episode.npz holds no consistent episode")
+        self.actions = actions
+        lines = self.episode.get("plan_lines")
+        self.lines = None if lines is None else [unpad_line(line) for line in lines]
+
+    def env(self) -> Any:
+        """A new env of the run's arguments, reset to its seed."""
+        from .parallel import parallel_env
+
+        env = parallel_env(**self.env_args)
+        env.reset(seed=self.seed)
+        return env
+
+    def check(self, env: Any, t: int) -> None:
+        """Raises if the env after step ``t`` differs from the recording."""
+        core = env.unwrapped._core
+        ep = self.episode
         same = (
-            np.array_equal(rec.poses[t], episode["poses"][t])
-            and np.array_equal(rec.counts[t], episode["counts"][t])
-            and rec.cpr[t] == episode["cpr"][t]
+            np.array_equal(core.poses(), ep["poses"][t])
+            and np.array_equal(core.counts(), ep["counts"][t])
+            and core.cpr == ep["cpr"][t]
         )
         if not same:
-            raise RuntimeError(f"{run_dir}: the replay diverged from the recording at step {t}")
+            raise RuntimeError(f"{self.dir}: the replay diverged from the recording at step {t}")
 
-    check(0)
-    for t, joint in enumerate(episode["actions"], start=1):
-        if not env.agents:
-            raise RuntimeError(
-                f"{run_dir}: the replayed episode ended at step {t - 1}, before the recording did"
-            )
-        actions = dict(zip(env.possible_agents, map(int, joint)))
+    def joint_actions(self, env: Any) -> Iterator[tuple[int, dict[str, int]]]:
+        """Step number and joint action of every recorded step, refusing to
+        go on past the end of the replayed episode."""
+        for t, joint in enumerate(self.actions, start=1):
+            if not env.agents:
+                raise RuntimeError(
+                    f"{self.dir}: the replayed episode ended at step {t - 1}, "
+                    "before the recording did"
+                )
+            yield t, dict(zip(env.possible_agents, map(int, joint)))
+
+
+def replay(run_dir: Path) -> Recorder:
+    """Re-runs a recorded episode from its actions; raises if it diverges."""
+    run = Run(run_dir)
+    env = run.env()
+    rec = Recorder(env)
+    run.check(env, 0)
+    for t, actions in run.joint_actions(env):
         env.step(actions)
         rec.step(actions)
-        check(t)
+        run.check(env, t)
     return rec

@@ -409,6 +409,18 @@ impl CoreEnv {
         self.env.world().config().dt
     }
 
+    /// The LiDAR's range, metres (the `sensor_range` key).
+    #[getter]
+    fn sensor_range(&self) -> f64 {
+        self.env.world().config().sensor_range
+    }
+
+    /// The LiDAR's field of view, degrees (the `fov_deg` key).
+    #[getter]
+    fn fov_deg(&self) -> f64 {
+        self.env.world().config().fov_deg
+    }
+
     #[getter]
     fn steps(&self) -> u32 {
         self.env.world().steps()

@@ -1,0 +1,172 @@
+"""ROS 2 bags in MCAP storage, written with the ``mcap`` library.
+
+What ``ros2 bag info`` and Foxglove expect of one: the ``ros2`` profile,
+``cdr`` messages, one schema per type in ``ros2msg`` encoding holding the
+full concatenated message definition, a channel per topic carrying its
+``offered_qos_profiles`` (in the YAML form rosbag2 reads back; ``/map``
+offered transient-local, as map_server does, so a ``ros2 bag play`` latches
+it), and the ``rosbag2`` metadata record naming the ROS distribution. The
+summary (statistics, chunk and message indexes) is what ``ros2 bag info``
+reads.
+
+A bag is written to a temporary file beside its target and renamed into
+place only when it is complete, so a run that fails or is interrupted leaves
+no bag that looks whole.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+from .. import _core
+from ..errors import RobocoverError
+from . import require
+from .messages import DISTRO, Message, definition
+
+_writer = require("mcap.writer")
+_rosbag2_meta = require("rosbags.rosbag2.metadata")
+_interfaces = require("rosbags.interfaces")
+
+#: Topics whose publisher is latched (transient local, depth 1).
+LATCHED = frozenset({"/map"})
+
+
+def offered_qos(topic: str) -> str:
+    """The offered QoS of a topic as rosbag2 stores it in the channel."""
+    i = _interfaces
+    latched = topic in LATCHED
+    never = i.QosTime(sec=0, nsec=0)
+    qos = i.Qos(
+        history=i.QosHistory.KEEP_LAST,
+        depth=1 if latched else 10,
+        reliability=i.QosReliability.RELIABLE,
+        durability=i.QosDurability.TRANSIENT_LOCAL if latched else i.QosDurability.VOLATILE,
+        deadline=never,
+        lifespan=never,
+        liveliness=i.QosLiveliness.AUTOMATIC,
+        liveliness_lease_duration=never,
+        avoid_ros_namespace_conventions=False,
+    )
+    return _rosbag2_meta.dump_qos_v8([qos])
+
+
+def publish_file(tmp: Path, path: Path) -> None:
+    """Moves a finished temporary file onto ``path``, with the mode a new
+    file gets (mkstemp makes it private to its owner)."""
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)
+    os.replace(tmp, path)
+
+
+def temporary_beside(path: Path) -> tuple[int, Path]:
+    """A new temporary file in ``path``'s folder (so the final rename stays
+    on one file system); one-line error where that folder is not writable."""
+    if path.is_dir():
+        raise RobocoverError(f"{path}: is a directory, not a file path")
+    try:
+        fd, tmp = tempfile.mkstemp(
+            dir=path.parent, prefix=f".{path.name}.", suffix=f".part{path.suffix}"
+        )
+    except OSError as err:
+        raise RobocoverError(f"cannot write {path}: {err.strerror or err}") from None
+    return fd, Path(tmp)
+
+
+class BagWriter:
+    """Writes messages on ``topics`` ({topic: type}) into an MCAP bag at ``path``.
+
+    Use as a context manager: leaving it normally renames the finished bag
+    into place; leaving it by an exception removes the partial file.
+    """
+
+    def __init__(self, path: str | os.PathLike[str], topics: dict[str, str]) -> None:
+        self.path = Path(path)
+        fd, self._tmp = temporary_beside(self.path)
+        self._file = os.fdopen(fd, "wb")
+        self._writer = _writer.Writer(self._file)
+        self._writer.start(profile="ros2", library=f"robocover {_core.__version__}")
+        schemas: dict[str, int] = {}
+        self._channels: dict[str, int] = {}
+        for topic, typename in topics.items():
+            if typename not in schemas:
+                schemas[typename] = self._writer.register_schema(
+                    name=typename, encoding="ros2msg", data=definition(typename).encode()
+                )
+            self._channels[topic] = self._writer.register_channel(
+                topic=topic,
+                message_encoding="cdr",
+                schema_id=schemas[typename],
+                metadata={"offered_qos_profiles": offered_qos(topic)},
+            )
+        self._writer.add_metadata("rosbag2", {"ROS_DISTRO": DISTRO})
+        self._sequence = dict.fromkeys(topics, 0)
+        self.messages = 0
+
+    def write(self, stamp_ns: int, messages: list[Message]) -> None:
+        """Adds messages (an :data:`~robocover.ros.timeline.Emit` target)."""
+        for m in messages:
+            self._writer.add_message(
+                channel_id=self._channels[m.topic],
+                log_time=m.stamp_ns,
+                data=m.data,
+                publish_time=m.stamp_ns,
+                sequence=self._sequence[m.topic],
+            )
+            self._sequence[m.topic] += 1
+        self.messages += len(messages)
+
+    def close(self) -> Path:
+        """Finishes the bag and moves it into place."""
+        self._writer.finish()
+        self._file.close()
+        publish_file(self._tmp, self.path)
+        return self.path
+
+    def abort(self) -> None:
+        """Drops the partial bag."""
+        self._file.close()
+        self._tmp.unlink(missing_ok=True)
+
+    def __enter__(self) -> BagWriter:
+        return self
+
+    def __exit__(
+        self,
+        kind: type[BaseException] | None,
+        err: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        if kind is None:
+            self.close()
+        else:
+            self.abort()
+
+
+def open_reader(path: str | os.PathLike[str]) -> tuple[Any, Any]:
+    """An MCAP reader of a robocover bag (file and reader), its summary
+    checked: raises one-line errors for a missing, truncated or foreign file."""
+    reader_mod = require("mcap.reader")
+    exceptions = require("mcap.exceptions")
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such bag file")
+    f = open(path, "rb")
+    try:
+        reader = reader_mod.make_reader(f)
+        header = reader.get_header()
+        summary = reader.get_summary()
+    except (exceptions.McapError, EOFError, ValueError, OSError) as err:
+        f.close()
+        raise RobocoverError(f"{path}: not a complete MCAP file ({err})") from None
+    if summary is None:
+        f.close()
+        raise RobocoverError(f"{path}: not a complete MCAP file (no summary)")
+    if header.profile != "ros2":
+        f.close()
+        raise RobocoverError(f"{path}: not a ROS 2 bag (MCAP profile {header.profile!r})")
+    return f, reader
