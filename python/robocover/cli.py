@@ -220,13 +220,13 @@ def cmd_record(args: argparse.Namespace) -> int:
 def cmd_serve(args: argparse.Namespace) -> int:
     import threading
 
-    from .ros.live import play
+    from .ros.live import live_topics, play
     from .ros.serve import LAYOUT, LiveServer
 
     env_args = env_args_of(args)
     make_env = lambda: parallel_env(**env_args)  # noqa: E731
     policy = policy_of(args)
-    server = LiveServer(args.host, args.port)
+    server = LiveServer(live_topics(make_env, policy), args.host, args.port)
     print(
         f"robocover: serving {args.policy} episodes on {server.url} at {args.rate:g} Hz, "
         f"{'unpaced' if args.speed == 0 else f'{args.speed:g}x real time'}; Ctrl-C stops\n"
@@ -244,7 +244,6 @@ def cmd_serve(args: argparse.Namespace) -> int:
             args.rate,
             args.speed,
             server.publish,
-            server.advertise,
             stop,
         )
     except KeyboardInterrupt:

@@ -11,7 +11,7 @@ from typing import Any
 
 from ..errors import ConfigError
 from ..policies import plan_line
-from .messages import Message
+from .messages import Message, topic_types
 from .timeline import Stream, period_ns, plans
 
 MAX_SPEED = 1000.0
@@ -44,6 +44,12 @@ class Pacer:
             self._anchor = (now, stamp_ns)
 
 
+def live_topics(make_env: Callable[[], Any], policy: Any) -> dict[str, str]:
+    """The topics (with types) that :func:`play` publishes on, known before
+    it starts, so that outputs can offer them before any client arrives."""
+    return topic_types(list(make_env().possible_agents), plans(policy))
+
+
 def play(
     make_env: Callable[[], Any],
     policy: Any,
@@ -52,23 +58,20 @@ def play(
     rate: float,
     speed: float,
     publish: Callable[[list[Message]], None],
-    topics: Callable[[dict[str, str]], None],
     stop: threading.Event,
     start_ns: int | None = None,
 ) -> int:
     """Plays ``episodes`` episodes (0: until ``stop`` is set) of seeds
-    ``seed``, ``seed + 1``, ..., calling ``topics`` once with the topic
-    types before the first message and ``publish`` with each message group
-    when it is due. Stamps start at ``start_ns`` (default: the wall clock
-    now) and keep rising from one episode to the next. Returns the number
-    of episodes finished."""
+    ``seed``, ``seed + 1``, ..., calling ``publish`` with each message group
+    when it is due (on the topics of :func:`live_topics`). Stamps start at
+    ``start_ns`` (default: the wall clock now) and keep rising from one
+    episode to the next. Returns the number of episodes finished."""
     if not isinstance(episodes, int) or episodes < 0:
         raise ConfigError(f"episodes must be an integer >= 0 (0: no end), got {episodes!r}")
     pacer = Pacer(speed, stop)
     period = period_ns(rate)
     clock = time.time_ns() if start_ns is None else int(start_ns)
     done = 0
-    announced = False
 
     def emit(stamp_ns: int, messages: list[Message]) -> None:
         pacer.wait(stamp_ns)
@@ -79,9 +82,6 @@ def play(
         env = make_env()
         env.reset(seed=seed + done)
         stream = Stream(env, emit, rate, clock, plans=plans(policy))
-        if not announced:
-            topics(stream.topics)
-            announced = True
         stream.begin()
         while env.agents and not stop.is_set():
             actions = policy.act(env)

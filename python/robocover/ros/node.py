@@ -40,16 +40,14 @@ def import_rclpy() -> tuple[Any, Any, Callable[[str], Any]]:
 
 
 class NodeOutput:
-    """An rclpy node with one publisher per topic, created when the topics
-    are known (:meth:`advertise`), publishing serialised messages."""
+    """An rclpy node with one publisher per topic ({topic: type}),
+    publishing serialised messages."""
 
-    def __init__(self, name: str = "robocover") -> None:
-        self.rclpy, self.qos, self._get_message = import_rclpy()
+    def __init__(self, topics: dict[str, str], name: str = "robocover") -> None:
+        self.rclpy, self.qos, get_message = import_rclpy()
         self.rclpy.init()
         self.node = self.rclpy.create_node(name)
         self._publishers: dict[str, Any] = {}
-
-    def advertise(self, topics: dict[str, str]) -> None:
         q = self.qos
         for topic, typename in topics.items():
             if topic in LATCHED:
@@ -61,7 +59,7 @@ class NodeOutput:
             else:
                 profile = q.QoSProfile(depth=10)
             self._publishers[topic] = self.node.create_publisher(
-                self._get_message(typename), topic, profile
+                get_message(typename), topic, profile
             )
 
     def publish(self, messages: list[Message]) -> None:
@@ -83,9 +81,9 @@ def run(
     stop: threading.Event | None = None,
 ) -> int:
     """Publishes episodes live until done or interrupted; returns how many finished."""
-    from .live import play
+    from .live import live_topics, play
 
-    output = NodeOutput()
+    output = NodeOutput(live_topics(make_env, policy))
     try:
         return play(
             make_env,
@@ -95,7 +93,6 @@ def run(
             rate,
             speed,
             output.publish,
-            output.advertise,
             stop or threading.Event(),
         )
     finally:

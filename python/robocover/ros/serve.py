@@ -39,13 +39,24 @@ class _Listener:
 
 
 class LiveServer:
-    """A Foxglove WebSocket server on ``host``:``port`` (0: any free port)."""
+    """A Foxglove WebSocket server on ``host``:``port`` (0: any free port)
+    offering ``topics`` ({topic: type}). The channels exist before the
+    server accepts anyone (a channel created while a client connects can be
+    advertised to it before the server lets it subscribe)."""
 
-    def __init__(self, host: str = "127.0.0.1", port: int = DEFAULT_PORT) -> None:
+    def __init__(
+        self, topics: dict[str, str], host: str = "127.0.0.1", port: int = DEFAULT_PORT
+    ) -> None:
         foxglove = require("foxglove")
-        self._foxglove = foxglove
         self._context = foxglove.Context()
         self._channels: dict[str, Any] = {}
+        for topic, typename in topics.items():
+            schema = foxglove.Schema(
+                name=typename, encoding="ros2msg", data=definition(typename).encode()
+            )
+            self._channels[topic] = foxglove.Channel(
+                topic, schema=schema, message_encoding="cdr", context=self._context
+            )
         self._map: Message | None = None
         self._resend_map = threading.Event()
         try:
@@ -65,18 +76,6 @@ class LiveServer:
     @property
     def url(self) -> str:
         return f"ws://{self.host}:{self.port}"
-
-    def advertise(self, topics: dict[str, str]) -> None:
-        """Creates a channel per topic ({topic: type}) for clients to subscribe to."""
-        for topic, typename in topics.items():
-            if topic in self._channels:
-                continue
-            schema = self._foxglove.Schema(
-                name=typename, encoding="ros2msg", data=definition(typename).encode()
-            )
-            self._channels[topic] = self._foxglove.Channel(
-                topic, schema=schema, message_encoding="cdr", context=self._context
-            )
 
     def publish(self, messages: list[Message]) -> None:
         if self._resend_map.is_set() and self._map is not None:
