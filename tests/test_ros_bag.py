@@ -246,9 +246,9 @@ def test_plans_are_the_smoothed_timestamped_plans(bag):
     first = plans[0][2]
     assert first.header.frame_id == "map" and stamp(first) == START_NS
     stamps = [stamp(p) for p in first.poses]
-    # 50 Hz from the decision on, one pose per sample of the smoothed plan.
-    assert stamps[0] == START_NS and np.all(np.diff(stamps) == 20_000_000)
-    assert len(first.poses) >= 51
+    # 10 Hz from the decision on: every 5th sample of the 50 Hz smoothed plan.
+    assert stamps[0] == START_NS and np.all(np.diff(stamps) == 100_000_000)
+    assert len(first.poses) >= 11
     start = truth["poses"][0][1]
     p0 = first.poses[0].pose.position
     assert (p0.x, p0.y) == pytest.approx((start[0], start[1]))

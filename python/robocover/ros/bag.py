@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+from functools import cache
 from pathlib import Path
 from types import TracebackType
 from typing import Any
@@ -37,8 +38,12 @@ LATCHED = frozenset({"/map"})
 
 def offered_qos(topic: str) -> str:
     """The offered QoS of a topic as rosbag2 stores it in the channel."""
+    return _qos_yaml(topic in LATCHED)
+
+
+@cache
+def _qos_yaml(latched: bool) -> str:
     i = _interfaces
-    latched = topic in LATCHED
     never = i.QosTime(sec=0, nsec=0)
     qos = i.Qos(
         history=i.QosHistory.KEEP_LAST,

@@ -33,6 +33,8 @@ FRAME = "map"
 HEAT_CAP = 5
 #: Largest count an OccupancyGrid cell can hold.
 COUNT_CAP = 100
+#: Plan poses are published every PLAN_STRIDE-th sample of the 50 Hz plan.
+PLAN_STRIDE = 5
 #: The metrics /coverage/metrics carries, in this order.
 METRIC_KEYS = (
     "cpr",
@@ -180,17 +182,20 @@ class Encoder:
         return out
 
     def plan(self, ns: int, plan: Any) -> list[Message]:
-        """``/robot_i/plan``: each robot's smoothed reference (50 Hz) as a
-        nav_msgs/Path whose poses carry their own times; ``plan.times`` are
-        seconds from the episode start, ``ns`` is the stamp of its start."""
+        """``/robot_i/plan``: each robot's smoothed reference as a
+        nav_msgs/Path whose poses carry their own times, every
+        :data:`PLAN_STRIDE`-th 50 Hz sample (10 Hz: the path a viewer draws,
+        at a fifth of the cost); ``plan.times`` are seconds from the episode
+        start, ``ns`` is the stamp of its start."""
         base = ns - round(plan.start_time * 1e9)
+        times = plan.times[::PLAN_STRIDE]
         out = []
         for i, agent in enumerate(self.agents):
             poses = [
                 _T["geometry_msgs/msg/PoseStamped"](
                     header=_header(base + round(t * 1e9), FRAME), pose=_pose(x, y, th)
                 )
-                for t, (x, y, th) in zip(plan.times, plan.poses[i])
+                for t, (x, y, th) in zip(times, plan.poses[i][::PLAN_STRIDE])
             ]
             path = _T["nav_msgs/msg/Path"](header=_header(ns, FRAME), poses=poses)
             out.append(self._serialise(f"/{agent}/plan", ns, path))
