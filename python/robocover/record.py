@@ -3,9 +3,10 @@
 A run directory holds everything needed to see an episode again without
 planning it again: ``run.json`` (how the env was made and its seed),
 ``episode.npz`` (the joint actions, and per step the robot poses, detection
-counts and CPR). Because the engine is deterministic, replaying the actions
-on a new env of the same seed reproduces every frame; :func:`replay` checks
-that the poses agree.
+counts and CPR; for MCTS runs also the line of joint actions each decision
+expected, from which its plan is rebuilt). Because the engine is
+deterministic, replaying the actions on a new env of the same seed
+reproduces every frame; :func:`replay` checks that the poses agree.
 
 A run folder may come from anyone, so :func:`load_run` checks it before
 anything is built from it: ``run.json`` may name only the env settings
@@ -17,7 +18,7 @@ from __future__ import annotations
 
 import json
 import zipfile
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -43,6 +44,8 @@ EPISODE_ARRAYS = {
     "resolution": 0,
     "origin": 1,
 }
+#: Arrays only some runs hold: MCTS runs' plan lines.
+OPTIONAL_ARRAYS = {"plan_lines": 3}
 
 
 class Recorder:
@@ -53,6 +56,7 @@ class Recorder:
         self.keep_frames = frames
         self.frames: list[np.ndarray] = []
         self.actions: list[list[int]] = []
+        self.lines: list[list[list[int]] | None] = []
         self.poses: list[np.ndarray] = []
         self.counts: list[np.ndarray] = []
         self.cpr: list[float] = []
@@ -66,15 +70,20 @@ class Recorder:
         self.counts.append(core.counts())
         self.cpr.append(core.cpr)
 
-    def step(self, actions: dict[str, int]) -> None:
-        """Records a joint action the env has just executed."""
+    def step(self, actions: dict[str, int], line: list[list[int]] | None = None) -> None:
+        """Records a joint action the env has just executed, and the line of
+        joint actions the planner expected when it chose it (MCTS)."""
         self.actions.append([int(actions[a]) for a in self.env.possible_agents])
+        self.lines.append(line)
         self._snapshot()
 
     def save(self, out: Path, meta: dict[str, Any]) -> dict[str, Path]:
         """Writes ``run.json`` and ``episode.npz`` into ``out``."""
         out.mkdir(parents=True, exist_ok=True)
         m = self.env.map
+        extra = {}
+        if any(line for line in self.lines):
+            extra["plan_lines"] = pad_lines(self.lines, len(self.env.possible_agents))
         np.savez_compressed(
             out / "episode.npz",
             actions=np.asarray(self.actions, np.int16).reshape(
@@ -87,9 +96,25 @@ class Recorder:
             grid=m.grid,
             resolution=m.resolution,
             origin=np.asarray(m.origin),
+            **extra,
         )
         (out / "run.json").write_text(json.dumps(meta, indent=2) + "\n")
         return {"episode": out / "episode.npz", "run": out / "run.json"}
+
+
+def pad_lines(lines: Sequence[list[list[int]] | None], n: int) -> np.ndarray:
+    """Lines of joint actions of unequal length as one (steps, longest, n)
+    int16 array, padded with -1."""
+    longest = max(len(line or ()) for line in lines)
+    out = np.full((len(lines), longest, n), -1, np.int16)
+    for t, line in enumerate(lines):
+        if line:
+            out[t, : len(line)] = line
+    return out
+
+
+def unpad_line(padded: np.ndarray) -> list[list[int]]:
+    return [list(map(int, joint)) for joint in padded if joint[0] >= 0]
 
 
 def write_video(frames: Sequence[np.ndarray], path: Path, fps: float) -> Path:
@@ -133,13 +158,18 @@ def load_run(run_dir: Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         raise RunError(f"{files[0]}: map must be a path or null")
     try:
         with np.load(files[1], allow_pickle=False) as npz:
-            arrays = {name: npz[name] for name in EPISODE_ARRAYS if name in npz}
+            names = {**EPISODE_ARRAYS, **OPTIONAL_ARRAYS}
+            arrays = {name: npz[name] for name in names if name in npz}
     except (OSError, ValueError, EOFError, zipfile.BadZipFile) as err:
         raise RunError(f"{files[1]}: not a readable .npz file ({err})") from None
     for name, ndim in EPISODE_ARRAYS.items():
         a = arrays.get(name)
         if a is None or a.ndim != ndim or a.dtype.kind not in "biuf":
             raise RunError(f"{files[1]}: {name!r} missing or not a {ndim}-D numeric array")
+    for name, ndim in OPTIONAL_ARRAYS.items():
+        a = arrays.get(name)
+        if a is not None and (a.ndim != ndim or a.dtype.kind not in "iu"):
+            raise RunError(f"{files[1]}: {name!r} is not a {ndim}-D integer array")
     steps = len(arrays["actions"])
     if not len(arrays["poses"]) == len(arrays["counts"]) == len(arrays["cpr"]) == steps + 1:
         raise RunError(f"{files[1]}: poses, counts and cpr must hold one more step than actions")
@@ -148,42 +178,68 @@ def load_run(run_dir: Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     return meta, arrays
 
 
-def replay(run_dir: Path, trust: bool = False) -> Recorder:
-    """Re-runs a recorded episode from its actions; raises if it diverges.
-    The env's map is the recorded grid, unless `trust` lets ``run.json``'s
-    map file be loaded instead."""
-    from .maps import Map
-    from .parallel import parallel_env
+class Run:
+    """A recorded run folder, checked on load (see :func:`load_run`): how its
+    env was made, and the episode's arrays. The env's map is the recorded
+    grid, unless `trust` lets ``run.json``'s map file be loaded instead."""
 
-    meta, episode = load_run(run_dir)
-    settings = dict(meta["env"])
-    if settings.get("map") is not None and not trust:
-        settings["map"] = Map(
-            episode["grid"].astype(np.uint8),
-            float(episode["resolution"]),
-            tuple(float(v) for v in episode["origin"]),
-        )
-    env = parallel_env(**settings)
-    env.reset(seed=meta["seed"])
-    rec = Recorder(env)
+    def __init__(self, run_dir: Path, trust: bool = False) -> None:
+        from .maps import Map
 
-    def check(t: int) -> None:
+        self.dir = Path(run_dir)
+        self.meta, self.episode = load_run(self.dir)
+        self.env_args = dict(self.meta["env"])
+        if self.env_args.get("map") is not None and not trust:
+            self.env_args["map"] = Map(
+                self.episode["grid"].astype(np.uint8),
+                float(self.episode["resolution"]),
+                tuple(float(v) for v in self.episode["origin"]),
+            )
+        self.seed = self.meta["seed"]
+        self.actions = self.episode["actions"]
+        lines = self.episode.get("plan_lines")
+        self.lines = None if lines is None else [unpad_line(line) for line in lines]
+
+    def env(self) -> Any:
+        """A new env of the run's arguments, reset to its seed."""
+        from .parallel import parallel_env
+
+        env = parallel_env(**self.env_args)
+        env.reset(seed=self.seed)
+        return env
+
+    def check(self, env: Any, t: int) -> None:
+        """Raises if the env after step ``t`` differs from the recording."""
+        core = env.unwrapped._core
+        ep = self.episode
         same = (
-            np.array_equal(rec.poses[t], episode["poses"][t])
-            and np.array_equal(rec.counts[t], episode["counts"][t])
-            and rec.cpr[t] == episode["cpr"][t]
+            np.array_equal(core.poses(), ep["poses"][t])
+            and np.array_equal(core.counts(), ep["counts"][t])
+            and core.cpr == ep["cpr"][t]
         )
         if not same:
-            raise RuntimeError(f"{run_dir}: the replay diverged from the recording at step {t}")
+            raise RuntimeError(f"{self.dir}: the replay diverged from the recording at step {t}")
 
-    check(0)
-    for t, joint in enumerate(episode["actions"], start=1):
-        if not env.agents:
-            raise RuntimeError(
-                f"{run_dir}: the replayed episode ended at step {t - 1}, before the recording did"
-            )
-        actions = dict(zip(env.possible_agents, map(int, joint)))
+    def joint_actions(self, env: Any) -> Iterator[tuple[int, dict[str, int]]]:
+        """Step number and joint action of every recorded step, refusing to
+        go on past the end of the replayed episode."""
+        for t, joint in enumerate(self.actions, start=1):
+            if not env.agents:
+                raise RuntimeError(
+                    f"{self.dir}: the replayed episode ended at step {t - 1}, "
+                    "before the recording did"
+                )
+            yield t, dict(zip(env.possible_agents, map(int, joint)))
+
+
+def replay(run_dir: Path, trust: bool = False) -> Recorder:
+    """Re-runs a recorded episode from its actions; raises if it diverges."""
+    run = Run(run_dir, trust)
+    env = run.env()
+    rec = Recorder(env)
+    run.check(env, 0)
+    for t, actions in run.joint_actions(env):
         env.step(actions)
         rec.step(actions)
-        check(t)
+        run.check(env, t)
     return rec
