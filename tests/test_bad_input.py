@@ -369,3 +369,16 @@ def test_an_env_used_from_two_threads_at_once_says_so():
         vec.step(actions)
     stepping.join()
     assert issubclass(robocover.ConcurrentUseError, RuntimeError)
+
+
+def test_reading_an_env_while_another_thread_steps_it_says_so():
+    vec = robocover.VectorEnv(20_000, scenario="warehouse", threads=1)
+    vec.reset(seed=0)
+    actions = np.zeros((20_000, 3), np.int64)
+    stepping = threading.Thread(target=lambda: [vec.step(actions) for _ in range(5)])
+    stepping.start()
+    time.sleep(0.3)
+    with pytest.raises(robocover.ConcurrentUseError, match="two threads at once"):
+        vec.metrics(0)
+    stepping.join()
+    assert vec.metrics(0)["steps"] == 5

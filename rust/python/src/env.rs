@@ -13,7 +13,7 @@ use robocover_core::{render, Error};
 
 use crate::args;
 use crate::config::{self, ObsMode};
-use crate::errors::{exclusive, to_py, watched, OrRaise};
+use crate::errors::{exclusive, shared, to_py, watched, OrRaise};
 use crate::map::PyMap;
 
 /// Observations (N, obs_len) float32 and action masks (N, actions) int8.
@@ -134,8 +134,9 @@ impl CoreEnv {
 
     /// The env's whole state as bytes: random stream, episode counter,
     /// counts, poses, everything a step reads.
-    fn get_state<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
-        PyBytes::new(py, &self.env.snapshot())
+    fn get_state<'py>(slf: &Bound<'_, Self>, py: Python<'py>) -> PyResult<Bound<'py, PyBytes>> {
+        let this = shared(slf)?;
+        Ok(PyBytes::new(py, &this.env.snapshot()))
     }
 
     /// Takes a state `get_state` gave (from an env built with the same
@@ -209,60 +210,83 @@ impl CoreEnv {
     }
 
     /// The state vector, robot 0 first.
-    fn state<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
-        let w = self.env.world();
-        let mut out = vec![0f32; obs_len(w.n_robots())];
-        encoding::state(w, &mut out);
-        PyArray1::from_vec(py, out)
+    fn state<'py>(slf: &Bound<'_, Self>, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f32>>> {
+        let this = shared(slf)?;
+        Ok({
+            let w = this.env.world();
+            let mut out = vec![0f32; obs_len(w.n_robots())];
+            encoding::state(w, &mut out);
+            PyArray1::from_vec(py, out)
+        })
     }
 
     /// Detection counts, uint8, map shape.
-    fn counts<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<u8>>> {
-        let w = self.env.world();
+    fn counts<'py>(slf: &Bound<'_, Self>, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<u8>>> {
+        let this = shared(slf)?;
+        let w = this.env.world();
         let m = &w.model().map;
         PyArray1::from_slice(py, w.coverage().counts()).reshape([m.rows(), m.cols()])
     }
 
     /// Coverable cells, bool, map shape.
-    fn coverable<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<bool>>> {
-        let w = self.env.world();
+    fn coverable<'py>(
+        slf: &Bound<'_, Self>,
+        py: Python<'py>,
+    ) -> PyResult<Bound<'py, PyArray2<bool>>> {
+        let this = shared(slf)?;
+        let w = this.env.world();
         bool_grid(py, w.coverage().coverable())
     }
 
     /// The sensor: "lidar" or "footprint".
     #[getter]
-    fn sensor_kind(&self) -> &'static str {
-        match self.env.world().config().sensor {
-            robocover_core::SensorKind::Lidar => "lidar",
-            robocover_core::SensorKind::Footprint => "footprint",
-        }
+    fn sensor_kind(slf: &Bound<'_, Self>) -> PyResult<&'static str> {
+        let this = shared(slf)?;
+        Ok({
+            match this.env.world().config().sensor {
+                robocover_core::SensorKind::Lidar => "lidar",
+                robocover_core::SensorKind::Footprint => "footprint",
+            }
+        })
     }
 
     /// Coverable cells not yet seen k times, bool, map shape.
-    fn uncovered<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<bool>>> {
-        let w = self.env.world();
+    fn uncovered<'py>(
+        slf: &Bound<'_, Self>,
+        py: Python<'py>,
+    ) -> PyResult<Bound<'py, PyArray2<bool>>> {
+        let this = shared(slf)?;
+        let w = this.env.world();
         bool_grid(py, w.coverage().uncovered())
     }
 
     /// How many times the env has been reset since it was built.
     #[getter]
-    fn episodes(&self) -> u64 {
-        self.env.episodes()
+    fn episodes(slf: &Bound<'_, Self>) -> PyResult<u64> {
+        let this = shared(slf)?;
+        Ok(this.env.episodes())
     }
 
     /// Each robot's cell, as a row-major index into the map.
-    fn robot_cells(&self) -> Vec<usize> {
-        let w = self.env.world();
-        let m = &w.model().map;
-        w.robots()
-            .iter()
-            .map(|s| m.cell_of(s.x, s.y).map_or(0, |(r, c)| r * m.cols() + c))
-            .collect()
+    fn robot_cells(slf: &Bound<'_, Self>) -> PyResult<Vec<usize>> {
+        let this = shared(slf)?;
+        Ok({
+            let w = this.env.world();
+            let m = &w.model().map;
+            w.robots()
+                .iter()
+                .map(|s| m.cell_of(s.x, s.y).map_or(0, |(r, c)| r * m.cols() + c))
+                .collect()
+        })
     }
 
     /// Cells the robots can reach, bool, map shape.
-    fn reachable<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<bool>>> {
-        let w = self.env.world();
+    fn reachable<'py>(
+        slf: &Bound<'_, Self>,
+        py: Python<'py>,
+    ) -> PyResult<Bound<'py, PyArray2<bool>>> {
+        let this = shared(slf)?;
+        let w = this.env.world();
         bool_grid(py, w.reachable())
     }
 
@@ -287,8 +311,9 @@ impl CoreEnv {
     }
 
     /// (N, 5) float64: x, y, theta, v, omega.
-    fn poses<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let robots = self.env.world().robots();
+    fn poses<'py>(slf: &Bound<'_, Self>, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let this = shared(slf)?;
+        let robots = this.env.world().robots();
         let arr = PyArray2::<f64>::zeros(py, [robots.len(), 5], false);
         {
             let mut rw = arr.try_readwrite()?;
@@ -300,32 +325,41 @@ impl CoreEnv {
     }
 
     /// Uncovered components as (cells, cx, cy, angle, (row0, col0, row1, col1)).
-    fn components(&self) -> Vec<ComponentRow> {
-        self.env
-            .world()
-            .components()
-            .iter()
-            .map(|c| (c.cells, c.cx, c.cy, c.angle, c.bbox))
-            .collect()
+    fn components(slf: &Bound<'_, Self>) -> PyResult<Vec<ComponentRow>> {
+        let this = shared(slf)?;
+        Ok({
+            this.env
+                .world()
+                .components()
+                .iter()
+                .map(|c| (c.cells, c.cx, c.cy, c.angle, c.bbox))
+                .collect()
+        })
     }
 
     /// The metrics of the episode so far.
-    fn metrics<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        metrics_dict(py, &Metrics::of(self.env.world()))
+    fn metrics<'py>(slf: &Bound<'_, Self>, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let this = shared(slf)?;
+        metrics_dict(py, &Metrics::of(this.env.world()))
     }
 
     /// Each robot's most useful legal action in this env's action set (the
     /// greedy policy's choice): 0 in `top3`, the best-ranked feasible
     /// candidate in `raw`, hold where nothing is feasible.
-    fn best_actions(&self) -> Vec<usize> {
-        self.env.world().best_actions()
+    fn best_actions(slf: &Bound<'_, Self>) -> PyResult<Vec<usize>> {
+        let this = shared(slf)?;
+        Ok(this.env.world().best_actions())
     }
 
     /// Every robot's features of each action, (N, actions, 5) float32 in
     /// [0, 1]: speed, turn rate, uncovered cells in view at the end, path
     /// length, heading change (zeros for masked actions).
-    fn action_features<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray3<f32>>> {
-        let world = self.env.world();
+    fn action_features<'py>(
+        slf: &Bound<'_, Self>,
+        py: Python<'py>,
+    ) -> PyResult<Bound<'py, PyArray3<f32>>> {
+        let this = shared(slf)?;
+        let world = this.env.world();
         let (n, a) = (world.n_robots(), world.config().action_set.size());
         let out = PyArray3::<f32>::zeros(py, [n, a, ACTION_FEATURES], false);
         {
@@ -340,7 +374,12 @@ impl CoreEnv {
     /// state after each sub-step, (N, steps * substeps, 5) float64 (x, y,
     /// theta unwrapped along the line, v, omega), and the executed
     /// commands, (N, steps, 2) float64. The env itself does not move.
-    fn preview<'py>(&self, py: Python<'py>, line: Vec<Vec<i64>>) -> PyResult<Previewed<'py>> {
+    fn preview<'py>(
+        slf: &Bound<'_, Self>,
+        py: Python<'py>,
+        line: Vec<Vec<i64>>,
+    ) -> PyResult<Previewed<'py>> {
+        let this = shared(slf)?;
         let line: Vec<Vec<usize>> = line
             .iter()
             .map(|joint| {
@@ -354,8 +393,8 @@ impl CoreEnv {
             })
             .collect::<Result<_, _>>()
             .or_raise(py)?;
-        let p = self.env.world().preview(&line).or_raise(py)?;
-        let (n, s) = (p.states.len(), self.env.world().config().substeps);
+        let p = this.env.world().preview(&line).or_raise(py)?;
+        let (n, s) = (p.states.len(), this.env.world().config().substeps);
         let states: Vec<f64> = p.states.concat().concat();
         let commands: Vec<f64> = p.commands.concat().concat();
         Ok((
@@ -366,41 +405,53 @@ impl CoreEnv {
 
     /// An RGB frame, (height, width, 3) uint8, `render_scale` pixels per
     /// cell.
-    fn render_rgb<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray3<u8>>> {
-        let (world, scale) = (self.env.world(), self.render_scale);
+    fn render_rgb<'py>(
+        slf: &Bound<'_, Self>,
+        py: Python<'py>,
+    ) -> PyResult<Bound<'py, PyArray3<u8>>> {
+        let this = shared(slf)?;
+        let (world, scale) = (this.env.world(), this.render_scale);
         let frame = py.detach(|| render::rgb(world, scale)).or_raise(py)?;
         PyArray1::from_vec(py, frame.pixels).reshape([frame.height, frame.width, 3])
     }
 
-    fn render_ansi(&self) -> String {
-        render::ansi(self.env.world())
+    fn render_ansi(slf: &Bound<'_, Self>) -> PyResult<String> {
+        let this = shared(slf)?;
+        Ok(render::ansi(this.env.world()))
     }
 
     #[getter]
-    fn map(&self) -> PyMap {
-        PyMap {
-            inner: self.env.model().map.clone(),
-        }
+    fn map(slf: &Bound<'_, Self>) -> PyResult<PyMap> {
+        let this = shared(slf)?;
+        Ok({
+            PyMap {
+                inner: this.env.model().map.clone(),
+            }
+        })
     }
 
     #[getter]
-    fn n_robots(&self) -> usize {
-        self.env.n_robots()
+    fn n_robots(slf: &Bound<'_, Self>) -> PyResult<usize> {
+        let this = shared(slf)?;
+        Ok(this.env.n_robots())
     }
 
     #[getter]
-    fn obs_len(&self) -> usize {
-        obs_len(self.env.n_robots())
+    fn obs_len(slf: &Bound<'_, Self>) -> PyResult<usize> {
+        let this = shared(slf)?;
+        Ok(obs_len(this.env.n_robots()))
     }
 
     #[getter]
-    fn n_actions(&self) -> usize {
-        self.env.world().config().action_set.size()
+    fn n_actions(slf: &Bound<'_, Self>) -> PyResult<usize> {
+        let this = shared(slf)?;
+        Ok(this.env.world().config().action_set.size())
     }
 
     #[getter]
-    fn max_cycles(&self) -> u32 {
-        self.env.world().config().max_cycles
+    fn max_cycles(slf: &Bound<'_, Self>) -> PyResult<u32> {
+        let this = shared(slf)?;
+        Ok(this.env.world().config().max_cycles)
     }
 
     #[setter]
@@ -419,41 +470,48 @@ impl CoreEnv {
 
     /// "vector" or "dict": how the Python env hands out observations.
     #[getter]
-    fn obs_mode(&self) -> &'static str {
-        self.obs_mode.name()
+    fn obs_mode(slf: &Bound<'_, Self>) -> PyResult<&'static str> {
+        let this = shared(slf)?;
+        Ok(this.obs_mode.name())
     }
 
     /// Seconds one step lasts.
     #[getter]
-    fn dt(&self) -> f64 {
-        self.env.world().config().dt
+    fn dt(slf: &Bound<'_, Self>) -> PyResult<f64> {
+        let this = shared(slf)?;
+        Ok(this.env.world().config().dt)
     }
 
     /// The LiDAR's range, metres (the `sensor_range` key).
     #[getter]
-    fn sensor_range(&self) -> f64 {
-        self.env.world().config().sensor_range
+    fn sensor_range(slf: &Bound<'_, Self>) -> PyResult<f64> {
+        let this = shared(slf)?;
+        Ok(this.env.world().config().sensor_range)
     }
 
     /// The LiDAR's field of view, degrees (the `fov_deg` key).
     #[getter]
-    fn fov_deg(&self) -> f64 {
-        self.env.world().config().fov_deg
+    fn fov_deg(slf: &Bound<'_, Self>) -> PyResult<f64> {
+        let this = shared(slf)?;
+        Ok(this.env.world().config().fov_deg)
     }
 
     #[getter]
-    fn steps(&self) -> u32 {
-        self.env.world().steps()
+    fn steps(slf: &Bound<'_, Self>) -> PyResult<u32> {
+        let this = shared(slf)?;
+        Ok(this.env.world().steps())
     }
 
     #[getter]
-    fn done(&self) -> bool {
-        self.env.world().done()
+    fn done(slf: &Bound<'_, Self>) -> PyResult<bool> {
+        let this = shared(slf)?;
+        Ok(this.env.world().done())
     }
 
     #[getter]
-    fn cpr(&self) -> f64 {
-        self.env.world().cpr()
+    fn cpr(slf: &Bound<'_, Self>) -> PyResult<f64> {
+        let this = shared(slf)?;
+        Ok(this.env.world().cpr())
     }
 }
 

@@ -17,7 +17,7 @@ use robocover_core::{Error, Result};
 use crate::args;
 use crate::config::{self, ObsMode};
 use crate::env::{env_spec, thread_pool};
-use crate::errors::{exclusive, to_py, watched, OrRaise};
+use crate::errors::{exclusive, shared, to_py, watched, OrRaise};
 use crate::map::PyMap;
 
 /// Observations (num_envs, N, obs_len) and masks (num_envs, N, actions).
@@ -196,8 +196,9 @@ impl CoreVectorEnv {
     }
 
     /// Every env's state as bytes (see `CoreEnv.get_state`).
-    fn get_state<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
-        PyBytes::new(py, &self.inner.snapshot())
+    fn get_state<'py>(slf: &Bound<'_, Self>, py: Python<'py>) -> PyResult<Bound<'py, PyBytes>> {
+        let this = shared(slf)?;
+        Ok(PyBytes::new(py, &this.inner.snapshot()))
     }
 
     /// Takes a state `get_state` gave; `started` says whether the vector it
@@ -217,8 +218,9 @@ impl CoreVectorEnv {
 
     /// True once the vector has been reset.
     #[getter]
-    fn started(&self) -> bool {
-        self.reset_once
+    fn started(slf: &Bound<'_, Self>) -> PyResult<bool> {
+        let this = shared(slf)?;
+        Ok(this.reset_once)
     }
 
     /// Steps every env with an int64 (num_envs, N) action array; returns
@@ -314,61 +316,76 @@ impl CoreVectorEnv {
     }
 
     #[getter]
-    fn num_envs(&self) -> usize {
-        self.inner.num_envs()
+    fn num_envs(slf: &Bound<'_, Self>) -> PyResult<usize> {
+        let this = shared(slf)?;
+        Ok(this.inner.num_envs())
     }
 
     #[getter]
-    fn n_robots(&self) -> usize {
-        self.inner.n_robots()
+    fn n_robots(slf: &Bound<'_, Self>) -> PyResult<usize> {
+        let this = shared(slf)?;
+        Ok(this.inner.n_robots())
     }
 
     #[getter]
-    fn obs_len(&self) -> usize {
-        self.inner.obs_len()
+    fn obs_len(slf: &Bound<'_, Self>) -> PyResult<usize> {
+        let this = shared(slf)?;
+        Ok(this.inner.obs_len())
     }
 
     #[getter]
-    fn n_actions(&self) -> usize {
-        self.inner.n_actions()
+    fn n_actions(slf: &Bound<'_, Self>) -> PyResult<usize> {
+        let this = shared(slf)?;
+        Ok(this.inner.n_actions())
     }
 
     /// The seed each env was last seeded with.
     #[getter]
-    fn seeds(&self) -> Vec<u64> {
-        self.inner.seeds().to_vec()
+    fn seeds(slf: &Bound<'_, Self>) -> PyResult<Vec<u64>> {
+        let this = shared(slf)?;
+        Ok(this.inner.seeds().to_vec())
     }
 
     /// Approximate bytes of one env's own state (shared tables excluded).
     #[getter]
-    fn bytes_per_env(&self) -> usize {
-        self.inner.bytes_per_env()
+    fn bytes_per_env(slf: &Bound<'_, Self>) -> PyResult<usize> {
+        let this = shared(slf)?;
+        Ok(this.inner.bytes_per_env())
     }
 
     /// Every env's action features, a new (num_envs, N, actions, 5)
     /// float32 array (see `CoreEnv.action_features`).
-    fn action_features<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray4<f32>>> {
+    fn action_features<'py>(
+        slf: &Bound<'_, Self>,
+        py: Python<'py>,
+    ) -> PyResult<Bound<'py, PyArray4<f32>>> {
+        let this = shared(slf)?;
         let (e, n, a) = (
-            self.inner.num_envs(),
-            self.inner.n_robots(),
-            self.inner.n_actions(),
+            this.inner.num_envs(),
+            this.inner.n_robots(),
+            this.inner.n_actions(),
         );
         let out = zeros::<f32, Ix4>(py, (e, n, a, ACTION_FEATURES))?;
         {
             let mut rw = out.try_readwrite()?;
             let slice = rw.as_slice_mut()?;
-            let (inner, pool, direct) = (&self.inner, &self.pool, self.direct);
+            let (inner, pool, direct) = (&this.inner, &this.pool, this.direct);
             run(py, pool, direct, e, || inner.action_features(slice))?;
         }
         Ok(out)
     }
 
     /// Metrics of env `i`'s episode so far.
-    fn metrics<'py>(&self, py: Python<'py>, i: &Bound<'_, PyAny>) -> PyResult<Bound<'py, PyDict>> {
-        let last = self.inner.num_envs() - 1;
+    fn metrics<'py>(
+        slf: &Bound<'_, Self>,
+        py: Python<'py>,
+        i: &Bound<'_, PyAny>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let this = shared(slf)?;
+        let last = this.inner.num_envs() - 1;
         let i = args::integer("env index", i, 0, last)
             .map_err(Error::Config)
             .or_raise(py)?;
-        crate::env::metrics_dict(py, &Metrics::of(self.inner.env(i).world()))
+        crate::env::metrics_dict(py, &Metrics::of(this.inner.env(i).world()))
     }
 }
