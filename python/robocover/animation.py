@@ -20,6 +20,25 @@ from ._core import MIN_COMPONENT_AREA
 from .render_colours import HEX
 
 
+def map_layers(ax: Any, heat: np.ndarray, walls: np.ndarray, extent: tuple) -> Any:
+    """Draws detection counts (0..5, masked off the coverable cells) under
+    the walls (1 occupied, 0.5 unknown, masked on free cells); returns the
+    heat image, for its colour bar and its updates."""
+    image = ax.imshow(
+        heat, origin="lower", extent=extent, cmap="YlGn", vmin=0, vmax=5, interpolation="nearest"
+    )
+    ax.imshow(
+        walls,
+        origin="lower",
+        extent=extent,
+        cmap="Greys",
+        vmin=0,
+        vmax=1.2,
+        interpolation="nearest",
+    )
+    return image
+
+
 def uncovered_boxes(
     counts: np.ndarray, coverable: np.ndarray, k: int, resolution: float
 ) -> list[tuple[int, int, int, int]]:
@@ -55,19 +74,8 @@ def animate(run_dir: Path, path: Path, fps: float = 5.0, k: int = 2) -> Path:
 
     fig, ax = plt.subplots(figsize=(6.4, 6.4))
     heat = np.ma.masked_where(~coverable, np.minimum(counts[0], 5))
-    image = ax.imshow(
-        heat, origin="lower", extent=extent, cmap="YlGn", vmin=0, vmax=5, interpolation="nearest"
-    )
     walls = np.ma.masked_where(grid == 0, np.where(grid == 1, 1.0, 0.5))
-    ax.imshow(
-        walls,
-        origin="lower",
-        extent=extent,
-        cmap="Greys",
-        vmin=0,
-        vmax=1.2,
-        interpolation="nearest",
-    )
+    image = map_layers(ax, heat, walls, extent)
     fig.colorbar(image, ax=ax, fraction=0.046, pad=0.04, label="detections (clipped at 5)")
     trails = [ax.plot([], [], color=HEX[i % len(HEX)], lw=1.5)[0] for i in range(n)]
     arrows = ax.quiver(

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from ..animation import save_gif
+from ..animation import map_layers, save_gif
 from ..errors import RobocoverError
 from ..render_colours import HEX
 from . import require
@@ -161,25 +161,8 @@ def _figure(bag: Bag) -> tuple[Any, Any]:
     fig, ax = plt.subplots(figsize=(6.4, 6.4))
     free = bag.grid == 0
     first = bag.frames[0]
-    heat = ax.imshow(
-        np.ma.masked_where(~free, np.zeros_like(bag.grid)),
-        origin="lower",
-        extent=extent,
-        cmap="YlGn",
-        vmin=0,
-        vmax=5,
-        interpolation="nearest",
-    )
     walls = np.ma.masked_where(free, np.where(bag.grid == 100, 1.0, 0.5))
-    ax.imshow(
-        walls,
-        origin="lower",
-        extent=extent,
-        cmap="Greys",
-        vmin=0,
-        vmax=1.2,
-        interpolation="nearest",
-    )
+    heat = map_layers(ax, np.ma.masked_where(~free, np.zeros_like(bag.grid)), walls, extent)
     fig.colorbar(
         heat, ax=ax, fraction=0.046, pad=0.04, label="detections (/coverage/counts, clipped at 5)"
     )
