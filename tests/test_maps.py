@@ -164,3 +164,21 @@ def test_oversized_map_files_are_refused(tmp_path):
     big.write_text("image: m.pgm\nresolution: 0.5\norigin: [0, 0, 0]\n" + "#" * (1 << 20))
     with pytest.raises(robocover.MapError, match="larger than 1 MiB"):
         robocover.load_map(big)
+
+
+def test_random_halls_take_a_size():
+    env = robocover.parallel_env(scenario="random", map_size=50, n_robots=8)
+    env.reset(seed=3)
+    assert env.unwrapped.map.grid.shape == (100, 100)
+    # The start strip stretches with the hall.
+    assert env.unwrapped.poses()[:, 0].max() <= 49.0
+    default = robocover.parallel_env(scenario="random")
+    sized = robocover.parallel_env(scenario="random", map_size=20)
+    default.reset(seed=5)
+    sized.reset(seed=5)
+    assert np.array_equal(default.unwrapped.map.grid, sized.unwrapped.map.grid)
+    assert np.array_equal(default.unwrapped.poses(), sized.unwrapped.poses())
+    with pytest.raises(robocover.ConfigError, match="maze has a fixed map"):
+        robocover.parallel_env(scenario="maze", map_size=30)
+    with pytest.raises(robocover.ConfigError, match=r"map_size must be in \[10, 100\] m"):
+        robocover.parallel_env(scenario="random", map_size=5)

@@ -153,6 +153,7 @@ class CoverageEnv(EnvBase, ParallelEnv):
     | `cost_length` | 0.5 | >= 0 |
     | `cost_turn` | 0.25 | >= 0 |
     | `max_cycles` | from the task (see Episode length) | [1, 2^32 - 1] |
+    | `map_size` | None (20 m) | None, or [10, 100] m: the side of the `random` scenario's square hall, rounded to whole cells; its boxes keep their density and its start strip runs along the bottom wall. Other scenarios and given maps refuse it |
 
     Every number is finite. A value out of its domain (NaN, negative, unknown
     key, wrong type) raises `robocover.ConfigError`; a malformed map

@@ -149,6 +149,10 @@ pub const MAX_DT: f64 = 10.0;
 pub const MAX_TRAVEL: f64 = 10.0;
 pub const MAX_SUBSTEPS: usize = 1000;
 pub const MAX_COMM_RANGE: f64 = 1000.0;
+/// The random scenario's hall: from half its default side to 100 m (a
+/// 200 x 200-cell map, whose LiDAR tables take about 150 MB).
+pub const MIN_MAP_SIZE: f64 = 10.0;
+pub const MAX_MAP_SIZE: f64 = 100.0;
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct Config {
@@ -173,6 +177,9 @@ pub struct Config {
     /// + cost_turn * (|turn| / (omega_max dt)); score = gain / cost.
     pub cost_length: f64,
     pub cost_turn: f64,
+    /// Side, metres, of the square hall the `random` scenario draws (None:
+    /// its 20 m); the fixed scenarios and given maps refuse it.
+    pub map_size: Option<f64>,
 }
 
 impl Default for Config {
@@ -193,6 +200,7 @@ impl Default for Config {
             reward: RewardWeights::default(),
             cost_length: 0.5,
             cost_turn: 0.25,
+            map_size: None,
         }
     }
 }
@@ -283,6 +291,9 @@ impl Config {
         finite("contact_penalty", self.reward.contact)?;
         non_negative("cost_length", self.cost_length)?;
         non_negative("cost_turn", self.cost_turn)?;
+        if let Some(size) = self.map_size {
+            within("map_size", size, MIN_MAP_SIZE, true, MAX_MAP_SIZE, " m")?;
+        }
         Ok(())
     }
 }

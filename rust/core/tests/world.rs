@@ -24,7 +24,7 @@ use robocover_core::world::World;
 
 fn warehouse() -> Arc<MapModel> {
     MapModel::new(
-        scenario::build_map("warehouse", 0).unwrap(),
+        scenario::build_map("warehouse", 0, None).unwrap(),
         &Config::default(),
     )
     .unwrap()
@@ -557,7 +557,7 @@ fn guidance_lets_the_best_candidate_finish_the_warehouse() {
 
 #[test]
 fn envs_share_a_map_model_only_where_it_fits() {
-    let map = || scenario::build_map("warehouse", 0).unwrap();
+    let map = || scenario::build_map("warehouse", 0, None).unwrap();
     let cfg = Config::default();
     let a = MapModel::shared(map(), &cfg).unwrap();
     let b = MapModel::shared(map(), &cfg).unwrap();
@@ -566,6 +566,6 @@ fn envs_share_a_map_model_only_where_it_fits() {
     fast.robot.v_max *= 2.0;
     let c = MapModel::shared(map(), &fast).unwrap();
     assert!(!Arc::ptr_eq(&a, &c) && c.fits(&fast) && !a.fits(&fast));
-    let other = MapModel::shared(scenario::build_map("open", 0).unwrap(), &cfg).unwrap();
+    let other = MapModel::shared(scenario::build_map("open", 0, None).unwrap(), &cfg).unwrap();
     assert!(!Arc::ptr_eq(&a, &other));
 }

@@ -9,7 +9,7 @@ use crate::args;
 use crate::errors::to_py;
 
 /// Every configuration key an env takes, in the order the docs list them.
-const KEYS: [&str; 24] = [
+const KEYS: [&str; 25] = [
     "sensor",
     "sensor_range",
     "fov_deg",
@@ -34,6 +34,7 @@ const KEYS: [&str; 24] = [
     "cost_length",
     "cost_turn",
     "max_cycles",
+    "map_size",
 ];
 
 /// The configuration keys an env accepts.
@@ -97,7 +98,7 @@ fn parse_inner(kwargs: Option<&Bound<'_, PyDict>>) -> Result<Parsed, Error> {
         let key: String = k
             .extract()
             .map_err(|_| Error::Config("config keys must be strings".into()))?;
-        if v.is_none() && matches!(key.as_str(), "comm_range" | "max_cycles") {
+        if v.is_none() && matches!(key.as_str(), "comm_range" | "max_cycles" | "map_size") {
             continue;
         }
         let v = &v;
@@ -168,6 +169,7 @@ fn parse_inner(kwargs: Option<&Bound<'_, PyDict>>) -> Result<Parsed, Error> {
             "contact_penalty" => cfg.reward.contact = float(&key, v)?,
             "cost_length" => cfg.cost_length = float(&key, v)?,
             "cost_turn" => cfg.cost_turn = float(&key, v)?,
+            "map_size" => cfg.map_size = Some(float(&key, v)?),
             "max_cycles" => {
                 out.max_cycles = Some(args::integer(&key, v, 1, u32::MAX).map_err(Error::Config)?)
             }

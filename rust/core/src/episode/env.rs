@@ -117,6 +117,12 @@ impl Env {
         }
         cfg.max_cycles = spec.max_cycles.unwrap_or(1);
         cfg.validate()?;
+        if cfg.map_size.is_some() && (spec.map.is_some() || !named.procedural) {
+            return Err(Error::Config(format!(
+                "map_size sizes the random scenario's hall; {} has a fixed map",
+                if spec.map.is_some() { "a given map" } else { named.name }
+            )));
+        }
         let cfg = Arc::new(cfg);
         let mut rng = Rng::new(seed);
         // A map given with a scenario replaces the scenario's map, and the
@@ -140,7 +146,7 @@ impl Env {
             None => (
                 Some(named),
                 scenario_model(named, map_seed, &cfg)?,
-                named.start_zone,
+                scenario::start_zone(named, cfg.map_size),
             ),
         };
         let source = Source {
@@ -403,7 +409,7 @@ impl Source<'_> {
 /// The model of scenario `s`'s map drawn with `seed` (fixed layouts ignore
 /// it), shared with the live envs that hold the same map.
 fn scenario_model(s: &Scenario, seed: u64, cfg: &Config) -> Result<Arc<MapModel>> {
-    MapModel::shared(scenario::build_map(s.name, seed)?, cfg)
+    MapModel::shared(scenario::build_map(s.name, seed, cfg.map_size)?, cfg)
 }
 
 /// Uniform start poses inside `zone`: each on a navigable cell, clear of

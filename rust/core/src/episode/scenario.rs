@@ -127,16 +127,35 @@ impl Canvas {
     }
 }
 
-/// The map of scenario `name`; `seed` matters only for procedural ones.
-pub fn build_map(name: &str, seed: u64) -> Result<Map> {
+/// The random scenario's hall side, metres, unless `map_size` says otherwise.
+const RANDOM_SIZE: f64 = 20.0;
+
+/// The map of scenario `name`; `seed` matters only for procedural ones,
+/// `size` (the hall's side in metres) only for `random`.
+pub fn build_map(name: &str, seed: u64, size: Option<f64>) -> Result<Map> {
     let s = get(name)?;
     Ok(match s.name {
         "warehouse" => warehouse(),
         "open" => open(),
         "maze" => maze(),
         "office" => office(),
-        _ => random(seed),
+        _ => random(seed, size.unwrap_or(RANDOM_SIZE)),
     })
+}
+
+/// Where scenario `s` draws its start poses on a map of side `size`
+/// (`random` only; its strip along the bottom wall stretches with the hall).
+pub fn start_zone(s: &Scenario, size: Option<f64>) -> Rect {
+    match size {
+        Some(side) if s.procedural => {
+            let side = (side / RES).round() * RES;
+            Rect {
+                x1: side - 1.0,
+                ..s.start_zone
+            }
+        }
+        _ => s.start_zone,
+    }
 }
 
 fn warehouse() -> Map {
@@ -230,18 +249,24 @@ fn office() -> Map {
     m.into_map()
 }
 
-fn random(seed: u64) -> Map {
+/// A square hall of side `size` m (rounded to whole cells) with random
+/// boxes: 10 to 16 on the default 20 m, as many per square metre on other
+/// sizes, kept off a 1.5 m margin by the side walls and out of the start
+/// strip's 4.5 m at the bottom and a 1.5 m margin at the top.
+fn random(seed: u64, size: f64) -> Map {
     let mut rng = Rng::new(seed);
-    let mut m = Canvas::new(20.0, 20.0);
+    let mut m = Canvas::new(size, size);
+    let side = m.cols as f64 * RES;
     m.walls();
-    let boxes = 10 + rng.below(7);
+    let density = (side / RANDOM_SIZE).powi(2);
+    let boxes = (10.0 * density).round() as usize + rng.below((7.0 * density).round() as usize);
     for _ in 0..boxes {
         let (w, h) = (
             1.0 + rng.below(7) as f64 * 0.5,
             1.0 + rng.below(7) as f64 * 0.5,
         );
-        let x = 1.5 + rng.below(((17.0 - w) / 0.5) as usize) as f64 * 0.5;
-        let y = 4.5 + rng.below(((14.0 - h) / 0.5) as usize) as f64 * 0.5;
+        let x = 1.5 + rng.below(((side - 3.0 - w) / 0.5) as usize) as f64 * 0.5;
+        let y = 4.5 + rng.below(((side - 6.0 - h) / 0.5) as usize) as f64 * 0.5;
         m.fill(rect(x, y, x + w, y + h), OCCUPIED);
     }
     m.into_map()
@@ -254,29 +279,48 @@ mod tests {
     #[test]
     fn every_scenario_builds_with_its_zone_free() {
         for s in &SCENARIOS {
-            let m = build_map(s.name, 3).unwrap();
+            let m = build_map(s.name, 3, None).unwrap();
             let z = s.start_zone;
             let (r, c) = m.cell_of((z.x0 + z.x1) / 2.0, (z.y0 + z.y1) / 2.0).unwrap();
             assert!(!m.blocks(r, c), "{} start zone centre is blocked", s.name);
             assert!(m.grid().iter().filter(|&&v| v == FREE).count() > 200);
         }
-        assert_eq!(build_map("warehouse", 0).unwrap().rows(), 40);
+        assert_eq!(build_map("warehouse", 0, None).unwrap().rows(), 40);
         assert!(get("nope").unwrap_err().to_string().contains("warehouse"));
     }
 
     #[test]
     fn random_layouts_follow_the_seed() {
         assert_eq!(
-            build_map("random", 1).unwrap(),
-            build_map("random", 1).unwrap()
+            build_map("random", 1, None).unwrap(),
+            build_map("random", 1, None).unwrap()
         );
         assert_ne!(
-            build_map("random", 1).unwrap(),
-            build_map("random", 2).unwrap()
+            build_map("random", 1, None).unwrap(),
+            build_map("random", 2, None).unwrap()
         );
         assert_eq!(
-            build_map("warehouse", 1).unwrap(),
-            build_map("warehouse", 2).unwrap()
+            build_map("warehouse", 1, None).unwrap(),
+            build_map("warehouse", 2, None).unwrap()
         );
+        // The default size is the 20 m hall, box for box.
+        assert_eq!(
+            build_map("random", 5, Some(20.0)).unwrap(),
+            build_map("random", 5, None).unwrap()
+        );
+    }
+
+    #[test]
+    fn random_halls_grow_with_map_size() {
+        let free = |m: &Map| m.grid().iter().filter(|&&v| v == FREE).count();
+        let small = build_map("random", 4, None).unwrap();
+        let big = build_map("random", 4, Some(100.0)).unwrap();
+        assert_eq!((big.rows(), big.cols()), (200, 200));
+        // Boxes keep their density: the free share stays near the 20 m hall's.
+        let share = |m: &Map| free(m) as f64 / (m.rows() * m.cols()) as f64;
+        assert!((share(&big) - share(&small)).abs() < 0.1);
+        let zone = start_zone(get("random").unwrap(), Some(100.0));
+        assert_eq!((zone.x0, zone.x1, zone.y1), (1.0, 99.0, 3.0));
+        assert_eq!(start_zone(get("maze").unwrap(), Some(100.0)), get("maze").unwrap().start_zone);
     }
 }
