@@ -14,6 +14,7 @@ import numpy as np
 
 from . import _core
 from .errors import MapError
+from .movingai import load_movingai
 
 Map = _core.Map
 
@@ -63,7 +64,8 @@ def load_map(
     occupied_thresh: float = 0.65,
     free_thresh: float = 0.196,
 ) -> Map:
-    """Loads a map from a ROS map_server YAML file, a PNG/PGM image or a .npy array.
+    """Loads a map from a ROS map_server YAML file, a PNG/PGM image, a .npy
+    array or a MovingAI ``.map`` grid.
 
     For a YAML file the image, resolution, origin and thresholds come from the
     file, and ``resolution`` (if given) coarsens the map to that resolution, a
@@ -71,7 +73,9 @@ def load_map(
     tables fit in memory. For a PNG/PGM image or a .npy grid (row 0 = lowest
     y), which carry no resolution, ``resolution`` (default 0.5 m) is their
     cell size, and the other keywords (map_server's defaults) say how pixels
-    become cells.
+    become cells. A MovingAI ``.map`` file (see :mod:`robocover.movingai`)
+    also takes ``resolution`` (default 0.5 m) as its cell size and
+    ``origin``.
     """
     p = Path(path)
     suffix = p.suffix.lower()
@@ -92,8 +96,12 @@ def load_map(
             raise FileNotFoundError(f"{p}: no such file")
         grid = grid_from_array(np.load(p, allow_pickle=False))
         return Map(grid, 0.5 if resolution is None else resolution, origin)
+    if suffix == ".map":
+        if not p.exists():
+            raise FileNotFoundError(f"{p}: no such file")
+        return load_movingai(p, 0.5 if resolution is None else resolution, origin)
     raise MapError(
-        f"{p}: unknown map file type {suffix!r}; expected .yaml, .yml, .png, .pgm or .npy"
+        f"{p}: unknown map file type {suffix!r}; expected .yaml, .yml, .png, .pgm, .npy or .map"
     )
 
 
