@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 import robocover
-from ppo_masked import PPOPolicy, load_agent
+from robocover.bench.ppo import PPOPolicy, load_agent
 from scipy import stats
 
 
