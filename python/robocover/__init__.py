@@ -14,12 +14,14 @@ import gymnasium
 from . import _core
 from .errors import (
     ActionError,
+    BenchError,
     ConcurrentUseError,
     ConfigError,
     MapError,
     RobocoverError,
     RunError,
     StartError,
+    SuiteError,
 )
 from .maps import Map, load_map
 from .parallel import CoverageEnv, env, parallel_env, raw_env
@@ -48,6 +50,7 @@ if "robocover/Coverage-v0" not in gymnasium.registry:
 
 __all__ = [
     "ActionError",
+    "BenchError",
     "ConcurrentUseError",
     "ConfigError",
     "CoverageEnv",
@@ -62,6 +65,7 @@ __all__ = [
     "RunError",
     "RobotVecEnv",
     "StartError",
+    "SuiteError",
     "VectorEnv",
     "CoverageVectorEnv",
     "env",

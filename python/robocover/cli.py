@@ -1,4 +1,4 @@
-"""The ``robocover`` command: ``demo``, ``run``, ``render`` and ``scenarios``."""
+"""The ``robocover`` command: ``demo``, ``run``, ``render``, ``scenarios`` and ``bench``."""
 
 from __future__ import annotations
 
@@ -205,6 +205,50 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_bench(args: argparse.Namespace) -> int:
+    # Imported here: the bench's dependencies (pyarrow, tqdm, ray) are an
+    # extra the other commands do not need.
+    try:
+        from . import bench
+    except ImportError as err:
+        raise RobocoverError(
+            f"robocover bench needs {err.name}: pip install 'robocover[bench]'"
+        ) from None
+    if args.suite == "report":
+        if args.dir is None:
+            raise RobocoverError(
+                "bench report needs the folder of a run: robocover bench report DIR"
+            )
+        written = bench.report(args.dir)
+    else:
+        if args.dir is not None:
+            raise RobocoverError(f"unexpected argument {args.dir!r} after the suite")
+        out = bench.run(
+            args.suite,
+            out=args.out,
+            backend=args.backend,
+            workers=args.workers,
+            resume=args.resume,
+            address=args.address,
+            checkpoint=args.checkpoint,
+            progress=not args.quiet,
+        )
+        written = sorted(out.iterdir())
+        written = [p for p in written if p.name != "rows"]
+    print("robocover bench: wrote " + ", ".join(str(p) for p in written))
+    return 0
+
+
+def positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
 def fps(text: str) -> float:
     """A frame rate in (0, 100]."""
     try:
@@ -231,7 +275,7 @@ def parser() -> argparse.ArgumentParser:
         sp.add_argument(
             "--map",
             default=None,
-            help="a ROS map YAML, PNG/PGM image or .npy grid instead of a scenario",
+            help="a ROS map YAML, PNG/PGM image, .npy grid or MovingAI .map instead of a scenario",
         )
         sp.add_argument("--robots", type=int, default=None, help="team size (scenario default: 3)")
         sp.add_argument(
@@ -315,6 +359,46 @@ def parser() -> argparse.ArgumentParser:
         "matplotlib: the annotated debugging animation from the recording (animation.gif)",
     )
     sub.add_parser("scenarios", help="list the built-in scenarios")
+    bench = sub.add_parser(
+        "bench",
+        help="run a benchmark suite (smoke, standard, scaling or a TOML file); "
+        "`bench report DIR` rebuilds a run's report",
+        description="Runs every cell (scenario, team size, sensor, policy, seed) of a suite and "
+        "writes results.parquet, results.csv, run.json, leaderboard.md and plots/ into --out. "
+        "`robocover bench report DIR` rebuilds the report from a run's saved rows.",
+    )
+    bench.add_argument(
+        "suite", help="a built-in suite (smoke, standard, scaling), a suite TOML file, or report"
+    )
+    bench.add_argument("dir", nargs="?", default=None, help="with report: the run's folder")
+    bench.add_argument("--out", default=None, help="output folder (default robocover-bench/SUITE)")
+    bench.add_argument(
+        "--backend",
+        choices=("local", "ray"),
+        default="local",
+        help="local: worker processes on this machine; ray: Ray tasks (default local)",
+    )
+    bench.add_argument(
+        "--workers",
+        type=positive_int,
+        default=None,
+        help="worker processes, or the CPUs of a local Ray instance (default: one per CPU)",
+    )
+    bench.add_argument(
+        "--resume", action="store_true", help="skip the cells already saved in --out"
+    )
+    bench.add_argument(
+        "--address",
+        default=None,
+        help="the Ray cluster to join (default: RAY_ADDRESS, else a new local instance)",
+    )
+    bench.add_argument(
+        "--checkpoint",
+        default=None,
+        help="a baselines/ppo_masked.py checkpoint for the suite's ppo policy "
+        "(without one it is left out)",
+    )
+    bench.add_argument("--quiet", action="store_true", help="no progress bar")
     return p
 
 
@@ -331,6 +415,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return cmd_scenarios(args)
         if args.command == "render":
             return cmd_render(args)
+        if args.command == "bench":
+            return cmd_bench(args)
         return cmd_run(args)
     except (RobocoverError, OSError, RuntimeError) as err:
         p.exit(2, f"robocover: error: {err}\n")

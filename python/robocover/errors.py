@@ -33,3 +33,14 @@ class RunError(RobocoverError, ValueError):
 class ConcurrentUseError(RobocoverError, RuntimeError):
     """A call on an env, vector env or planner while another thread's call
     on it runs; each thread needs its own."""
+
+
+class SuiteError(RobocoverError, ValueError):
+    """A benchmark suite that cannot run: malformed TOML, an unknown policy,
+    scenario, metric or key, or a value out of its domain."""
+
+
+class BenchError(RobocoverError):
+    """A benchmark run that cannot start or go on: an output folder that is
+    a file or not writable, results of another run in it, an unreachable
+    Ray cluster."""

@@ -1,0 +1,131 @@
+"""Where cells run: in this process, in a pool of worker processes, or as
+Ray tasks (on a local instance or an existing cluster). Every backend
+yields each finished cell's row as soon as it arrives, in whatever order
+the cells finish; the caller saves it at once."""
+
+from __future__ import annotations
+
+import logging
+import multiprocessing
+import os
+import socket
+from collections.abc import Iterator
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from typing import Any
+
+from ..errors import BenchError
+from .cells import Cell, play
+
+BACKENDS = ("local", "ray")
+#: Seconds to wait for a Ray head's port to answer before calling it
+#: unreachable (ray.init itself retries for minutes).
+CONNECT_TIMEOUT = 5.0
+
+Result = tuple[Cell, dict[str, Any]]
+
+
+def _inputs(cell: Cell, payloads: dict[str, Any]) -> tuple[Any, Any]:
+    grid, ckpt = cell.payload_keys()
+    return (payloads[grid] if grid else None, payloads[ckpt] if ckpt else None)
+
+
+def run_local(cells: list[Cell], payloads: dict[str, Any], workers: int) -> Iterator[Result]:
+    """One worker: the cells one after another in this process. More: a
+    pool of that many processes (spawned, so that nothing this process
+    holds, threads or torch, is copied into them)."""
+    if workers == 1:
+        for cell in cells:
+            yield cell, play(cell, *_inputs(cell, payloads))
+        return
+    pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
+    try:
+        pending = {pool.submit(play, cell, *_inputs(cell, payloads)): cell for cell in cells}
+        while pending:
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for future in done:
+                yield pending.pop(future), future.result()
+    finally:
+        # Ctrl-C or a failed cell: what has not started never will.
+        pool.shutdown(wait=False, cancel_futures=True)
+
+
+def ray_address(address: str | None) -> str | None:
+    """The cluster to join: --address, else RAY_ADDRESS, else None (a new
+    local instance)."""
+    return address or os.environ.get("RAY_ADDRESS") or None
+
+
+def check_reachable(address: str) -> None:
+    """Fails at once, with one clear line, when a head's host:port does not
+    answer; "auto" and "local" are Ray's to resolve."""
+    if address in ("auto", "local"):
+        return
+    hostport = address.removeprefix("ray://")
+    host, sep, port = hostport.rpartition(":")
+    if not sep or not port.isdigit():
+        raise BenchError(f"Ray address {address!r}: expected HOST:PORT or ray://HOST:PORT")
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=CONNECT_TIMEOUT).close()
+    except OSError as err:
+        raise BenchError(
+            f"cannot reach the Ray cluster at {address}: {err.strerror or err}"
+        ) from None
+
+
+def start_ray(address: str | None, workers: int) -> str:
+    """Joins the cluster at ``address`` or starts a local instance of
+    ``workers`` CPUs; returns what it connected to."""
+    try:
+        import ray
+    except ImportError:
+        raise BenchError("the ray backend needs ray: pip install 'robocover[bench]'") from None
+    if address is not None:
+        check_reachable(address)
+    kwargs: dict[str, Any] = dict(
+        include_dashboard=False, log_to_driver=False, logging_level=logging.ERROR
+    )
+    try:
+        if address is None:
+            # "local" starts a new instance even where `ray start` left one.
+            ray.init(address="local", num_cpus=workers, **kwargs)
+        else:
+            ray.init(address=address, **kwargs)
+    except (ConnectionError, RuntimeError, ValueError) as err:
+        raise BenchError(f"cannot start Ray at {address or 'a local instance'}: {err}") from None
+    return address or f"a local instance of {workers} CPUs"
+
+
+def run_ray(cells: list[Cell], payloads: dict[str, Any]) -> Iterator[Result]:
+    """One Ray task per cell on the cluster ``start_ray`` joined, each
+    asking for one CPU; rows stream back as tasks finish (ray.wait). Maps
+    and checkpoints go into the object store once, not once per task."""
+    import ray
+
+    remote = ray.remote(num_cpus=1, max_retries=0)(play)
+    refs = {key: ray.put(value) for key, value in payloads.items()}
+    pending: dict[Any, Cell] = {}
+    try:
+        for cell in cells:
+            grid, ckpt = cell.payload_keys()
+            ref = remote.remote(cell, refs[grid] if grid else None, refs[ckpt] if ckpt else None)
+            pending[ref] = cell
+        while pending:
+            done, _ = ray.wait(list(pending), num_returns=1)
+            for ref in done:
+                cell = pending.pop(ref)
+                try:
+                    row = ray.get(ref)
+                except ray.exceptions.RayTaskError as err:
+                    # The cell's own exception, as the local backend raises it.
+                    raise err.cause if isinstance(err.cause, Exception) else err from None
+                yield cell, row
+    finally:
+        for ref in pending:
+            ray.cancel(ref, force=True)
+
+
+def stop_ray() -> None:
+    """Leaves the cluster (a local instance stops with its workers)."""
+    import ray
+
+    ray.shutdown()
