@@ -257,6 +257,11 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path):
     one_line_exit_2(proc, "cannot reach the Ray cluster at 127.0.0.1:9")
     assert not out.exists()
     one_line_exit_2(bench_cli("report", tmp_path), "no run.json")
+    # A cell that cannot start (64 robots in a 10 m hall's start strip) is
+    # named; the run stops there.
+    crowded = suite_file(tmp_path, replace_key(TINY, "robots = [64]\n"), "crowded.toml")
+    proc = bench_cli(crowded, "--out", tmp_path / "crowded", "--workers", "1")
+    one_line_exit_2(proc, "(small, N = 64, lidar k = 2, greedy, seed 0) failed: StartError")
     # argparse's own errors come after its usage lines, as for every command.
     proc = bench_cli(path, "--workers", "0")
     assert proc.returncode == 2 and "--workers: must be at least 1" in proc.stderr.splitlines()[-1]

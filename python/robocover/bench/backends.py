@@ -29,13 +29,27 @@ def _inputs(cell: Cell, payloads: dict[str, Any]) -> tuple[Any, Any]:
     return (payloads[grid] if grid else None, payloads[ckpt] if ckpt else None)
 
 
+def failed(cell: Cell, err: Exception) -> BenchError:
+    """A cell's own error, naming the cell (its row is not saved; every row
+    saved before it is)."""
+    where = f"{cell.source.label}, N = {cell.n_robots}, {cell.sensor} k = {cell.k}"
+    return BenchError(
+        f"cell {cell.key} ({where}, {cell.policy.label}, seed {cell.seed}) failed: "
+        f"{type(err).__name__}: {err}"
+    )
+
+
 def run_local(cells: list[Cell], payloads: dict[str, Any], workers: int) -> Iterator[Result]:
     """One worker: the cells one after another in this process. More: a
     pool of that many processes (spawned, so that nothing this process
     holds, threads or torch, is copied into them)."""
     if workers == 1:
         for cell in cells:
-            yield cell, play(cell, *_inputs(cell, payloads))
+            try:
+                row = play(cell, *_inputs(cell, payloads))
+            except Exception as err:
+                raise failed(cell, err) from err
+            yield cell, row
         return
     pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
     try:
@@ -43,7 +57,12 @@ def run_local(cells: list[Cell], payloads: dict[str, Any], workers: int) -> Iter
         while pending:
             done, _ = wait(pending, return_when=FIRST_COMPLETED)
             for future in done:
-                yield pending.pop(future), future.result()
+                cell = pending.pop(future)
+                try:
+                    row = future.result()
+                except Exception as err:
+                    raise failed(cell, err) from err
+                yield cell, row
     finally:
         # Ctrl-C or a failed cell: what has not started never will.
         pool.shutdown(wait=False, cancel_futures=True)
@@ -116,8 +135,9 @@ def run_ray(cells: list[Cell], payloads: dict[str, Any]) -> Iterator[Result]:
                 try:
                     row = ray.get(ref)
                 except ray.exceptions.RayTaskError as err:
-                    # The cell's own exception, as the local backend raises it.
-                    raise err.cause if isinstance(err.cause, Exception) else err from None
+                    # The cell's own exception, as the local backend names it.
+                    cause = err.cause if isinstance(err.cause, Exception) else err
+                    raise failed(cell, cause) from None
                 yield cell, row
     finally:
         for ref in pending:

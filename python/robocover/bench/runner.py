@@ -14,7 +14,7 @@ import time
 from pathlib import Path
 
 from .. import __version__
-from ..errors import BenchError, RobocoverError
+from ..errors import BenchError
 from . import backends, store
 from .cells import Cell, load_payloads, make_cells
 from .report import build_report
@@ -94,28 +94,17 @@ def _play(suite, cells, todo, payloads, folder, backend, workers, where, progres
     )
     bar = _bar(len(cells), len(cells) - len(todo), progress)
     try:
-        for _, row in _checked(stream):
+        for _, row in stream:
             store.save_row(folder, row)
             bar.update(1)
     finally:
+        # Ctrl-C or a failed cell: the pool or the cluster's tasks stop too.
+        stream.close()
         bar.close()
     meta["wall_time_s"] = round(time.perf_counter() - start, 2)
     meta["finished"] = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
     meta["played_cells"] = len(todo)
     store.write_atomic(folder / "run.json", (json.dumps(meta, indent=1) + "\n").encode())
-
-
-def _checked(stream):
-    """The backend's rows; a cell that fails stops the run with its error,
-    every row saved before it kept."""
-    try:
-        yield from stream
-    except RobocoverError:
-        raise
-    except (ValueError, RuntimeError, OSError) as err:
-        raise BenchError(f"a cell failed: {type(err).__name__}: {err}") from err
-    finally:
-        stream.close()
 
 
 class _NoBar:
