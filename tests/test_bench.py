@@ -161,9 +161,23 @@ def bench_error():
     return robocover.BenchError
 
 
+SLOW = """
+seeds = 8
+robots = [2]
+sensors = [{sensor = "lidar", k = 2}]
+scenarios = [{name = "random", map_size = 10, label = "small"}]
+max_cycles = 40
+metrics = ["steps_to_full"]
+
+[[policies]]
+policy = "mcts"
+iterations = 500
+"""
+
+
 def test_ctrl_c_keeps_every_finished_cell(tmp_path):
-    text = TINY.replace("seeds = 3", "seeds = 40").replace("max_cycles = 40", "max_cycles = 60")
-    path = suite_file(tmp_path, text)
+    # Cells of a few tenths of a second each: Ctrl-C lands mid-run.
+    path = suite_file(tmp_path, SLOW)
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "robocover.cli", "bench", str(path), "--out", str(out)]
     proc = subprocess.Popen(
@@ -180,15 +194,15 @@ def test_ctrl_c_keeps_every_finished_cell(tmp_path):
         proc.kill()
     assert proc.returncode == 130, err.decode()
     rows = saved_rows(out)
-    assert 3 <= len(rows) < 120
+    assert 3 <= len(rows) < 8
     assert not list(out.rglob("*.tmp"))
     assert not (out / "results.parquet").exists()
     # The interrupted run goes on where it stopped.
     done = subprocess.run([*cmd, "--resume", "--workers", "1", "--quiet"], capture_output=True)
     assert done.returncode == 0, done.stderr.decode()
     meta = json.loads((out / "run.json").read_text())
-    assert meta["played_cells"] == 120 - len(rows)
-    assert pq.read_table(out / "results.parquet").num_rows == 120
+    assert meta["played_cells"] == 8 - len(rows)
+    assert pq.read_table(out / "results.parquet").num_rows == 8
 
 
 def test_bootstrap_intervals():

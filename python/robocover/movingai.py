@@ -31,7 +31,7 @@ FREE_TERRAIN = frozenset(".GS")
 BLOCKED_TERRAIN = frozenset("@OTW")
 #: Header plus the largest grid the engine takes, one byte a cell and a
 #: line ending each row: anything larger cannot be a map it would load.
-MAX_BYTES = 1 << 20 | (_core.MAX_MAP_CELLS * 2)
+MAX_BYTES = (1 << 20) + 2 * _core.MAX_MAP_CELLS
 
 
 def load_movingai(
