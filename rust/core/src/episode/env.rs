@@ -120,7 +120,11 @@ impl Env {
         if cfg.map_size.is_some() && (spec.map.is_some() || !named.procedural) {
             return Err(Error::Config(format!(
                 "map_size sizes the random scenario's hall; {} has a fixed map",
-                if spec.map.is_some() { "a given map" } else { named.name }
+                if spec.map.is_some() {
+                    "a given map"
+                } else {
+                    named.name
+                }
             )));
         }
         let cfg = Arc::new(cfg);

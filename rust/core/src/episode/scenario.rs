@@ -321,6 +321,9 @@ mod tests {
         assert!((share(&big) - share(&small)).abs() < 0.1);
         let zone = start_zone(get("random").unwrap(), Some(100.0));
         assert_eq!((zone.x0, zone.x1, zone.y1), (1.0, 99.0, 3.0));
-        assert_eq!(start_zone(get("maze").unwrap(), Some(100.0)), get("maze").unwrap().start_zone);
+        assert_eq!(
+            start_zone(get("maze").unwrap(), Some(100.0)),
+            get("maze").unwrap().start_zone
+        );
     }
 }
