@@ -312,13 +312,26 @@ mod tests {
 
     #[test]
     fn random_halls_grow_with_map_size() {
-        let free = |m: &Map| m.grid().iter().filter(|&&v| v == FREE).count();
-        let small = build_map("random", 4, None).unwrap();
+        // The free share inside the walls (which take a larger share of a
+        // small hall), averaged over a few layouts.
+        let inner_free = |size: Option<f64>| {
+            let shares: Vec<f64> = (0..5)
+                .map(|seed| {
+                    let m = build_map("random", seed, size).unwrap();
+                    let (rows, cols) = (m.rows(), m.cols());
+                    let inner = (1..rows - 1)
+                        .flat_map(|r| (1..cols - 1).map(move |c| (r, c)))
+                        .filter(|&(r, c)| m.grid()[r * cols + c] == FREE)
+                        .count();
+                    inner as f64 / ((rows - 2) * (cols - 2)) as f64
+                })
+                .collect();
+            shares.iter().sum::<f64>() / shares.len() as f64
+        };
         let big = build_map("random", 4, Some(100.0)).unwrap();
         assert_eq!((big.rows(), big.cols()), (200, 200));
-        // Boxes keep their density: the free share stays near the 20 m hall's.
-        let share = |m: &Map| free(m) as f64 / (m.rows() * m.cols()) as f64;
-        assert!((share(&big) - share(&small)).abs() < 0.1);
+        // Boxes keep their density.
+        assert!((inner_free(Some(100.0)) - inner_free(None)).abs() < 0.05);
         let zone = start_zone(get("random").unwrap(), Some(100.0));
         assert_eq!((zone.x0, zone.x1, zone.y1), (1.0, 99.0, 3.0));
         assert_eq!(
