@@ -127,7 +127,6 @@ impl CoreEnv {
         #[pyo3(from_py_with = args::optional_seed)] seed: Option<u64>,
     ) -> PyResult<Observed<'py>> {
         let mut this = exclusive(slf)?;
-        let this = &mut *this;
         let ((), observed) = run_then_observe(py, &mut this.env, |env| env.reset(seed))?;
         Ok(observed)
     }
@@ -148,7 +147,6 @@ impl CoreEnv {
         state: &[u8],
     ) -> PyResult<Observed<'py>> {
         let mut this = exclusive(slf)?;
-        let this = &mut *this;
         let ((), observed) = run_then_observe(py, &mut this.env, |env| env.restore(state))?;
         Ok(observed)
     }
@@ -212,12 +210,10 @@ impl CoreEnv {
     /// The state vector, robot 0 first.
     fn state<'py>(slf: &Bound<'_, Self>, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f32>>> {
         let this = shared(slf)?;
-        Ok({
-            let w = this.env.world();
-            let mut out = vec![0f32; obs_len(w.n_robots())];
-            encoding::state(w, &mut out);
-            PyArray1::from_vec(py, out)
-        })
+        let w = this.env.world();
+        let mut out = vec![0f32; obs_len(w.n_robots())];
+        encoding::state(w, &mut out);
+        Ok(PyArray1::from_vec(py, out))
     }
 
     /// Detection counts, uint8, map shape.
@@ -241,12 +237,9 @@ impl CoreEnv {
     /// The sensor: "lidar" or "footprint".
     #[getter]
     fn sensor_kind(slf: &Bound<'_, Self>) -> PyResult<&'static str> {
-        let this = shared(slf)?;
-        Ok({
-            match this.env.world().config().sensor {
-                robocover_core::SensorKind::Lidar => "lidar",
-                robocover_core::SensorKind::Footprint => "footprint",
-            }
+        Ok(match shared(slf)?.env.world().config().sensor {
+            robocover_core::SensorKind::Lidar => "lidar",
+            robocover_core::SensorKind::Footprint => "footprint",
         })
     }
 
@@ -263,21 +256,18 @@ impl CoreEnv {
     /// How many times the env has been reset since it was built.
     #[getter]
     fn episodes(slf: &Bound<'_, Self>) -> PyResult<u64> {
-        let this = shared(slf)?;
-        Ok(this.env.episodes())
+        Ok(shared(slf)?.env.episodes())
     }
 
     /// Each robot's cell, as a row-major index into the map.
     fn robot_cells(slf: &Bound<'_, Self>) -> PyResult<Vec<usize>> {
         let this = shared(slf)?;
-        Ok({
-            let w = this.env.world();
-            let m = &w.model().map;
-            w.robots()
-                .iter()
-                .map(|s| m.cell_of(s.x, s.y).map_or(0, |(r, c)| r * m.cols() + c))
-                .collect()
-        })
+        let w = this.env.world();
+        let m = &w.model().map;
+        Ok(w.robots()
+            .iter()
+            .map(|s| m.cell_of(s.x, s.y).map_or(0, |(r, c)| r * m.cols() + c))
+            .collect())
     }
 
     /// Cells the robots can reach, bool, map shape.
@@ -327,14 +317,11 @@ impl CoreEnv {
     /// Uncovered components as (cells, cx, cy, angle, (row0, col0, row1, col1)).
     fn components(slf: &Bound<'_, Self>) -> PyResult<Vec<ComponentRow>> {
         let this = shared(slf)?;
-        Ok({
-            this.env
-                .world()
-                .components()
-                .iter()
-                .map(|c| (c.cells, c.cx, c.cy, c.angle, c.bbox))
-                .collect()
-        })
+        let components = this.env.world().components();
+        Ok(components
+            .iter()
+            .map(|c| (c.cells, c.cx, c.cy, c.angle, c.bbox))
+            .collect())
     }
 
     /// The metrics of the episode so far.
@@ -347,8 +334,7 @@ impl CoreEnv {
     /// greedy policy's choice): 0 in `top3`, the best-ranked feasible
     /// candidate in `raw`, hold where nothing is feasible.
     fn best_actions(slf: &Bound<'_, Self>) -> PyResult<Vec<usize>> {
-        let this = shared(slf)?;
-        Ok(this.env.world().best_actions())
+        Ok(shared(slf)?.env.world().best_actions())
     }
 
     /// Every robot's features of each action, (N, actions, 5) float32 in
@@ -422,18 +408,14 @@ impl CoreEnv {
 
     #[getter]
     fn map(slf: &Bound<'_, Self>) -> PyResult<PyMap> {
-        let this = shared(slf)?;
-        Ok({
-            PyMap {
-                inner: this.env.model().map.clone(),
-            }
+        Ok(PyMap {
+            inner: shared(slf)?.env.model().map.clone(),
         })
     }
 
     #[getter]
     fn n_robots(slf: &Bound<'_, Self>) -> PyResult<usize> {
-        let this = shared(slf)?;
-        Ok(this.env.n_robots())
+        Ok(shared(slf)?.env.n_robots())
     }
 
     #[getter]
@@ -444,14 +426,12 @@ impl CoreEnv {
 
     #[getter]
     fn n_actions(slf: &Bound<'_, Self>) -> PyResult<usize> {
-        let this = shared(slf)?;
-        Ok(this.env.world().config().action_set.size())
+        Ok(shared(slf)?.env.world().config().action_set.size())
     }
 
     #[getter]
     fn max_cycles(slf: &Bound<'_, Self>) -> PyResult<u32> {
-        let this = shared(slf)?;
-        Ok(this.env.world().config().max_cycles)
+        Ok(shared(slf)?.env.world().config().max_cycles)
     }
 
     #[setter]
@@ -461,7 +441,6 @@ impl CoreEnv {
         value: &Bound<'_, PyAny>,
     ) -> PyResult<()> {
         let mut this = exclusive(slf)?;
-        let this = &mut *this;
         let v = args::integer("max_cycles", value, 1, u32::MAX)
             .map_err(Error::Config)
             .or_raise(py)?;
@@ -471,47 +450,40 @@ impl CoreEnv {
     /// "vector" or "dict": how the Python env hands out observations.
     #[getter]
     fn obs_mode(slf: &Bound<'_, Self>) -> PyResult<&'static str> {
-        let this = shared(slf)?;
-        Ok(this.obs_mode.name())
+        Ok(shared(slf)?.obs_mode.name())
     }
 
     /// Seconds one step lasts.
     #[getter]
     fn dt(slf: &Bound<'_, Self>) -> PyResult<f64> {
-        let this = shared(slf)?;
-        Ok(this.env.world().config().dt)
+        Ok(shared(slf)?.env.world().config().dt)
     }
 
     /// The LiDAR's range, metres (the `sensor_range` key).
     #[getter]
     fn sensor_range(slf: &Bound<'_, Self>) -> PyResult<f64> {
-        let this = shared(slf)?;
-        Ok(this.env.world().config().sensor_range)
+        Ok(shared(slf)?.env.world().config().sensor_range)
     }
 
     /// The LiDAR's field of view, degrees (the `fov_deg` key).
     #[getter]
     fn fov_deg(slf: &Bound<'_, Self>) -> PyResult<f64> {
-        let this = shared(slf)?;
-        Ok(this.env.world().config().fov_deg)
+        Ok(shared(slf)?.env.world().config().fov_deg)
     }
 
     #[getter]
     fn steps(slf: &Bound<'_, Self>) -> PyResult<u32> {
-        let this = shared(slf)?;
-        Ok(this.env.world().steps())
+        Ok(shared(slf)?.env.world().steps())
     }
 
     #[getter]
     fn done(slf: &Bound<'_, Self>) -> PyResult<bool> {
-        let this = shared(slf)?;
-        Ok(this.env.world().done())
+        Ok(shared(slf)?.env.world().done())
     }
 
     #[getter]
     fn cpr(slf: &Bound<'_, Self>) -> PyResult<f64> {
-        let this = shared(slf)?;
-        Ok(this.env.world().cpr())
+        Ok(shared(slf)?.env.world().cpr())
     }
 }
 

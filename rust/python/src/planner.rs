@@ -105,9 +105,7 @@ impl CorePlanner {
 
     /// Forgets the trees (call at a new episode).
     fn clear(slf: &Bound<'_, Self>) -> PyResult<()> {
-        let mut this = exclusive(slf)?;
-        let this = &mut *this;
-        this.planner.clear();
+        exclusive(slf)?.planner.clear();
         Ok(())
     }
 }

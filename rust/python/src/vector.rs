@@ -59,7 +59,8 @@ fn writable<'py, T: numpy::Element, D: numpy::ndarray::Dimension>(
 pub struct CoreVectorEnv {
     inner: VectorEnv,
     pool: Pool,
-    /// Calls run in the calling thread rather than on `pool`.
+    /// Calls run in the calling thread, unwatched, rather than watched on
+    /// `pool` (see [`run`]).
     direct: bool,
     buffers: Buffers,
     actions: Vec<usize>,
@@ -84,16 +85,15 @@ fn zeros<'py, T: Element, D: Dimension>(
 /// they return), which saves handing each call to a pool thread.
 const WATCH_ENVS: usize = 64;
 
-/// Runs `f` with the GIL released: in the calling thread when `direct` and
-/// the batch is small, and watched for Ctrl-C on `pool` otherwise.
+/// Runs `f` with the GIL released: in the calling thread when `direct`,
+/// and watched for Ctrl-C on `pool` otherwise.
 fn run<R: Send>(
     py: Python<'_>,
     pool: &Pool,
     direct: bool,
-    envs: usize,
     f: impl FnOnce() -> Result<R> + Send,
 ) -> PyResult<R> {
-    if direct && envs < WATCH_ENVS {
+    if direct {
         py.detach(f).or_raise(py)
     } else {
         watched(py, Some(pool), f)
@@ -143,10 +143,10 @@ impl CoreVectorEnv {
         let mut inner = watched(py, Some(&pool), || {
             VectorEnv::new(spec, cfg, num_envs, seed)
         })?;
-        // One thread steps the envs in order in the calling thread, unless
-        // resets build maps, whose tables are built on the pool.
+        // One thread steps a small batch in order in the calling thread,
+        // unless resets build maps, whose tables are built on the pool.
         inner.set_parallel(threads > 1);
-        let direct = threads == 1 && !inner.builds_maps();
+        let direct = threads == 1 && !inner.builds_maps() && inner.num_envs() < WATCH_ENVS;
         let (e, n, l, a) = (
             inner.num_envs(),
             inner.n_robots(),
@@ -187,8 +187,7 @@ impl CoreVectorEnv {
             let (mut o, mut m) = (writable(py, &obs)?, writable(py, &masks)?);
             let (os, ms) = (o.as_slice_mut()?, m.as_slice_mut()?);
             let (inner, pool, direct) = (&mut this.inner, &this.pool, this.direct);
-            let envs = inner.num_envs();
-            let done = run(py, pool, direct, envs, || inner.reset(seed, os, ms));
+            let done = run(py, pool, direct, || inner.reset(seed, os, ms));
             this.settle(py, done)?;
         }
         this.reset_once = true;
@@ -210,7 +209,6 @@ impl CoreVectorEnv {
         started: bool,
     ) -> PyResult<()> {
         let mut this = exclusive(slf)?;
-        let this = &mut *this;
         this.inner.restore(state).or_raise(py)?;
         this.reset_once = started;
         Ok(())
@@ -219,8 +217,7 @@ impl CoreVectorEnv {
     /// True once the vector has been reset.
     #[getter]
     fn started(slf: &Bound<'_, Self>) -> PyResult<bool> {
-        let this = shared(slf)?;
-        Ok(this.reset_once)
+        Ok(shared(slf)?.reset_once)
     }
 
     /// Steps every env with an int64 (num_envs, N) action array; returns
@@ -287,8 +284,7 @@ impl CoreVectorEnv {
                 truncated: tr.as_slice_mut()?,
             };
             let (inner, pool, acts) = (&mut this.inner, &this.pool, &this.actions);
-            let (direct, envs) = (this.direct, inner.num_envs());
-            let stepped = run(py, pool, direct, envs, || inner.step(acts, out));
+            let stepped = run(py, pool, this.direct, || inner.step(acts, out));
             this.settle(py, stepped)?;
         }
         Ok((obs, masks, rew, term, trunc))
@@ -309,48 +305,41 @@ impl CoreVectorEnv {
         let (mut o, mut m) = (writable(py, &obs)?, writable(py, &masks)?);
         let (os, ms) = (o.as_slice_mut()?, m.as_slice_mut()?);
         let (inner, pool, direct) = (&mut this.inner, &this.pool, this.direct);
-        let envs = inner.num_envs();
-        let was = run(py, pool, direct, envs, || inner.reset_finished(os, ms));
+        let was = run(py, pool, direct, || inner.reset_finished(os, ms));
         let was = this.settle(py, was)?;
         Ok(PyArray1::from_vec(py, was))
     }
 
     #[getter]
     fn num_envs(slf: &Bound<'_, Self>) -> PyResult<usize> {
-        let this = shared(slf)?;
-        Ok(this.inner.num_envs())
+        Ok(shared(slf)?.inner.num_envs())
     }
 
     #[getter]
     fn n_robots(slf: &Bound<'_, Self>) -> PyResult<usize> {
-        let this = shared(slf)?;
-        Ok(this.inner.n_robots())
+        Ok(shared(slf)?.inner.n_robots())
     }
 
     #[getter]
     fn obs_len(slf: &Bound<'_, Self>) -> PyResult<usize> {
-        let this = shared(slf)?;
-        Ok(this.inner.obs_len())
+        Ok(shared(slf)?.inner.obs_len())
     }
 
     #[getter]
     fn n_actions(slf: &Bound<'_, Self>) -> PyResult<usize> {
-        let this = shared(slf)?;
-        Ok(this.inner.n_actions())
+        Ok(shared(slf)?.inner.n_actions())
     }
 
     /// The seed each env was last seeded with.
     #[getter]
     fn seeds(slf: &Bound<'_, Self>) -> PyResult<Vec<u64>> {
-        let this = shared(slf)?;
-        Ok(this.inner.seeds().to_vec())
+        Ok(shared(slf)?.inner.seeds().to_vec())
     }
 
     /// Approximate bytes of one env's own state (shared tables excluded).
     #[getter]
     fn bytes_per_env(slf: &Bound<'_, Self>) -> PyResult<usize> {
-        let this = shared(slf)?;
-        Ok(this.inner.bytes_per_env())
+        Ok(shared(slf)?.inner.bytes_per_env())
     }
 
     /// Every env's action features, a new (num_envs, N, actions, 5)
@@ -370,7 +359,7 @@ impl CoreVectorEnv {
             let mut rw = out.try_readwrite()?;
             let slice = rw.as_slice_mut()?;
             let (inner, pool, direct) = (&this.inner, &this.pool, this.direct);
-            run(py, pool, direct, e, || inner.action_features(slice))?;
+            run(py, pool, direct, || inner.action_features(slice))?;
         }
         Ok(out)
     }
