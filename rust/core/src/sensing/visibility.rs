@@ -100,10 +100,12 @@ impl Visibility {
             seers
                 .par_chunks_mut(n)
                 .zip(free.par_iter())
-                .for_each(|(out, &(r, c))| {
-                    gather_seers(&views[0], rows, cols, r, c, robust_of, out)
-                });
-        })?;
+                .try_for_each(|(out, &(r, c))| {
+                    threads::check_interrupt()?;
+                    gather_seers(&views[0], rows, cols, r, c, robust_of, out);
+                    Ok(())
+                })
+        })??;
         Ok(Visibility {
             slot,
             subs,
