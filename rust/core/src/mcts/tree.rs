@@ -132,20 +132,20 @@ impl Body {
 
 impl Tree {
     pub(super) fn new(root: &World, cfg: &MctsConfig) -> Tree {
-        let mut node = Node::new(root, NONE, vec![], 0);
-        node.body = Some(Box::new(Body::new(root.clone(), cfg)));
         Tree {
-            nodes: vec![node],
+            nodes: Vec::new(),
             lo: f64::INFINITY,
             hi: f64::NEG_INFINITY,
         }
+        .restart(root, cfg)
     }
 
     /// This tree emptied and started again at `root`, its node slots kept.
     pub(super) fn restart(mut self, root: &World, cfg: &MctsConfig) -> Tree {
+        let mut node = Node::new(root, NONE, vec![], 0);
+        node.body = Some(Box::new(Body::new(root.clone(), cfg)));
         self.nodes.clear();
-        let Tree { nodes, .. } = Tree::new(root, cfg);
-        self.nodes.extend(nodes);
+        self.nodes.push(node);
         (self.lo, self.hi) = (f64::INFINITY, f64::NEG_INFINITY);
         self
     }
