@@ -11,6 +11,7 @@ is closed when the file is written.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -55,16 +56,16 @@ def uncovered_boxes(
     return boxes
 
 
-def animate(run_dir: Path, path: Path, fps: float = 5.0, k: int = 2) -> Path:
-    """Writes the animation of the run in ``run_dir`` to ``path`` (.gif with
-    Pillow, .mp4 with ffmpeg where matplotlib finds it)."""
+def animate(ep: Mapping[str, np.ndarray], path: Path, fps: float = 5.0, k: int = 2) -> Path:
+    """Writes the animation of a recorded episode (the arrays of a run's
+    ``episode.npz``, see ``record.Run``) to ``path`` (.gif with Pillow,
+    .mp4 with ffmpeg where matplotlib finds it)."""
     import matplotlib
 
     matplotlib.use("Agg", force=True)
     import matplotlib.pyplot as plt
     from matplotlib import animation, patches
 
-    ep = np.load(run_dir / "episode.npz")
     counts, poses, grid = ep["counts"], ep["poses"], ep["grid"]
     coverable, res = ep["coverable"], float(ep["resolution"])
     ox, oy = float(ep["origin"][0]), float(ep["origin"][1])

@@ -15,7 +15,7 @@ from . import _core
 from .errors import RobocoverError
 from .parallel import CoverageEnv, parallel_env
 from .policies import POLICIES, make_policy, plan_line
-from .record import VIDEO_KINDS, Recorder, load_run, mp4_available, replay, write_video
+from .record import VIDEO_KINDS, Recorder, Run, mp4_available, replay, write_video
 from .summary import extent_of, summary_figure
 
 FPS = 5
@@ -206,7 +206,6 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_record(args: argparse.Namespace) -> int:
-    from .record import Run
     from .ros.bag import BagWriter
     from .ros.timeline import Stream, check_start
 
@@ -293,17 +292,16 @@ def cmd_ros(args: argparse.Namespace) -> int:
 def cmd_render(args: argparse.Namespace) -> int:
     if args.run_dir.endswith(".mcap"):
         return render_bag(args)
-    run = Path(args.run_dir)
-    meta, _ = load_run(run)
+    run = Run(Path(args.run_dir), trust=args.trust)
     if args.style == "matplotlib":
         from .animation import animate
 
-        path = run / f"animation.{args.video}"
-        animate(run, path, args.fps, k=meta["env"].get("k", 2))
+        path = run.dir / f"animation.{args.video}"
+        animate(run.episode, path, args.fps, k=run.meta["env"].get("k", 2))
         print(f"robocover: drew {path}")
         return 0
-    rec = replay(run, trust=args.trust)
-    video = video_path(run, args.video)
+    rec = replay(run)
+    video = video_path(run.dir, args.video)
     if video is None:
         raise RobocoverError("render needs --video gif or mp4")
     write_video(rec.frames, video, args.fps)

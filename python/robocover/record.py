@@ -232,9 +232,8 @@ class Run:
             yield t, dict(zip(env.possible_agents, map(int, joint)))
 
 
-def replay(run_dir: Path, trust: bool = False) -> Recorder:
+def replay(run: Run) -> Recorder:
     """Re-runs a recorded episode from its actions; raises if it diverges."""
-    run = Run(run_dir, trust)
     env = run.env()
     rec = Recorder(env)
     run.check(env, 0)
