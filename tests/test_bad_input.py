@@ -1,5 +1,6 @@
 """Every malformed input is a ValueError (a robocover error) that names the problem."""
 
+import contextlib
 import math
 import subprocess
 import sys
@@ -348,6 +349,22 @@ def test_a_batch_the_checks_let_through_runs_in_a_4_gib_address_space():
     assert child.stdout.split() == ["accepted"], child.stderr[-2000:]
 
 
+@contextlib.contextmanager
+def stepped_elsewhere():
+    """A 20,000-env vector (steps of about a third of a second) that another
+    thread steps five times while the block runs; yields it and its actions."""
+    vec = robocover.VectorEnv(20_000, scenario="warehouse", threads=1)
+    vec.reset(seed=0)
+    actions = np.zeros((20_000, 3), np.int64)
+    stepping = threading.Thread(target=lambda: [vec.step(actions) for _ in range(5)])
+    stepping.start()
+    time.sleep(0.3)
+    try:
+        yield vec, actions
+    finally:
+        stepping.join()
+
+
 def test_an_env_used_from_two_threads_at_once_says_so():
     env = robocover.parallel_env(scenario="warehouse", n_robots=3)
     env.reset(seed=0)
@@ -359,26 +376,14 @@ def test_an_env_used_from_two_threads_at_once_says_so():
     with pytest.raises(robocover.ConcurrentUseError, match="two threads at once"):
         env.step(robocover.GreedyPolicy().act(env))
     searching.join()
-    vec = robocover.VectorEnv(20_000, scenario="warehouse", threads=1)
-    vec.reset(seed=0)
-    actions = np.zeros((20_000, 3), np.int64)
-    stepping = threading.Thread(target=lambda: [vec.step(actions) for _ in range(5)])
-    stepping.start()
-    time.sleep(0.3)
-    with pytest.raises(robocover.ConcurrentUseError, match="VectorEnv is in use"):
-        vec.step(actions)
-    stepping.join()
+    with stepped_elsewhere() as (vec, actions):
+        with pytest.raises(robocover.ConcurrentUseError, match="VectorEnv is in use"):
+            vec.step(actions)
     assert issubclass(robocover.ConcurrentUseError, RuntimeError)
 
 
 def test_reading_an_env_while_another_thread_steps_it_says_so():
-    vec = robocover.VectorEnv(20_000, scenario="warehouse", threads=1)
-    vec.reset(seed=0)
-    actions = np.zeros((20_000, 3), np.int64)
-    stepping = threading.Thread(target=lambda: [vec.step(actions) for _ in range(5)])
-    stepping.start()
-    time.sleep(0.3)
-    with pytest.raises(robocover.ConcurrentUseError, match="two threads at once"):
-        vec.metrics(0)
-    stepping.join()
+    with stepped_elsewhere() as (vec, _):
+        with pytest.raises(robocover.ConcurrentUseError, match="two threads at once"):
+            vec.metrics(0)
     assert vec.metrics(0)["steps"] == 5
