@@ -23,6 +23,16 @@ MapLike = str | os.PathLike | np.ndarray | Map
 _CELL_VALUES = (0, 1, 255)
 
 
+def check_map_size(rows: int, cols: int) -> None:
+    """Refuses a grid of more cells than the engine takes (as the engine's
+    own check words it) before anything of that size is made; Python ints,
+    so a size past 64 bits is refused too."""
+    if rows * cols > _core.MAX_MAP_CELLS:
+        raise MapError(
+            f"map grid of {rows} x {cols} cells is larger than the {_core.MAX_MAP_CELLS}-cell limit"
+        )
+
+
 def grid_from_array(array: object) -> np.ndarray:
     """Checks a 2-D array of 0/1/255 values and returns it as C-contiguous uint8."""
     a = np.asarray(array)
@@ -33,11 +43,7 @@ def grid_from_array(array: object) -> np.ndarray:
     if a.size == 0:
         raise MapError(f"map array is empty (shape {a.shape})")
     # Before any check that makes arrays of the grid's size.
-    if a.size > _core.MAX_MAP_CELLS:
-        rows, cols = a.shape
-        raise MapError(
-            f"map grid of {rows} x {cols} cells is larger than the {_core.MAX_MAP_CELLS}-cell limit"
-        )
+    check_map_size(*a.shape)
     if a.dtype.kind == "f":
         if np.isnan(a).any():
             raise MapError(

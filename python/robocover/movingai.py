@@ -61,11 +61,12 @@ def load_movingai(
     cols = _dimension(header[2], "width", lambda m: fail(3, m))
     if header[3].strip() != "map":
         raise fail(4, f"expected 'map', got {header[3]!r}")
-    if rows * cols > _core.MAX_MAP_CELLS:
-        raise fail(
-            2,
-            f"{rows} x {cols} cells is larger than the {_core.MAX_MAP_CELLS}-cell limit",
-        )
+    from .maps import check_map_size
+
+    try:
+        check_map_size(rows, cols)
+    except MapError as err:
+        raise fail(2, str(err)) from None
     body = [line.rstrip("\r") for line in lines[4:]]
     while body and not body[-1].strip():
         body.pop()
