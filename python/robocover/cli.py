@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
 from collections.abc import Sequence
@@ -13,6 +12,7 @@ from typing import Any
 
 from . import _core
 from .errors import RobocoverError
+from .files import output_folder
 from .parallel import CoverageEnv, parallel_env
 from .policies import POLICIES, make_policy, plan_line
 from .record import VIDEO_KINDS, Recorder, Run, mp4_available, replay, write_video
@@ -109,18 +109,6 @@ def video_path(out: Path, kind: str) -> Path | None:
         print("  (no MP4: install imageio-ffmpeg, pip install 'robocover[mp4]'; writing a GIF)")
         kind = "gif"
     return out / f"coverage.{kind}"
-
-
-def output_folder(path: str) -> Path:
-    """The run's output folder, made (or found writable) before anything is
-    planned, so that a bad --out fails at once."""
-    out = Path(path)
-    if out.exists() and not out.is_dir():
-        raise RobocoverError(f"--out {out}: exists and is not a folder")
-    out.mkdir(parents=True, exist_ok=True)
-    if not os.access(out, os.W_OK | os.X_OK):
-        raise RobocoverError(f"--out {out}: not writable")
-    return out
 
 
 def env_args_of(args: argparse.Namespace) -> dict[str, Any]:

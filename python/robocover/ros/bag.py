@@ -17,7 +17,6 @@ no bag that looks whole.
 from __future__ import annotations
 
 import os
-import tempfile
 from functools import cache
 from pathlib import Path
 from types import TracebackType
@@ -25,6 +24,7 @@ from typing import Any
 
 from .. import _core
 from ..errors import RobocoverError
+from ..files import publish_file, temporary_beside
 from . import require
 from .messages import DISTRO, Message, definition
 
@@ -57,29 +57,6 @@ def _qos_yaml(latched: bool) -> str:
         avoid_ros_namespace_conventions=False,
     )
     return _rosbag2_meta.dump_qos_v8([qos])
-
-
-def publish_file(tmp: Path, path: Path) -> None:
-    """Moves a finished temporary file onto ``path``, with the mode a new
-    file gets (mkstemp makes it private to its owner)."""
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)
-    os.replace(tmp, path)
-
-
-def temporary_beside(path: Path) -> tuple[int, Path]:
-    """A new temporary file in ``path``'s folder (so the final rename stays
-    on one file system); one-line error where that folder is not writable."""
-    if path.is_dir():
-        raise RobocoverError(f"{path}: is a directory, not a file path")
-    try:
-        fd, tmp = tempfile.mkstemp(
-            dir=path.parent, prefix=f".{path.name}.", suffix=f".part{path.suffix}"
-        )
-    except OSError as err:
-        raise RobocoverError(f"cannot write {path}: {err.strerror or err}") from None
-    return fd, Path(tmp)
 
 
 class BagWriter:

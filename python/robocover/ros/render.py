@@ -20,9 +20,10 @@ import numpy as np
 
 from ..animation import map_layers, save_gif
 from ..errors import RobocoverError
+from ..files import publish_file, temporary_beside
 from ..render_colours import HEX
 from . import require
-from .bag import open_reader, publish_file, temporary_beside
+from .bag import open_reader
 
 REQUIRED = ("/map", "/coverage/robot_states", "/coverage/counts")
 
