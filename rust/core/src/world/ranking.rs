@@ -276,6 +276,8 @@ pub fn guided_scores(
     // bearing from a move's end would swing about.
     let heading = (goal.1 - start.y).atan2(goal.0 - start.x);
     let mut scores = [0f32; N_CANDIDATES];
+    let mates = outranking(ctx, moves.robot);
+    let mut facing = Facing::new(heading);
     // Turns in place end where the candidate before them did: they share
     // its distance to the target.
     let mut last: Option<(u64, u64, f64)> = None;
@@ -294,8 +296,9 @@ pub fn guided_scores(
             },
         };
         last = Some((at.0, at.1, to_goal));
-        let room = yielding(ctx, moves.robot, end);
-        scores[cand] = (progress(ctx, start_dist, to_goal, heading, end.theta) - room) as f32;
+        let room = yielding(ctx, mates, end);
+        let facing = facing.cos(end.theta);
+        scores[cand] = (progress(ctx, start_dist, to_goal, facing) - room) as f32;
     }
     if thorough {
         // Turning on the spot only leads back to the same choice: any move
@@ -501,13 +504,16 @@ const GIVE_WAY_RADII: f64 = 4.0;
 /// Steps for which one order of priority holds in a standoff.
 const PRIORITY_PERIOD: u32 = 25;
 
-/// True when robot `j` has priority over robot `i`: by index, in an order
-/// that rotates every `PRIORITY_PERIOD` steps, so that a robot that cannot
-/// give way (backed into a dead end) is given way to in its turn.
-fn outranks(ctx: &Context, j: usize, i: usize) -> bool {
+/// The robots with priority over robot `i`, as bits: by index, in an
+/// order that rotates every `PRIORITY_PERIOD` steps, so that a robot that
+/// cannot give way (backed into a dead end) is given way to in its turn.
+fn outranking(ctx: &Context, i: usize) -> u64 {
     let n = ctx.robots.len();
     let shift = (ctx.steps / PRIORITY_PERIOD) as usize % n;
-    j != i && (j + n - shift) % n < (i + n - shift) % n
+    let rank = |j: usize| (j + n - shift) % n;
+    (0..n)
+        .filter(|&j| j != i && rank(j) < rank(i))
+        .fold(0, |m, j| m | 1 << j)
 }
 
 /// True when robot `i` stands inside the give-way circle of a teammate of
@@ -521,9 +527,10 @@ pub fn gives_way(ctx: &Context, i: usize) -> bool {
 fn giving_way_to<'a>(ctx: &Context<'a>, i: usize) -> Option<&'a State> {
     let reach = GIVE_WAY_RADII * ctx.model.radius;
     let s = &ctx.robots[i];
+    let mates = outranking(ctx, i);
     ctx.robots.iter().enumerate().find_map(|(j, m)| {
         let near = (m.x - s.x).powi(2) + (m.y - s.y).powi(2) < reach * reach;
-        (outranks(ctx, j, i) && near).then_some(m)
+        (mates >> j & 1 == 1 && near).then_some(m)
     })
 }
 
@@ -531,13 +538,14 @@ fn giving_way_to<'a>(ctx: &Context<'a>, i: usize) -> Option<&'a State> {
 /// pays for each metre it stands inside that teammate's give-way circle,
 /// so it backs off or steps aside until the teammate has passed, while the
 /// teammate keeps its way. Two robots meeting in a door or an aisle
-/// therefore never wait for each other forever.
-fn yielding(ctx: &Context, i: usize, at: &State) -> f64 {
+/// therefore never wait for each other forever. `mates` are the robots
+/// with priority (see [`outranking`]).
+fn yielding(ctx: &Context, mates: u64, at: &State) -> f64 {
     let reach = GIVE_WAY_RADII * ctx.model.radius;
     ctx.robots
         .iter()
         .enumerate()
-        .filter(|&(j, _)| outranks(ctx, j, i))
+        .filter(|&(j, _)| mates >> j & 1 == 1)
         .map(|(_, m)| {
             let d2 = (m.x - at.x).powi(2) + (m.y - at.y).powi(2);
             if d2 < reach * reach {
@@ -556,11 +564,42 @@ fn distance(goal: (f64, f64), s: &State) -> f64 {
 }
 
 /// How much a move closes on the target (metres), from `start_dist` to
-/// `to_goal` at its end, plus a quarter of how well it ends facing
-/// `bearing` (heading `theta`), shifted to be positive.
-fn progress(ctx: &Context, start_dist: f64, to_goal: f64, bearing: f64, theta: f64) -> f64 {
+/// `to_goal` at its end, plus a quarter of how well it ends facing the way
+/// on (`facing`, see [`Facing`]), shifted to be positive.
+fn progress(ctx: &Context, start_dist: f64, to_goal: f64, facing: f64) -> f64 {
     let shift = ctx.cfg.robot.v_max * ctx.cfg.dt + 0.25;
-    start_dist - to_goal + 0.25 * (bearing - theta).cos() + shift
+    start_dist - to_goal + 0.25 * facing + shift
+}
+
+/// How well end headings face a bearing: the cosine of the angle between
+/// them, computed once per heading. Candidates with the same turn-rate
+/// command end with the same heading, so fifteen candidates have about six.
+struct Facing {
+    bearing: f64,
+    seen: [(u64, f64); N_CANDIDATES],
+    len: usize,
+}
+
+impl Facing {
+    fn new(bearing: f64) -> Facing {
+        Facing {
+            bearing,
+            seen: [(0, 0.0); N_CANDIDATES],
+            len: 0,
+        }
+    }
+
+    fn cos(&mut self, theta: f64) -> f64 {
+        let key = theta.to_bits();
+        if let Some(&(_, cos)) = self.seen[..self.len].iter().find(|e| e.0 == key) {
+            return cos;
+        }
+        // Each candidate asks once, so the table never fills up.
+        let cos = (self.bearing - theta).cos();
+        self.seen[self.len] = (key, cos);
+        self.len += 1;
+        cos
+    }
 }
 
 /// True without a radio model, alone, or when `end` links to a teammate
