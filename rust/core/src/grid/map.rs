@@ -179,7 +179,10 @@ impl Map {
     #[inline]
     pub fn sub_cell_of(&self, x: f64, y: f64, subs: usize) -> Option<(usize, usize, usize)> {
         let (r, c, cy, cx) = self.locate(x, y)?;
-        let part = |v: f64, i: usize| (((v - i as f64) * subs as f64) as usize).min(subs - 1);
+        // v - i lies in [0, 1): through u32, as in `locate`, the cast costs
+        // half the instructions of usize's.
+        let part =
+            |v: f64, i: usize| (((v - i as f64) * subs as f64) as u32 as usize).min(subs - 1);
         Some((r, c, part(cy, r) * subs + part(cx, c)))
     }
 
