@@ -133,3 +133,33 @@ def test_more_bad_config():
 def test_planner_domains_are_the_engines(kwargs, message):
     with pytest.raises(robocover.ConfigError, match=message):
         robocover.MCTSPolicy(**kwargs)
+
+
+def _steps_to_full(env, policy):
+    while env.agents:
+        env.step(policy.act(env))
+    return env.metrics()["steps_to_full"]
+
+
+def test_eight_robots_plan_as_a_team():
+    # The office with eight robots: greedy needs 66 steps on this seed. The
+    # search with its completion check plays decoupled moves that finish
+    # clearly sooner, and never a move that would finish later.
+    env = robocover.parallel_env(scenario="office", n_robots=8)
+    env.reset(seed=0)
+    greedy = _steps_to_full(env, robocover.make_policy("greedy"))
+    env.reset(seed=0)
+    policy = robocover.MCTSPolicy(iterations=60, seed=0, time_limit=None)
+    planned, promised, choices = 0, [], set()
+    while env.agents:
+        env.step(policy.act(env))
+        planned += 1
+        stats = policy.last_stats
+        if stats["phase"] == "decoupled":
+            promised.append(stats["finish"])
+            choices.add(stats["choice"])
+    assert env.metrics()["steps_to_full"] == planned
+    assert planned <= 0.85 * greedy, (planned, greedy)
+    assert promised == sorted(promised, reverse=True), "each checked line finishes no later"
+    assert promised[-1] == planned
+    assert "search" in choices or "rollout" in choices

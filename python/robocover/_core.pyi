@@ -214,6 +214,7 @@ class CorePlanner:
         reuse: bool,
         replan_components: int | None,
         cleanup_cpr: float | None,
+        finish_check: bool,
     ) -> Self:
         """``MCTSPolicy`` holds the defaults. Domains: iterations [1, 2**32),
         time_limit > 0 or None, c >= 0, threads [1, 1024], depth [0, 1000],

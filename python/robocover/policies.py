@@ -237,8 +237,13 @@ class MCTSPolicy:
     ``time_limit`` seconds; None for no limit) over two root-parallel trees
     on ``threads`` threads (default: every core), and plays the most visited
     action, unless the guidance's own move (what the greedy policy plays)
-    is valued within 10 % of it. A search that has gained no coverage for
-    10 steps hands the decision to the guidance until coverage grows. Teams
+    is valued within 10 % of it. Before departing from the guidance it
+    plays the guidance out to the episode's end from both moves and keeps
+    the search's only if that reaches the target no later (a fortified
+    rollout), so the planner never needs more steps than the greedy policy
+    from the same start; ``finish_check=False`` turns the check off. A
+    search that has gained no coverage for 10 steps hands the decision to
+    the guidance until coverage grows. Teams
     up to 4 robots search joint actions (3^N per node), larger ones
     per-robot (decoupled) statistics; ``mode`` forces either. With
     ``reuse=True`` trees are kept between decisions when the world is where
@@ -247,7 +252,10 @@ class MCTSPolicy:
     the thread count or the machine's speed; with a time limit that cuts a
     search short they can. ``last_stats`` holds the last decision's phase,
     iterations, wall time, nodes (and how many were reused), depth, root
-    visits, chosen actions, expected CPR gain and tree bytes.
+    visits, chosen actions, expected CPR gain, tree bytes, the expected
+    line, ``finish`` (the step at which the checked line reaches the
+    target; None when it would not within ``max_cycles``) and ``choice``
+    (``"search"``, ``"guidance"`` or ``"rollout"``: whose move was played).
     """
 
     def __init__(
@@ -263,6 +271,7 @@ class MCTSPolicy:
         reuse: bool = False,
         replan_components: int | None = 5,
         cleanup_cpr: float | None = 0.95,
+        finish_check: bool = True,
     ) -> None:
         self.threads = (os.cpu_count() or 1) if threads is None else threads
         self._args = dict(
@@ -276,6 +285,7 @@ class MCTSPolicy:
             reuse=reuse,
             replan_components=replan_components,
             cleanup_cpr=cleanup_cpr,
+            finish_check=finish_check,
         )
         self._planner = _core.CorePlanner(
             iterations=iterations,
@@ -288,6 +298,7 @@ class MCTSPolicy:
             reuse=bool(reuse),
             replan_components=replan_components,
             cleanup_cpr=convert.optional_number("cleanup_cpr", cleanup_cpr),
+            finish_check=bool(finish_check),
         )
         self._rng = np.random.default_rng(convert.policy_seed(seed))
         self.last_stats: dict[str, Any] | None = None

@@ -1,8 +1,10 @@
 //! Greedy play (every robot on its best action) or MCTS over every
 //! scenario, team size and sensor: how many episodes reach the target, and
 //! in how many steps.
-//! `cargo run --release --example matrix -- [seeds] [cap] [scenario|all] [greedy|mcts] [sizes]`;
+//! `cargo run --release --example matrix -- [seeds] [cap] [scenario|all] [greedy|mcts|both] [sizes] [iterations] [lidar|footprint]`;
 //! a cap of 0 keeps each episode's default length, sizes is a comma list.
+//! `both` plays each seed with greedy and with MCTS and also reports, per
+//! cell, the mean steps of each and the seeds on which MCTS took longer.
 
 use rayon::prelude::*;
 
@@ -23,7 +25,14 @@ struct Run {
     lb1: f64,
 }
 
-fn play(scenario: &str, n: usize, sensor: SensorKind, seed: u64, cap: u32, mcts: bool) -> Run {
+fn play(
+    scenario: &str,
+    n: usize,
+    sensor: SensorKind,
+    seed: u64,
+    cap: u32,
+    mcts: Option<u32>,
+) -> Run {
     let cfg = Config {
         sensor,
         k: if sensor == SensorKind::Lidar { 2 } else { 1 },
@@ -37,8 +46,9 @@ fn play(scenario: &str, n: usize, sensor: SensorKind, seed: u64, cap: u32, mcts:
     };
     let mut env = Env::new(spec, cfg, seed).expect("env");
     env.reset(Some(seed)).expect("reset");
-    let mut planner = mcts.then(|| {
+    let mut planner = mcts.map(|iterations| {
         Planner::new(MctsConfig {
+            iterations,
             time_limit: None,
             seed,
             ..MctsConfig::default()
@@ -69,13 +79,21 @@ fn main() {
     let seeds: u64 = args.next().and_then(|s| s.parse().ok()).unwrap_or(3);
     let cap: u32 = args.next().and_then(|s| s.parse().ok()).unwrap_or(0);
     let only: Option<String> = args.next().filter(|s| s != "all");
-    let mcts = args.next().is_some_and(|p| p == "mcts");
+    let policy = args.next().unwrap_or_else(|| "greedy".into());
     let sizes: Vec<usize> = args
         .next()
         .map(|s| s.split(',').filter_map(|n| n.parse().ok()).collect())
         .unwrap_or_else(|| vec![1, 2, 3, 5, 8, 16]);
+    let iterations = args.next().and_then(|s| s.parse().ok()).unwrap_or(1200);
+    let mcts = (policy != "greedy").then_some(iterations);
+    let both = policy == "both";
+    let sensors = match args.next().as_deref() {
+        Some("lidar") => vec![SensorKind::Lidar],
+        Some("footprint") => vec![SensorKind::Footprint],
+        _ => vec![SensorKind::Lidar, SensorKind::Footprint],
+    };
     let mut cells = vec![];
-    for sensor in [SensorKind::Lidar, SensorKind::Footprint] {
+    for &sensor in &sensors {
         for scenario in ["warehouse", "open", "maze", "office", "random"] {
             if only.as_deref().is_some_and(|o| o != scenario) {
                 continue;
@@ -92,12 +110,17 @@ fn main() {
             let runs: Vec<Run> = (0..seeds)
                 .map(|s| play(scenario, n, sensor, s, cap, mcts))
                 .collect();
-            (scenario, n, sensor, runs)
+            let greedy: Vec<Run> = (0..seeds)
+                .filter(|_| both)
+                .map(|s| play(scenario, n, sensor, s, cap, None))
+                .collect();
+            (scenario, n, sensor, runs, greedy)
         })
         .collect();
     let mut total = (0, 0);
     println!("sensor     scenario    N  full  steps(mean/max)  min cpr  longest/LB1");
-    for (scenario, n, sensor, runs) in rows {
+    let mut losses = 0;
+    for (scenario, n, sensor, runs, greedy) in rows {
         let full = runs.iter().filter(|r| r.full).count();
         total.0 += full;
         total.1 += runs.len();
@@ -123,6 +146,26 @@ fn main() {
             ratio,
             stalled.join(" ")
         );
+        if both {
+            let mean_g = greedy.iter().map(|r| r.steps as f64).sum::<f64>() / greedy.len() as f64;
+            let lost: Vec<String> = runs
+                .iter()
+                .zip(&greedy)
+                .filter(|(m, g)| (!m.full && g.full) || (m.full == g.full && m.steps > g.steps))
+                .map(|(m, g)| format!("{}:{}>{}", m.seed, m.steps, g.steps))
+                .collect();
+            losses += lost.len();
+            println!(
+                "{:<24} greedy {:>7.1}  mcts/greedy {:.3}  slower: {}",
+                "",
+                mean_g,
+                mean / mean_g,
+                lost.join(" ")
+            );
+        }
+    }
+    if both {
+        println!("MCTS took longer than greedy in {losses} episodes");
     }
     println!(
         "{} of {} runs complete ({:.1} s)",

@@ -269,8 +269,10 @@ fn raw_action_sets_are_searched_decoupled_with_legal_actions() {
 #[test]
 fn subtrees_are_reused_after_the_planned_step() {
     let mut e = env("warehouse", 3, 5);
+    // The completion check may play a move the tree never expanded.
     let mut planner = Planner::new(MctsConfig {
         reuse: true,
+        finish_check: false,
         ..budget(300)
     })
     .unwrap();
@@ -411,4 +413,42 @@ fn a_stalled_search_hands_over_to_the_guidance() {
     // Once coverage grows again the search takes over.
     e.world_mut().step(&d.actions).unwrap();
     assert_ne!(planner.plan(e.world()).unwrap().phase, "unstick");
+}
+
+/// Plays an episode with the planner and returns its steps, checking that
+/// every checked decision's expected finish is no later than the one
+/// before (what the completion check promises).
+fn planned_steps(e: &mut Env, cfg: MctsConfig) -> u32 {
+    let mut planner = Planner::new(cfg).unwrap();
+    let mut promised = u32::MAX;
+    while !e.world().done() {
+        let d = planner.plan(e.world()).unwrap();
+        if let Some(f) = d.finish {
+            assert!(f <= promised, "finish {f} after promising {promised}");
+            promised = f;
+        }
+        e.world_mut().step(&d.actions).unwrap();
+    }
+    e.world().steps()
+}
+
+fn greedy_steps(e: &mut Env) -> u32 {
+    while !e.world().done() {
+        let acts = e.world().best_actions();
+        e.world_mut().step(&acts).unwrap();
+    }
+    e.world().steps()
+}
+
+#[test]
+fn the_planner_never_needs_more_steps_than_the_guidance() {
+    // Decoupled search (eight robots) and joint search (three), on a tiny
+    // budget where the tree's own moves are often poor.
+    for (scenario, n, seed) in [("open", 8, 0), ("office", 3, 0), ("warehouse", 3, 2)] {
+        let mut planned = env(scenario, n, seed);
+        let steps = planned_steps(&mut planned, budget(20));
+        let greedy = greedy_steps(&mut env(scenario, n, seed));
+        assert_eq!(planned.world().cpr(), 1.0, "{scenario} {n}");
+        assert!(steps <= greedy, "{scenario} {n}: {steps} > {greedy}");
+    }
 }

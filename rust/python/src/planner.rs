@@ -26,7 +26,7 @@ impl CorePlanner {
     #[new]
     #[pyo3(signature = (
         *, iterations, time_limit, c, threads, depth, mode, overlap_weight, reuse,
-        replan_components, cleanup_cpr
+        replan_components, cleanup_cpr, finish_check
     ))]
     #[allow(clippy::too_many_arguments)]
     fn new(
@@ -41,6 +41,7 @@ impl CorePlanner {
         reuse: bool,
         #[pyo3(from_py_with = args::replan_components)] replan_components: Option<usize>,
         cleanup_cpr: Option<f64>,
+        finish_check: bool,
     ) -> PyResult<Self> {
         let mode = args::pick(
             "mode",
@@ -62,6 +63,7 @@ impl CorePlanner {
             reuse,
             replan_components,
             cleanup_cpr,
+            finish_check,
             ..MctsConfig::default()
         };
         let planner = Planner::new(cfg).or_raise(py)?;
@@ -100,6 +102,8 @@ impl CorePlanner {
         stats.set_item("expected_gain", d.expected_gain)?;
         stats.set_item("tree_bytes", d.tree_bytes)?;
         stats.set_item("line", d.line.clone())?;
+        stats.set_item("finish", d.finish)?;
+        stats.set_item("choice", d.choice)?;
         Ok((d.actions, stats))
     }
 

@@ -46,6 +46,9 @@ pub struct MctsConfig {
     pub replan_components: Option<usize>,
     /// From this CPR on, robots take their best-ranked action unsearched.
     pub cleanup_cpr: Option<f64>,
+    /// Play the guidance out to the end before departing from its move, and
+    /// refine the move robot by robot by playouts (see `completion`).
+    pub finish_check: bool,
 }
 
 impl Default for MctsConfig {
@@ -66,6 +69,7 @@ impl Default for MctsConfig {
             reuse: false,
             replan_components: Some(5),
             cleanup_cpr: Some(0.95),
+            finish_check: true,
         }
     }
 }
@@ -132,13 +136,23 @@ pub struct Decision {
     /// Mean backed-up value of the chosen action (CPR gain less overlap).
     pub expected_gain: f64,
     pub seconds: f64,
-    /// "joint", "decoupled" or "cleanup".
+    /// "joint", "decoupled", "cleanup" or "unstick".
     pub phase: &'static str,
     /// Nodes kept from the previous decision's trees.
     pub reused: usize,
     /// Approximate bytes the trees hold.
     pub tree_bytes: usize,
     /// The most visited line of joint actions from the root (of the first
-    /// tree), starting with `actions`.
+    /// tree), starting with `actions`; `actions` alone when the completion
+    /// check kept the guidance's move.
     pub line: Vec<Vec<usize>>,
+    /// The step at which the episode reaches its target if `actions` are
+    /// played and then the guidance (None: it would not within
+    /// `max_cycles`, or the decision was not checked).
+    pub finish: Option<u32>,
+    /// Whose move `actions` is: "search" (the tree's, which the completion
+    /// check found to finish no later than the guidance's), "guidance"
+    /// (the guidance's: the tree's finished later, or no search ran) or
+    /// "rollout" (a robot-by-robot playout found one that finishes sooner).
+    pub choice: &'static str,
 }

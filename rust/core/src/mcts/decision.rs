@@ -7,6 +7,7 @@ use std::time::{Duration, Instant};
 
 use rayon::prelude::*;
 
+use super::completion::{check, Guided};
 use super::config::{Decision, MctsConfig};
 use super::rollout::RootValue;
 use super::selection::NONE;
@@ -105,8 +106,20 @@ impl Planner {
         let reused = trees.iter().map(|t| t.nodes.len() - 1).sum();
         let root = RootValue::of(world);
         let deadline = cfg.time_limit.map(|t| start + Duration::from_secs_f64(t));
-        let iterations = grow(&mut trees, &cfg, &root, deadline)?;
-        let decision = decide(&trees, world, iterations, reused, start);
+        // The guidance's finish is played out first, so that the search
+        // leaves time for the check's second playout, which takes about as
+        // long.
+        let guided = cfg.finish_check.then(|| Guided::play(world)).transpose()?;
+        let search_deadline = match (&guided, deadline) {
+            (Some(g), Some(d)) => Some(d.checked_sub(g.time).unwrap_or(start)),
+            _ => deadline,
+        };
+        let iterations = grow(&mut trees, &cfg, &root, search_deadline)?;
+        let mut decision = decide(&trees, world, iterations, reused, start);
+        if let Some(guided) = guided {
+            check(world, &mut decision, guided, deadline)?;
+        }
+        decision.seconds = start.elapsed().as_secs_f64();
         self.last = Some(decision.actions.clone());
         self.trees = trees;
         Ok(decision)
@@ -191,6 +204,8 @@ pub(super) fn cleanup(world: &World, start: Instant) -> Decision {
         reused: 0,
         tree_bytes: 0,
         line: vec![],
+        finish: None,
+        choice: "guidance",
     }
 }
 
@@ -344,6 +359,8 @@ pub(super) fn decide(
             .flat_map(|t| t.nodes.iter())
             .map(Node::bytes)
             .sum(),
+        finish: None,
+        choice: "search",
     }
 }
 

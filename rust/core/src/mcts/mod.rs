@@ -37,6 +37,7 @@
 //! best-ranked action: the world's guidance leads robots to what is left,
 //! where a tree of one-second moves would mostly see nothing.
 
+mod completion;
 mod config;
 mod decision;
 mod joint;
