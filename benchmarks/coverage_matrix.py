@@ -74,12 +74,14 @@ def play(args: Args, policy: str, scenario: str, n: int, sensor: str, k: int, se
     t = time.perf_counter()
     decoupled = lockstep = 0
     while env.agents:
+        # Decoupled root visits are robot-major, one entry per legal action.
+        arms = env.unwrapped.action_masks().sum(axis=1)
         env.step(player.act(env))
         stats = getattr(player, "last_stats", None)
         if stats and stats["phase"] == "decoupled":
-            per_robot = np.reshape(stats["root_visits"], (n, -1))
+            per_robot = np.split(np.asarray(stats["root_visits"]), np.cumsum(arms)[:-1])
             decoupled += 1
-            lockstep += bool((per_robot == per_robot[0]).all())
+            lockstep += all(np.array_equal(v, per_robot[0]) for v in per_robot)
     m = env.metrics()
     lb1 = m["coverable_cells"] * env.unwrapped._core.map.resolution / n
     return {

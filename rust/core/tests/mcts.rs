@@ -311,7 +311,16 @@ fn cleanup_phase_takes_the_best_ranked_actions() {
     };
     let d = search(e.world(), &cfg).unwrap();
     assert_eq!((d.phase, d.iterations), ("cleanup", 0));
-    assert_eq!(d.actions, vec![0, 0, 0]);
+    // The completion check may still swap in a robot's other move.
+    match d.choice {
+        "guidance" => assert_eq!(d.actions, vec![0, 0, 0]),
+        choice => assert_eq!(choice, "rollout"),
+    }
+    let unchecked = MctsConfig {
+        finish_check: false,
+        ..cfg
+    };
+    assert_eq!(search(e.world(), &unchecked).unwrap().actions, vec![0, 0, 0]);
 }
 
 #[test]

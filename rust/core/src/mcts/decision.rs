@@ -87,7 +87,15 @@ impl Planner {
         }
         if cfg.cleanup_cpr.is_some_and(|c| world.cpr() >= c) {
             self.clear();
-            return Ok(cleanup(world, start));
+            let mut decision = cleanup(world, start);
+            // Playouts near the end are short: the check still refines the
+            // guidance's move where a robot's other move finishes sooner.
+            if cfg.finish_check {
+                let deadline = cfg.time_limit.map(|t| start + Duration::from_secs_f64(t));
+                check(world, &mut decision, Guided::play(world)?, deadline)?;
+                decision.seconds = start.elapsed().as_secs_f64();
+            }
+            return Ok(decision);
         }
         let replan = cfg
             .replan_components
