@@ -14,7 +14,9 @@ had the same root statistics.
     python benchmarks/coverage_matrix.py --policies greedy,mcts --sizes 3,5,8,16 --sensors lidar
     python benchmarks/coverage_matrix.py --quick               # a smoke run
 
-Prints Markdown tables and writes every episode as JSON (``--out``).
+Prints Markdown tables and writes every episode as JSON (``--out``); each
+episode is also appended to ``--out`` with ``.jsonl`` as it finishes, so an
+interrupted run keeps what it measured (``--from-jsonl`` prints its tables).
 """
 
 from __future__ import annotations
@@ -45,6 +47,8 @@ class Args:
     iterations: int = 1200
     workers: int = 2
     """processes playing episodes at once (each MCTS search on one thread)"""
+    from_jsonl: str = ""
+    """print the tables of a run's .jsonl log instead of playing"""
     quick: bool = False
     out: str = "benchmarks/results/coverage_matrix.json"
 
@@ -179,29 +183,48 @@ def tables(rows: list[dict], policies: list[str], sizes: list[int]) -> str:
     return "\n".join(out)
 
 
+def report(rows: list[dict], policies: list[str], sizes: list[int]) -> None:
+    print(tables(rows, policies, sizes))
+    if "greedy" in policies and len(policies) > 1:
+        print(versus_greedy(rows))
+    full = sum(r["full"] for r in rows)
+    print(f"\n{full} of {len(rows)} episodes reached full coverage.")
+
+
 def main() -> None:
     args = parse()
     policies = args.policies.split(",")
     sizes = [int(n) for n in args.sizes.split(",")]
+    if args.from_jsonl:
+        rows = [json.loads(line) for line in Path(args.from_jsonl).read_text().splitlines()]
+        report(rows, policies, sizes)
+        return
     sensors = args.sensors.split(",")
     unknown = set(sensors) - {s for s, _ in SENSORS}
     if unknown or args.workers < 1:
         sys.exit(f"--sensors takes lidar and footprint, --workers at least 1: {args}")
+    # Small teams first and each seed's policies together, so that a run
+    # cut short still holds paired episodes of every scenario.
     work = [
         (policy, scenario, n, sensor, k, seed)
-        for policy in policies
-        for scenario in args.scenarios.split(",")
+        for n in sizes
         for sensor, k in SENSORS
         if sensor in sensors
-        for n in sizes
+        for scenario in args.scenarios.split(",")
         for seed in range(args.seeds)
+        for policy in policies
     ]
     rows = []
     start = time.perf_counter()
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    log = out.with_suffix(".jsonl").open("w")
     with ProcessPoolExecutor(args.workers) as pool:
         done_rows = pool.map(play, [args] * len(work), *zip(*work))
         for i, row in enumerate(done_rows, 1):
             rows.append(row)
+            log.write(json.dumps(row) + "\n")
+            log.flush()
             done = sum(r["full"] for r in rows)
             print(
                 f"\r{i}/{len(work)} episodes, {done} at full coverage, "
@@ -211,13 +234,8 @@ def main() -> None:
                 flush=True,
             )
     print(file=sys.stderr)
-    print(tables(rows, policies, sizes))
-    if "greedy" in policies and len(policies) > 1:
-        print(versus_greedy(rows))
-    full = sum(r["full"] for r in rows)
-    print(f"\n{full} of {len(rows)} episodes reached full coverage.")
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
+    log.close()
+    report(rows, policies, sizes)
     meta = {"machine": platform.machine(), "python": platform.python_version()}
     out.write_text(json.dumps({"args": asdict(args), "meta": meta, "episodes": rows}, indent=1))
 

@@ -182,3 +182,24 @@ def test_random_halls_take_a_size():
         robocover.parallel_env(scenario="maze", map_size=30)
     with pytest.raises(robocover.ConfigError, match=r"map_size must be in \[10, 100\] m"):
         robocover.parallel_env(scenario="random", map_size=5)
+
+
+def test_scan_ranges_end_on_wall_faces_and_refuse_bad_input():
+    grid = np.zeros((10, 10), np.uint8)
+    grid[[0, -1], :] = grid[:, [0, -1]] = 1
+    m = robocover.Map(grid, resolution=0.5)
+    # From the room's middle the inner wall faces are 2 m away; 1 m of
+    # range sees nothing.
+    r = m.scan(np.array([[2.5, 2.5, 0.0, 9.0]]), np.array([0.0, np.pi / 2]), 10.0)
+    assert r.dtype == np.float32 and r.shape == (1, 2)
+    np.testing.assert_array_equal(r, [[2.0, 2.0]])
+    assert np.isinf(m.scan(np.array([[2.5, 2.5, 0.0]]), np.array([0.0]), 1.0)).all()
+    for poses, angles, range_max, message in [
+        (np.zeros((1, 2)), np.zeros(1), 10.0, "x, y and theta"),
+        (np.full((1, 3), np.nan), np.zeros(1), 10.0, "finite"),
+        (np.zeros((1, 3)), np.array([np.inf]), 10.0, "finite"),
+        (np.zeros((1, 3)), np.zeros(1), 0.0, "range_max"),
+        (np.zeros((1, 3)), np.zeros(1), float("nan"), "range_max"),
+    ]:
+        with pytest.raises(robocover.ConfigError, match=message):
+            m.scan(poses, angles, range_max)

@@ -55,6 +55,12 @@ class Map:
     @property
     def height(self) -> float: ...
     def coarsen(self, resolution: float) -> Map: ...
+    def scan(
+        self, poses: npt.NDArray[np.float64], angles: npt.NDArray[np.float64], range_max: float
+    ) -> npt.NDArray[np.float32]:
+        """LiDAR ranges (m, poses x beams) from each pose's x, y, theta along
+        each beam angle relative to its heading; inf where nothing blocks
+        within ``range_max``."""
     def __reduce__(
         self,
     ) -> tuple[type[Map], tuple[npt.NDArray[np.uint8], float, tuple[float, float, float]]]: ...

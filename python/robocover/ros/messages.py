@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from . import require
-from .scan import beam_angles, ranges
+from .scan import beam_angles
 
 _typesys = require("rosbags.typesys")
 
@@ -128,7 +128,6 @@ class Encoder:
         self.angles = beam_angles(fov_deg)
         self.scan_time = float(scan_time)
         grid = map.grid
-        self._blocked = grid != 0
         self._occupancy = np.select([grid == 0, grid == 1], [0, 100], -1).astype(np.int8).ravel()
         self.topics = topic_types(self.agents, plans)
 
@@ -168,14 +167,7 @@ class Encoder:
             self._serialise("/coverage/metrics", ns, self._diagnostics(ns, metrics)),
             self._serialise("/tf", ns, self._tf(ns, poses)),
         ]
-        scans = ranges(
-            self._blocked,
-            self.map.resolution,
-            self.map.origin[:2],
-            poses,
-            self.angles,
-            self.sensor_range,
-        )
+        scans = self.map.scan(np.asarray(poses, np.float64), self.angles, self.sensor_range)
         for i, agent in enumerate(self.agents):
             out.append(self._serialise(f"/{agent}/odom", ns, self._odometry(ns, agent, poses[i])))
             out.append(self._serialise(f"/{agent}/scan", ns, self._scan(ns, agent, scans[i])))

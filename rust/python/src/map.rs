@@ -2,14 +2,16 @@
 
 use std::path::PathBuf;
 
-use numpy::{PyArray2, PyArrayMethods, PyReadonlyArray2};
+use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use robocover_core::episode::scenario;
 use robocover_core::grid::mapio::{self, ImageParams};
+use robocover_core::sensing::scan;
+use robocover_core::Error;
 use robocover_core::Map;
 
-use crate::errors::OrRaise;
+use crate::errors::{to_py, OrRaise};
 
 /// An occupancy grid: `grid` (uint8, rows x cols, row 0 = lowest y; 0
 /// free, 1 occupied, 255 unknown), `resolution` (m per cell) and `origin`
@@ -100,6 +102,42 @@ impl PyMap {
         Ok(PyMap {
             inner: self.inner.coarsen(resolution).or_raise(py)?,
         })
+    }
+
+    /// LiDAR ranges in metres (float32, poses x beams) from each pose (its
+    /// first three columns: x, y, theta) along each beam angle relative to
+    /// its heading; inf where nothing blocks within `range_max`.
+    fn scan<'py>(
+        &self,
+        py: Python<'py>,
+        poses: PyReadonlyArray2<'py, f64>,
+        angles: PyReadonlyArray1<'py, f64>,
+        range_max: f64,
+    ) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let bad = |m: String| Err(to_py(py, Error::Config(m)));
+        let (poses, angles) = (poses.as_array(), angles.as_array());
+        if poses.ncols() < 3 {
+            return bad(format!(
+                "poses must have x, y and theta columns, got shape {:?}",
+                poses.shape()
+            ));
+        }
+        if !(poses.iter().all(|v| v.is_finite()) && angles.iter().all(|v| v.is_finite())) {
+            return bad("poses and angles must be finite".into());
+        }
+        if !(range_max.is_finite() && range_max > 0.0) {
+            return bad(format!(
+                "range_max must be a finite number > 0 m, got {range_max}"
+            ));
+        }
+        let poses: Vec<[f64; 3]> = poses
+            .rows()
+            .into_iter()
+            .map(|p| [p[0], p[1], p[2]])
+            .collect();
+        let angles: Vec<f64> = angles.to_vec();
+        let ranges = scan::ranges(&self.inner, &poses, &angles, range_max);
+        PyArray1::from_vec(py, ranges).reshape([poses.len(), angles.len()])
     }
 
     fn __repr__(&self) -> String {

@@ -25,6 +25,7 @@
 pub mod footprint;
 pub mod geometry;
 pub mod in_sight;
+pub mod scan;
 pub mod visibility;
 
 #[cfg(test)]
