@@ -23,6 +23,7 @@ struct Run {
     cpr: f64,
     longest: f64,
     lb1: f64,
+    overlap: f64,
 }
 
 fn play(
@@ -71,6 +72,7 @@ fn play(
         cpr: m.cpr,
         longest: m.path_length.iter().copied().fold(0.0, f64::max),
         lb1: m.coverable_cells as f64 * res / n as f64,
+        overlap: m.overlap_max,
     }
 }
 
@@ -118,7 +120,9 @@ fn main() {
         })
         .collect();
     let mut total = (0, 0);
-    println!("sensor     scenario    N  full  steps(mean/max)  min cpr  longest/LB1");
+    println!(
+        "sensor     scenario    N  full  steps(mean/max)  min cpr  longest/LB1  overlap_max(worst)"
+    );
     let mut losses = 0;
     for (scenario, n, sensor, runs, greedy) in rows {
         let full = runs.iter().filter(|r| r.full).count();
@@ -128,13 +132,14 @@ fn main() {
         let max = runs.iter().map(|r| r.steps).max().unwrap_or(0);
         let min_cpr = runs.iter().map(|r| r.cpr).fold(1.0, f64::min);
         let ratio = runs.iter().map(|r| r.longest / r.lb1).sum::<f64>() / runs.len() as f64;
+        let overlap = runs.iter().map(|r| r.overlap).fold(0.0, f64::max);
         let stalled: Vec<String> = runs
             .iter()
             .filter(|r| !r.full)
             .map(|r| format!("{}:{:.3}", r.seed, r.cpr))
             .collect();
         println!(
-            "{:<10} {:<10} {:>2}  {:>2}/{:<2} {:>7.1} / {:<5}  {:>6.3}  {:>6.2}  {}",
+            "{:<10} {:<10} {:>2}  {:>2}/{:<2} {:>7.1} / {:<5}  {:>6.3}  {:>6.2}  {:>6.3}  {}",
             format!("{sensor:?}"),
             scenario,
             n,
@@ -144,6 +149,7 @@ fn main() {
             max,
             min_cpr,
             ratio,
+            overlap,
             stalled.join(" ")
         );
         if both {
