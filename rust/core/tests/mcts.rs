@@ -320,7 +320,10 @@ fn cleanup_phase_takes_the_best_ranked_actions() {
         finish_check: false,
         ..cfg
     };
-    assert_eq!(search(e.world(), &unchecked).unwrap().actions, vec![0, 0, 0]);
+    assert_eq!(
+        search(e.world(), &unchecked).unwrap().actions,
+        vec![0, 0, 0]
+    );
 }
 
 #[test]
