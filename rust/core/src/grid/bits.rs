@@ -8,7 +8,7 @@
 use crate::bytes::{Reader, Writer};
 use crate::error::{Error, Result};
 
-#[derive(Clone, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct GridBits {
     rows: usize,
     cols: usize,

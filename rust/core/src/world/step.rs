@@ -1,12 +1,13 @@
 //! The step: one joint action executed over the sub-steps, contacts
 //! resolved, what each robot saw counted, and the next candidates ranked.
 
+use std::cell::RefCell;
 use std::sync::{Arc, OnceLock};
 
 use super::guidance::{self, Fields};
 use super::ranking::{self, Context, Ranking};
 use super::{Preview, StepInfo, World, MAX_ROBOTS};
-use crate::config::{ActionSet, CountRule, SensorKind, HOLD};
+use crate::config::{ActionSet, CountRule, SensorKind, HOLD, N_CANDIDATES};
 use crate::error::{Error, Result};
 use crate::grid::angle::{heading_bin, wrap_pi};
 use crate::grid::bits::GridBits;
@@ -15,6 +16,35 @@ use crate::robot::kinematics::{settle, State};
 use crate::sensing::{
     any_in_window, footprint_box, footprint_cells, footprint_rows_in, or_bin_view, or_window,
 };
+
+thread_local! {
+    /// Buffers of the step and of ranking, kept between steps to save
+    /// their allocations (a few on every step). Borrowed in place (moving
+    /// them in and out would cost about as much), by one of the two at a
+    /// time.
+    static SCRATCH: RefCell<Scratch> = RefCell::default();
+}
+
+/// See [`SCRATCH`]; every buffer is cleared or resized before use.
+#[derive(Default)]
+struct Scratch {
+    /// Every robot's sub-steps, robot-major, and one robot's.
+    trajs: Vec<State>,
+    traj: Vec<State>,
+    /// Sub-steps each robot executes.
+    moving: Vec<usize>,
+    /// Robot pairs in contact (row-major, n x n).
+    touched: Vec<bool>,
+    /// What a robot saw, and a line-of-sight window's worth of words.
+    seen: GridBits,
+    window: Vec<u64>,
+    /// Per robot: its moves, their coverage scores, its ranking so far.
+    moves: Vec<ranking::Moves>,
+    scores: Vec<[f32; N_CANDIDATES]>,
+    ranked: Vec<Option<Ranking>>,
+    /// Robots ranked by guidance.
+    idle: Vec<usize>,
+}
 
 /// Marks the cells of `words` swept by robot `i`; returns how many of
 /// those new to it a teammate had swept before.
@@ -122,7 +152,7 @@ impl World {
         &mut self,
         actions: &[usize],
         rank_next: bool,
-        mut trace: Option<&mut Vec<State>>,
+        trace: Option<&mut Vec<State>>,
     ) -> Result<StepInfo> {
         if self.rankings.len() != self.robots.len() {
             self.rank_all();
@@ -154,60 +184,10 @@ impl World {
                 None => masked |= 1 << i,
             }
         }
-        let s = self.cfg.substeps;
-        let mut trajs = Vec::with_capacity(n * s);
-        let mut traj = Vec::with_capacity(s);
-        let mut moving = vec![0usize; n];
-        for (i, robot) in self.robots.iter().enumerate() {
-            let start = Start::new(&self.motions, robot);
-            candidates::trajectory(&self.motions, &self.cfg, &start, chosen[i], &mut traj);
-            // Ranking already checked feasible candidates against the map.
-            let checked = self.rankings[i].feasible >> chosen[i] & 1 == 1;
-            moving[i] = if checked {
-                s
-            } else {
-                traj.iter()
-                    .position(|p| self.model.collides(p.x, p.y))
-                    .unwrap_or(s)
-            };
-            trajs.extend_from_slice(&traj);
-        }
-        let contacts = self.resolve_contacts(&trajs, &mut moving);
         let before = self.coverage.cpr();
         let covered = self.coverage.n_covered();
-
-        let mut seen = GridBits::new(self.model.map.rows(), self.model.map.cols());
-        let mut window = vec![0u64; self.model.geometry().window_len()];
-        for i in 0..n {
-            let path = &trajs[i * s..i * s + moving[i]];
-            let start = self.robots[i];
-            let end = match path.last() {
-                Some(last) if moving[i] == s => settle(last),
-                Some(last) => State {
-                    v: 0.0,
-                    omega: 0.0,
-                    ..settle(last)
-                },
-                None => State {
-                    v: 0.0,
-                    omega: 0.0,
-                    ..start
-                },
-            };
-            if let Some(t) = trace.as_deref_mut() {
-                t.extend_from_slice(path);
-                t.extend(std::iter::repeat_n(end, s - path.len()));
-            }
-            seen.clear_all();
-            let stay = [end];
-            let poses: &[State] = if path.is_empty() { &stay } else { path };
-            self.sense(poses, &mut seen, &mut window);
-            self.moved_to(i, &end);
-            self.count(i, &end, &mut seen, &mut window);
-            self.sweep(i, Some((start.x, start.y)), poses);
-            self.path_length[i] += candidates::path_length(&start, poses);
-            self.robots[i] = end;
-        }
+        let contacts =
+            SCRATCH.with_borrow_mut(|scratch| self.execute(&chosen[..n], scratch, trace));
 
         if self.coverage.n_covered() != covered {
             self.components = OnceLock::new();
@@ -237,6 +217,83 @@ impl World {
         })
     }
 
+    /// Runs each robot's `chosen` candidate over the sub-steps, stops it
+    /// short of obstacles and teammates, and counts what it saw; returns
+    /// the number of robot pairs that made contact.
+    fn execute(
+        &mut self,
+        chosen: &[usize],
+        scratch: &mut Scratch,
+        mut trace: Option<&mut Vec<State>>,
+    ) -> u32 {
+        let (n, s) = (self.robots.len(), self.cfg.substeps);
+        let Scratch {
+            trajs,
+            traj,
+            moving,
+            touched,
+            seen,
+            window,
+            ..
+        } = scratch;
+        trajs.clear();
+        moving.clear();
+        moving.resize(n, 0);
+        for (i, robot) in self.robots.iter().enumerate() {
+            let start = Start::new(&self.motions, robot);
+            candidates::trajectory(&self.motions, &self.cfg, &start, chosen[i], traj);
+            // Ranking already checked feasible candidates against the map.
+            let checked = self.rankings[i].feasible >> chosen[i] & 1 == 1;
+            moving[i] = if checked {
+                s
+            } else {
+                traj.iter()
+                    .position(|p| self.model.collides(p.x, p.y))
+                    .unwrap_or(s)
+            };
+            trajs.extend_from_slice(traj);
+        }
+        let contacts = self.resolve_contacts(trajs, moving, touched);
+
+        let (rows, cols) = (self.model.map.rows(), self.model.map.cols());
+        if (seen.rows(), seen.cols()) != (rows, cols) {
+            *seen = GridBits::new(rows, cols);
+        }
+        // Every use overwrites the window whole.
+        window.resize(self.model.geometry().window_len(), 0);
+        for i in 0..n {
+            let path = &trajs[i * s..i * s + moving[i]];
+            let start = self.robots[i];
+            let end = match path.last() {
+                Some(last) if moving[i] == s => settle(last),
+                Some(last) => State {
+                    v: 0.0,
+                    omega: 0.0,
+                    ..settle(last)
+                },
+                None => State {
+                    v: 0.0,
+                    omega: 0.0,
+                    ..start
+                },
+            };
+            if let Some(t) = trace.as_deref_mut() {
+                t.extend_from_slice(path);
+                t.extend(std::iter::repeat_n(end, s - path.len()));
+            }
+            seen.clear_all();
+            let stay = [end];
+            let poses: &[State] = if path.is_empty() { &stay } else { path };
+            self.sense(poses, seen, window);
+            self.moved_to(i, &end);
+            self.count(i, &end, seen, window);
+            self.sweep(i, Some((start.x, start.y)), poses);
+            self.path_length[i] += candidates::path_length(&start, poses);
+            self.robots[i] = end;
+        }
+        contacts
+    }
+
     /// Updates the episode's end flags; returns (terminated, truncated).
     pub(super) fn finish_step(&mut self) -> (bool, bool) {
         let reached = self.coverage.cpr() >= self.cfg.target - 1e-12;
@@ -252,7 +309,12 @@ impl World {
     /// Stops robots at their last sub-step clear of every other robot;
     /// `moving[i]` is how many sub-steps robot i executes. Returns the
     /// number of robot pairs that made contact.
-    fn resolve_contacts(&self, trajs: &[State], moving: &mut [usize]) -> u32 {
+    fn resolve_contacts(
+        &self,
+        trajs: &[State],
+        moving: &mut [usize],
+        touched: &mut Vec<bool>,
+    ) -> u32 {
         let n = self.robots.len();
         if n < 2 {
             return 0;
@@ -268,7 +330,8 @@ impl World {
                 (p.x, p.y)
             }
         };
-        let mut touched = vec![false; n * n];
+        touched.clear();
+        touched.resize(n * n, false);
         for k in 1..=s {
             // Stopping a robot can bring a third one into contact with it,
             // so repeat until nothing changes; all robots were apart at k - 1.
@@ -511,40 +574,56 @@ impl World {
     }
 
     pub(super) fn rank_all(&mut self) {
+        SCRATCH.with_borrow_mut(|scratch| self.rank_with(scratch));
+    }
+
+    fn rank_with(&mut self, scratch: &mut Scratch) {
+        let Scratch {
+            traj,
+            moves,
+            scores,
+            ranked,
+            idle,
+            ..
+        } = scratch;
+        // Taken out while the context borrows the world, and refilled.
+        let mut rankings = std::mem::take(&mut self.rankings);
         let ctx = self.context();
         let n = self.robots.len();
-        let mut traj = Vec::with_capacity(self.cfg.substeps);
-        let moves: Vec<_> = (0..n).map(|i| ranking::moves(&ctx, i, &mut traj)).collect();
-        let scores: Vec<_> = moves
-            .iter()
-            .map(|m| ranking::coverage_scores(&ctx, m, &mut traj))
-            .collect();
+        moves.clear();
+        moves.extend((0..n).map(|i| ranking::moves(&ctx, i, traj)));
+        scores.clear();
+        scores.extend(
+            moves
+                .iter()
+                .map(|m| ranking::coverage_scores(&ctx, m, traj)),
+        );
         // A robot none of whose moves sees anything uncovered is ranked by
         // the way to its share of what is left, and so is one whose only
         // moves that do turn out infeasible.
         let sees_some = |i: usize| scores[i].iter().any(|&s| s > 0.0);
-        let mut rankings: Vec<Option<Ranking>> = (0..n)
-            .map(|i| {
-                sees_some(i).then(|| ranking::check(&ctx, i, &moves[i], &scores[i], &mut traj))
-            })
-            .collect();
-        let idle: Vec<usize> = (0..n)
-            .filter(|&i| match &rankings[i] {
-                None => true,
-                Some(r) => r.n_feasible > 0 && r.scores[r.order[0] as usize] == 0.0,
-            })
-            .collect();
+        ranked.clear();
+        ranked.extend(
+            (0..n).map(|i| {
+                sees_some(i).then(|| ranking::check(&ctx, i, &moves[i], &scores[i], traj))
+            }),
+        );
+        idle.clear();
+        idle.extend((0..n).filter(|&i| match &ranked[i] {
+            None => true,
+            Some(r) => r.n_feasible > 0 && r.scores[r.order[0] as usize] == 0.0,
+        }));
         let mut new_fields = None;
         if !idle.is_empty() && self.coverage.n_covered() < self.coverage.n_coverable() {
-            let (fields, assigned) = self.targets(&idle);
-            for &i in &idle {
+            let (fields, assigned) = self.targets(idle);
+            for &i in idle.iter() {
                 if let Some(k) = assigned[i] {
                     let target = ranking::Target {
                         field: fields.field(k),
                         cells: fields.cells(k),
                     };
-                    if let Some(r) = guided_ranking(&ctx, i, &moves[i], &target, &mut traj) {
-                        rankings[i] = Some(r);
+                    if let Some(r) = guided_ranking(&ctx, i, &moves[i], &target, traj) {
+                        ranked[i] = Some(r);
                     }
                 }
             }
@@ -552,13 +631,10 @@ impl World {
         }
         // Robots left unranked (no target, or off its field) rank by their
         // coverage scores, all zero.
-        let rankings = rankings
-            .into_iter()
-            .enumerate()
-            .map(|(i, r)| {
-                r.unwrap_or_else(|| ranking::check(&ctx, i, &moves[i], &scores[i], &mut traj))
-            })
-            .collect();
+        rankings.clear();
+        rankings.extend(ranked.iter().enumerate().map(|(i, r)| {
+            r.unwrap_or_else(|| ranking::check(&ctx, i, &moves[i], &scores[i], traj))
+        }));
         self.rankings = rankings;
         if new_fields.is_some() {
             self.fields = new_fields;
