@@ -7,17 +7,14 @@ use crate::grid::bits::{read64, GridBits};
 /// The cells of a bitmap inside one cell's line-of-sight window, gathered
 /// once so that the views of several headings from that cell (candidates
 /// turning in place end in one cell) each take a short count.
-// Built on the stack once per cell and never moved: boxing the packed
-// rows would only add an allocation.
-#[allow(clippy::large_enum_variant)]
 pub enum InSight<'a> {
     /// One word per row on both sides, the common case of maps up to 64
-    /// cells wide with windows up to 63 cells: the cells, row-aligned with
-    /// the window (rows off the map stay empty), and their number.
+    /// cells wide with windows up to 63 cells: the cells of the window
+    /// rows first.. on the map, row-aligned with the window, and their
+    /// number.
     Packed {
-        rows: [u64; 64],
+        rows: &'a [u64],
         first: usize,
-        last: usize,
         total: u32,
     },
     /// Otherwise every count walks the window and the bitmap.
@@ -34,7 +31,9 @@ impl<'a> InSight<'a> {
     /// The cells of `weights` (less those of `minus`) inside `window`
     /// (centred on (r, c)). `window` holds only offsets within range and
     /// the centre, as every visibility window does: a view's count is then
-    /// the window's total less its blind rows.
+    /// the window's total less its blind rows. The packed rows are kept in
+    /// `rows`, which the caller reuses from cell to cell: a fresh array
+    /// would be zeroed and moved each time.
     pub fn new(
         geo: &Geometry,
         window: &'a [u64],
@@ -42,6 +41,7 @@ impl<'a> InSight<'a> {
         c: usize,
         weights: &'a GridBits,
         minus: Option<&'a GridBits>,
+        rows: &'a mut [u64; 64],
     ) -> InSight<'a> {
         if geo.words != 1 || weights.words_per_row() != 1 {
             return InSight::Wide {
@@ -57,10 +57,10 @@ impl<'a> InSight<'a> {
         let (first, last) = geo.rows_on_map(r, weights.rows());
         let top = (r as isize - rad + first as isize) as usize;
         let on_map = &weights.words()[top..];
-        let mut rows = [0u64; 64];
+        let rows = &mut rows[first..last];
         let mut total = 0;
         let align = |g: u64| if col0 >= 0 { g >> col0 } else { g << -col0 };
-        for (k, ((out, w), g)) in rows[first..last]
+        for (k, ((out, w), g)) in rows
             .iter_mut()
             .zip(&window[first..last])
             .zip(on_map)
@@ -70,41 +70,31 @@ impl<'a> InSight<'a> {
             *out = w & align(*g) & !taken;
             total += out.count_ones();
         }
-        InSight::Packed {
-            rows,
-            first,
-            last,
-            total,
-        }
+        InSight::Packed { rows, first, total }
     }
 
     /// How many of the cells lie in the field of view of heading bin `bin`.
     pub fn count(&self, geo: &Geometry, bin: usize) -> u32 {
-        match self {
+        match *self {
             // All but those in the bin's blind rows that its mask leaves out.
-            InSight::Packed {
-                rows,
-                first,
-                last,
-                total,
-            } => {
-                if *total == 0 {
+            InSight::Packed { rows, first, total } => {
+                if total == 0 {
                     return 0;
                 }
                 let (lo, hi) = geo.blind_rows[bin];
-                let (lo, hi) = (lo.max(*first), hi.min(*last));
+                let (lo, hi) = (lo.max(first), hi.min(first + rows.len()));
                 if lo >= hi {
-                    return *total;
+                    return total;
                 }
                 let mask = &geo.bin_mask(bin)[lo..hi];
-                let blind: u32 = rows[lo..hi]
+                let blind: u32 = rows[lo - first..hi - first]
                     .iter()
                     .zip(mask)
                     .map(|(v, m)| (v & !m).count_ones())
                     .sum();
                 total - blind
             }
-            &InSight::Wide {
+            InSight::Wide {
                 window,
                 r,
                 c,

@@ -277,7 +277,8 @@ fn in_sight_counts_match_a_cell_by_cell_count() {
             for &(dr, dc) in &kept {
                 geo.set_bit(&mut window, dr, dc);
             }
-            let sight = InSight::new(&geo, &window, r, c, &weights, None);
+            let mut packed = [0; 64];
+            let sight = InSight::new(&geo, &window, r, c, &weights, None, &mut packed);
             for bin in 0..HEADING_BINS {
                 let heading = (bin as f64 + 0.5) * 2.0 * PI / HEADING_BINS as f64;
                 let want = kept

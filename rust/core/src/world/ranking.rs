@@ -678,6 +678,7 @@ fn gains(ctx: &Context, moves: &Moves, traj: &mut Vec<State>) -> [u32; N_CANDIDA
         todo |= 1 << cand;
     }
     let geo = model.geometry();
+    let mut rows = [0; 64];
     while todo != 0 {
         let cell = cells[todo.trailing_zeros() as usize];
         let mut same =
@@ -690,7 +691,8 @@ fn gains(ctx: &Context, moves: &Moves, traj: &mut Vec<State>) -> [u32; N_CANDIDA
         let Some(window) = vis.robust(cols, r, c) else {
             continue;
         };
-        let sight = InSight::new(geo, window, r, c, uncovered, seen_from(cell as usize));
+        let seen = seen_from(cell as usize);
+        let sight = InSight::new(geo, window, r, c, uncovered, seen, &mut rows);
         let mut by_bin = [None; HEADING_BINS];
         while same != 0 {
             let cand = same.trailing_zeros() as usize;
