@@ -306,6 +306,32 @@ impl World {
         (terminated, truncated)
     }
 
+    /// True when no two robots can come within two radii of each other
+    /// along `trajs`: each stays within its farthest sub-step's distance
+    /// of where it starts, and every pair starts farther apart than that.
+    /// Robots are seldom that close, and the check is cheaper than walking
+    /// every pair's sub-steps.
+    fn far_apart(&self, trajs: &[State]) -> bool {
+        let s = self.cfg.substeps;
+        let mut reach = [0f64; MAX_ROBOTS];
+        for ((r, start), path) in reach.iter_mut().zip(&self.robots).zip(trajs.chunks(s)) {
+            *r = path
+                .iter()
+                .map(|p| ((p.x - start.x).powi(2) + (p.y - start.y).powi(2)).sqrt())
+                .fold(0.0, f64::max);
+        }
+        // The margin keeps rounding from letting a contact through.
+        let gap = 2.0 * self.model.radius + 1e-9;
+        let robots = &self.robots;
+        (0..robots.len()).all(|i| {
+            (i + 1..robots.len()).all(|j| {
+                let (a, b) = (&robots[i], &robots[j]);
+                let d = ((a.x - b.x).powi(2) + (a.y - b.y).powi(2)).sqrt();
+                d - reach[i] - reach[j] > gap
+            })
+        })
+    }
+
     /// Stops robots at their last sub-step clear of every other robot;
     /// `moving[i]` is how many sub-steps robot i executes. Returns the
     /// number of robot pairs that made contact.
@@ -316,7 +342,7 @@ impl World {
         touched: &mut Vec<bool>,
     ) -> u32 {
         let n = self.robots.len();
-        if n < 2 {
+        if n < 2 || self.far_apart(trajs) {
             return 0;
         }
         let s = self.cfg.substeps;
