@@ -144,7 +144,8 @@ def _steps_to_full(env, policy):
 def test_eight_robots_plan_as_a_team():
     # The office with eight robots: greedy needs 66 steps on this seed. The
     # search with its completion check plays decoupled moves that finish
-    # clearly sooner, and never a move that would finish later.
+    # clearly sooner, and never a move that would finish later (the clean-up
+    # phase is checked too).
     env = robocover.parallel_env(scenario="office", n_robots=8)
     env.reset(seed=0)
     greedy = _steps_to_full(env, robocover.make_policy("greedy"))
@@ -155,8 +156,9 @@ def test_eight_robots_plan_as_a_team():
         env.step(policy.act(env))
         planned += 1
         stats = policy.last_stats
-        if stats["phase"] == "decoupled":
+        if stats["finish"] is not None:
             promised.append(stats["finish"])
+        if stats["phase"] == "decoupled":
             choices.add(stats["choice"])
     assert env.metrics()["steps_to_full"] == planned
     assert planned <= 0.85 * greedy, (planned, greedy)
