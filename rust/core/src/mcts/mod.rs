@@ -36,6 +36,13 @@
 //! `cleanup_cpr` on, the search is skipped and each robot takes its
 //! best-ranked action: the world's guidance leads robots to what is left,
 //! where a tree of one-second moves would mostly see nothing.
+//!
+//! Every decision then passes the completion check (`completion`): the
+//! guidance is played out to the episode's end from the guidance's move and
+//! from the search's, the search's is kept only if it finishes no later,
+//! and robot by robot a teammate-fixed playout may swap in a move that
+//! finishes sooner. So a planned episode never takes more steps than the
+//! guidance alone would.
 
 mod completion;
 mod config;
