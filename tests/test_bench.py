@@ -50,8 +50,13 @@ def without_timings(row):
     return {k: v for k, v in row.items() if k not in cells_mod.TIMING_COLUMNS}
 
 
+def row_files(out):
+    # Rows being written are hidden temporaries (".KEY.json.XXXX.part.json").
+    return [p for p in (out / "rows").glob("*.json") if not p.name.startswith(".")]
+
+
 def saved_rows(out):
-    return {p.stem: json.loads(p.read_text()) for p in (out / "rows").glob("*.json")}
+    return {p.stem: json.loads(p.read_text()) for p in row_files(out)}
 
 
 def test_the_builtin_suites_load():
@@ -185,7 +190,7 @@ def test_ctrl_c_keeps_every_finished_cell(tmp_path):
     )
     try:
         # Wait for a few saved cells, however long the machine takes.
-        while len(list((out / "rows").glob("*.json"))) < 3:
+        while len(row_files(out)) < 3:
             assert proc.poll() is None, proc.stderr.read().decode()
             time.sleep(0.05)
         proc.send_signal(signal.SIGINT)
@@ -195,7 +200,7 @@ def test_ctrl_c_keeps_every_finished_cell(tmp_path):
     assert proc.returncode == 130, err.decode()
     rows = saved_rows(out)
     assert 3 <= len(rows) < 8
-    assert not list(out.rglob("*.tmp"))
+    assert not [p for p in out.rglob("*") if ".part" in p.name]
     assert not (out / "results.parquet").exists()
     # The interrupted run goes on where it stopped.
     done = subprocess.run([*cmd, "--resume", "--workers", "1", "--quiet"], capture_output=True)

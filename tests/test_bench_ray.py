@@ -1,6 +1,8 @@
 """The smoke suite on a local Ray instance of 2 workers gives the rows the
 local backend gives: every column but the timings."""
 
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import pytest
@@ -21,9 +23,7 @@ def rows(out):
     ]
 
 
-def test_smoke_on_ray_matches_the_local_backend(tmp_path, monkeypatch):
-    # A new local instance, whatever the environment points at.
-    monkeypatch.delenv("RAY_ADDRESS", raising=False)
+def compare_backends(tmp_path: Path) -> None:
     local = bench.run(
         "smoke", out=tmp_path / "local", workers=2, checkpoint=str(CHECKPOINT), progress=False
     )
@@ -40,3 +40,12 @@ def test_smoke_on_ray_matches_the_local_backend(tmp_path, monkeypatch):
     assert len(a) == 108 and {r["policy"] for r in a} >= {"ppo", "mcts-50", "sweep"}
     assert "rooms" in {r["scenario"] for r in a}
     assert a == b
+
+
+def test_smoke_on_ray_matches_the_local_backend(tmp_path, monkeypatch):
+    # A new local instance, whatever the environment points at.
+    monkeypatch.delenv("RAY_ADDRESS", raising=False)
+    # In a process of its own: after a Ray driver has run in the test
+    # process, a later test's SIGINT no longer interrupted an engine call.
+    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
+        pool.submit(compare_backends, tmp_path).result()
