@@ -77,6 +77,7 @@ impl Planner {
             return Err(Error::Action("the episode is over; nothing to plan".into()));
         }
         let start = Instant::now();
+        let deadline = cfg.time_limit.map(|t| start + Duration::from_secs_f64(t));
         if self.stalled(world) {
             self.trees.clear();
             self.last = None;
@@ -91,7 +92,6 @@ impl Planner {
             // Playouts near the end are short: the check still refines the
             // guidance's move where a robot's other move finishes sooner.
             if cfg.finish_check {
-                let deadline = cfg.time_limit.map(|t| start + Duration::from_secs_f64(t));
                 check(world, &mut decision, Guided::play(world)?, deadline)?;
                 decision.seconds = start.elapsed().as_secs_f64();
             }
@@ -113,7 +113,6 @@ impl Planner {
         trees.resize_with(cfg.trees, || Tree::new(world, &cfg));
         let reused = trees.iter().map(|t| t.nodes.len() - 1).sum();
         let root = RootValue::of(world);
-        let deadline = cfg.time_limit.map(|t| start + Duration::from_secs_f64(t));
         // The guidance's finish is played out first, so that the search
         // leaves time for the check's second playout, which takes about as
         // long.
