@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import robocover
+from robocover.plan import make_plan
 from robocover.policies import plan_line
 
 # Without the ros extra (pip install ".[ros]") these tests skip; CI installs it.
@@ -19,7 +20,7 @@ for extra in ("rosbags", "mcap", "mcap_ros2", "foxglove"):
 from mcap.reader import make_reader  # noqa: E402
 from mcap_ros2.decoder import DecoderFactory  # noqa: E402
 from robocover.ros.bag import BagWriter  # noqa: E402
-from robocover.ros.messages import METRIC_KEYS, definition  # noqa: E402
+from robocover.ros.messages import METRIC_KEYS, PLAN_STRIDE, definition  # noqa: E402
 from robocover.ros.timeline import Stream  # noqa: E402
 from rosbags.rosbag2 import Reader  # noqa: E402
 from rosbags.typesys import Stores, get_typestore  # noqa: E402
@@ -43,7 +44,7 @@ def write_episode(path: Path, rate: float = RATE, policy=None, steps: int = STEP
     core = env.unwrapped._core
     policy = policy or robocover.MCTSPolicy(iterations=60, time_limit=None, seed=1)
     truth = {"poses": [core.poses()], "counts": [core.counts()], "metrics": [core.metrics()]}
-    truth["substeps"] = []
+    truth["substeps"], truth["plans"] = [], []
     stream = Stream(env, print, rate, START_NS, plans=True)
     with BagWriter(path, stream.topics) as bag:
         stream.emit = bag.write
@@ -52,7 +53,9 @@ def write_episode(path: Path, rate: float = RATE, policy=None, steps: int = STEP
             actions = policy.act(env)
             joint = [actions[a] for a in env.possible_agents]
             truth["substeps"].append(core.preview([joint])[0])
-            stream.step(actions, plan_line(policy))
+            line = plan_line(policy)
+            truth["plans"].append(make_plan(env, line) if line else None)
+            stream.step(actions, line)
             truth["poses"].append(core.poses())
             truth["counts"].append(core.counts())
             truth["metrics"].append(core.metrics())
@@ -252,6 +255,15 @@ def test_plans_are_the_smoothed_timestamped_plans(bag):
     start = truth["poses"][0][1]
     p0 = first.poses[0].pose.position
     assert (p0.x, p0.y) == pytest.approx((start[0], start[1]))
+    # Every decision's path is the smoothed plan itself, at 10 Hz.
+    made = [p for p in truth["plans"] if p is not None]
+    assert len(made) == len(plans) > 1
+    for (_, _, path), plan in zip(plans, made):
+        want = plan.poses[1, ::PLAN_STRIDE]
+        got = [(q.pose.position.x, q.pose.position.y, q.pose.orientation.z) for q in path.poses]
+        assert np.array(got) == pytest.approx(
+            np.column_stack([want[:, :2], np.sin(want[:, 2] / 2)]), abs=1e-9
+        )
 
 
 def test_rosbags_reads_the_same_topics_counts_stamps_and_values(bag):

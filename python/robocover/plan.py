@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy.interpolate import CubicSpline
+from scipy.interpolate import make_interp_spline
 
 RATE_HZ = 50.0
 
@@ -124,21 +124,24 @@ def make_plan(
     knots = np.concatenate([now[:, None, :3], states[:, :, :3]], axis=1)
     knot_times = start + np.arange(k + 1) * (dt * steps / k)
     times = start + np.arange(int(round(steps * dt * RATE_HZ)) + 1) / RATE_HZ
-    poses = np.empty((n, len(times), 3))
-    velocities = np.empty((n, len(times), 2))
-    for i in range(n):
-        # The spline leaves at the robot's present velocity and ends at rest
-        # curvature, so the reference joins what the robot is doing now.
-        v0, w0 = now[i, 3], now[i, 4]
-        leave = [v0 * np.cos(now[i, 2]), v0 * np.sin(now[i, 2]), w0]
-        spline = CubicSpline(
-            knot_times, knots[i], axis=0, bc_type=((1, leave), (2, [0.0, 0.0, 0.0]))
-        )
-        poses[i] = spline(times)
-        d = spline(times, 1)
-        heading = poses[i, :, 2]
-        velocities[i, :, 0] = d[:, 0] * np.cos(heading) + d[:, 1] * np.sin(heading)
-        velocities[i, :, 1] = d[:, 2]
+    # One spline for every robot (knots along axis 0, robots and x, y, theta
+    # behind it). It leaves at each robot's present velocity and ends at rest
+    # curvature, so the reference joins what the robot is doing now.
+    v0, w0, th0 = now[:, 3], now[:, 4], now[:, 2]
+    leave = np.stack([v0 * np.cos(th0), v0 * np.sin(th0), w0], axis=1)
+    spline = make_interp_spline(
+        knot_times,
+        knots.transpose(1, 0, 2),
+        k=3,
+        axis=0,
+        bc_type=([(1, leave)], [(2, np.zeros((n, 3)))]),
+    )
+    poses = spline(times).transpose(1, 0, 2)
+    d = spline(times, 1).transpose(1, 0, 2)
+    heading = poses[:, :, 2]
+    velocities = np.stack(
+        [d[:, :, 0] * np.cos(heading) + d[:, :, 1] * np.sin(heading), d[:, :, 2]], axis=2
+    )
     agents = list(base.possible_agents)
     actions = [dict(zip(agents, map(int, joint))) for joint in line[:steps]]
     return Plan(
