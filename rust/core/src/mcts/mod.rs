@@ -42,7 +42,9 @@
 //! from the search's, the search's is kept only if it finishes no later,
 //! and robot by robot a teammate-fixed playout may swap in a move that
 //! finishes sooner. So a planned episode never takes more steps than the
-//! guidance alone would.
+//! guidance alone would. Among the lines that finish no later than the
+//! guidance's, one whose robots' paths overlap by at most 15 % is preferred
+//! to a sooner one that overlaps more.
 
 mod completion;
 mod config;

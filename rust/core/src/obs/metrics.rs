@@ -28,24 +28,13 @@ pub struct Metrics {
 
 impl Metrics {
     pub fn of(world: &World) -> Metrics {
-        let swept = world.swept();
-        let mut overlap_max: f64 = 0.0;
-        for i in 0..swept.len() {
-            for j in i + 1..swept.len() {
-                let smaller = swept[i].count().min(swept[j].count());
-                if smaller > 0 {
-                    overlap_max =
-                        overlap_max.max(swept[i].count_and(&swept[j]) as f64 / smaller as f64);
-                }
-            }
-        }
         let (contacts, masked_actions, steps_to_full) = world.totals();
         let cov = world.coverage();
         Metrics {
             cpr: cov.cpr(),
             coverage_k1: cov.coverage_k1(),
             steps_to_full,
-            overlap_max,
+            overlap_max: overlap_max(world),
             path_length: world.path_lengths().to_vec(),
             makespan: steps_to_full.map(|s| s as f64 * world.config().dt),
             contacts,
@@ -55,4 +44,20 @@ impl Metrics {
             covered_cells: cov.n_covered(),
         }
     }
+}
+
+/// Max over robot pairs of |P_i & P_j| / min(|P_i|, |P_j|) (see
+/// [`Metrics::overlap_max`]).
+pub fn overlap_max(world: &World) -> f64 {
+    let swept = world.swept();
+    let mut worst: f64 = 0.0;
+    for i in 0..swept.len() {
+        for j in i + 1..swept.len() {
+            let smaller = swept[i].count().min(swept[j].count());
+            if smaller > 0 {
+                worst = worst.max(swept[i].count_and(&swept[j]) as f64 / smaller as f64);
+            }
+        }
+    }
+    worst
 }
