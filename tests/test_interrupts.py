@@ -7,6 +7,12 @@ made long enough (hours, without the interrupt) that it cannot land
 between them. How soon the exception follows the signal is measured by
 ``benchmarks/interrupts.py``; here only with a margin no loaded machine
 should reach.
+
+Each in-process case runs in a fresh interpreter, as a user's script does:
+after the other test modules have run Ray drivers, process pools and
+training stacks in pytest's own process, a SIGINT there was once no longer
+seen by Python's handler, and an unlimited search then ran on without end.
+A child that does not finish in time fails the test instead of hanging it.
 """
 
 from __future__ import annotations
@@ -17,6 +23,7 @@ import subprocess
 import sys
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -25,6 +32,17 @@ import robocover
 # Far beyond the 100 ms the calls take on this machine (see the benchmark);
 # what is checked is that the call stopped at all.
 MARGIN_S = 5.0
+CHILD_TIMEOUT_S = 300
+
+
+def in_fresh_process(case: str) -> None:
+    """Runs the function `case` of this module in a new interpreter."""
+    here = str(Path(__file__).parent)
+    code = f"import sys; sys.path.insert(0, {here!r}); import test_interrupts as t; t.{case}()"
+    child = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=CHILD_TIMEOUT_S
+    )
+    assert child.returncode == 0, child.stdout + child.stderr
 
 
 def interrupted(call, after: float = 0.3) -> float:
@@ -47,6 +65,18 @@ def interrupted(call, after: float = 0.3) -> float:
 
 
 def test_a_search_without_time_limit_stops_and_leaves_the_env_as_it_was():
+    in_fresh_process("search_stops")
+
+
+def test_table_building_stops():
+    in_fresh_process("table_building_stops")
+
+
+def test_an_interrupted_batch_step_asks_for_a_reset():
+    in_fresh_process("batch_step_stops")
+
+
+def search_stops() -> None:
     env = robocover.parallel_env(scenario="warehouse", n_robots=3)
     env.reset(seed=0)
     before = env.unwrapped.get_state()
@@ -57,7 +87,7 @@ def test_a_search_without_time_limit_stops_and_leaves_the_env_as_it_was():
     assert env.unwrapped.metrics()["steps"] == 1
 
 
-def test_table_building_stops():
+def table_building_stops() -> None:
     # 200 x 200 cells with a 60-cell sensor range: about half a minute of
     # line-of-sight tables, within the memory budget.
     grid = np.zeros((200, 200), dtype=np.uint8)
@@ -67,7 +97,7 @@ def test_table_building_stops():
     assert interrupted(lambda: robocover.parallel_env(map=world, sensor_range=6.0)) < MARGIN_S
 
 
-def test_an_interrupted_batch_step_asks_for_a_reset():
+def batch_step_stops() -> None:
     vec = robocover.VectorEnv(20_000, scenario="warehouse", threads=2)
     vec.reset(seed=0)
     core = vec._core
