@@ -180,32 +180,15 @@ class Encoder:
         at a fifth of the cost); ``plan.times`` are seconds from the episode
         start, ``ns`` is the stamp of its start."""
         base = ns - round(plan.start_time * 1e9)
+        # Plain floats (tolist) and the stamps computed once for the team:
+        # a Path carries dozens of poses per robot.
         stamps = [base + round(t * 1e9) for t in plan.times[::PLAN_STRIDE].tolist()]
-        stamped, pose, point, rotation = (
-            _T["geometry_msgs/msg/PoseStamped"],
-            _T["geometry_msgs/msg/Pose"],
-            _T["geometry_msgs/msg/Point"],
-            _T["geometry_msgs/msg/Quaternion"],
-        )
+        stamped = _T["geometry_msgs/msg/PoseStamped"]
         out = []
         for i, agent in enumerate(self.agents):
-            x, y, yaw = plan.poses[i, ::PLAN_STRIDE].T
-            # Built column-wise: a Path carries dozens of poses per robot.
             poses = [
-                stamped(
-                    header=_header(t, FRAME),
-                    pose=pose(
-                        position=point(x=px, y=py, z=0.0),
-                        orientation=rotation(x=0.0, y=0.0, z=qz, w=qw),
-                    ),
-                )
-                for t, px, py, qz, qw in zip(
-                    stamps,
-                    x.tolist(),
-                    y.tolist(),
-                    np.sin(yaw / 2).tolist(),
-                    np.cos(yaw / 2).tolist(),
-                )
+                stamped(header=_header(t, FRAME), pose=_pose(x, y, yaw))
+                for t, (x, y, yaw) in zip(stamps, plan.poses[i, ::PLAN_STRIDE].tolist())
             ]
             path = _T["nav_msgs/msg/Path"](header=_header(ns, FRAME), poses=poses)
             out.append(self._serialise(f"/{agent}/plan", ns, path))
