@@ -29,6 +29,27 @@ def test_same_seed_same_decisions_for_any_thread_count():
     assert run(1) == run(2)
 
 
+def test_a_memory_budget_changes_no_decision_and_bounds_the_trees():
+    def run(memory_mb):
+        env = robocover.parallel_env()
+        env.reset(seed=2)
+        policy = robocover.MCTSPolicy(
+            iterations=600, seed=2, time_limit=None, reuse=True, memory_mb=memory_mb
+        )
+        trace, peak = [], 0
+        for _ in range(8):
+            actions = policy.act(env)
+            trace.append((actions, policy.last_stats["root_visits"], policy.last_stats["nodes"]))
+            peak = max(peak, policy.last_stats["tree_bytes"])
+            env.step(actions)
+        return trace, peak
+
+    (roomy, roomy_peak), (tight, tight_peak) = run(None), run(0.3)
+    assert tight == roomy
+    # The budget counts worlds with their fields; nodes and edges come on top.
+    assert tight_peak < roomy_peak / 3, (tight_peak, roomy_peak)
+
+
 @pytest.mark.parametrize(
     "kwargs, message",
     [
@@ -128,6 +149,9 @@ def test_more_bad_config():
         ({"iterations": True}, "iterations must be an integer"),
         ({"c": "1"}, "c must be a number"),
         ({"time_limit": -1.0}, "time_limit"),
+        ({"memory_mb": 0.0}, r"memory_mb must be a finite number > 0 or None"),
+        ({"memory_mb": float("nan")}, r"memory_mb must be a finite number > 0 or None"),
+        ({"memory_mb": "4"}, "memory_mb must be a number"),
     ],
 )
 def test_planner_domains_are_the_engines(kwargs, message):

@@ -221,11 +221,13 @@ class CorePlanner:
         replan_components: int | None,
         cleanup_cpr: float | None,
         finish_check: bool,
+        memory_mb: float | None,
     ) -> Self:
         """``MCTSPolicy`` holds the defaults. Domains: iterations [1, 2**32),
         time_limit > 0 or None, c >= 0, threads [1, 1024], depth [0, 1000],
         mode "auto" | "joint" | "decoupled", overlap_weight >= 0,
-        replan_components >= 0 or None, cleanup_cpr [0, 1] or None."""
+        replan_components >= 0 or None, cleanup_cpr [0, 1] or None,
+        memory_mb > 0 or None."""
     def plan(self, env: CoreEnv, seed: int) -> tuple[list[int], dict[str, Any]]: ...
     def clear(self) -> None: ...
 

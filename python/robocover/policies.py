@@ -247,7 +247,10 @@ class MCTSPolicy:
     up to 4 robots search joint actions (3^N per node), larger ones
     per-robot (decoupled) statistics; ``mode`` forces either. With
     ``reuse=True`` trees are kept between decisions when the world is where
-    the last plan led.
+    the last plan led. The trees keep at most ``memory_mb`` megabytes of
+    worlds (None: 1 plus 1 per robot); past it the least visited nodes'
+    worlds are dropped and replayed when the search comes back, which
+    changes no decision, only the time it takes.
     With ``time_limit=None`` and a ``seed`` the decisions do not depend on
     the thread count or the machine's speed; with a time limit that cuts a
     search short they can. ``last_stats`` holds the last decision's phase,
@@ -272,6 +275,7 @@ class MCTSPolicy:
         replan_components: int | None = 5,
         cleanup_cpr: float | None = 0.95,
         finish_check: bool = True,
+        memory_mb: float | None = None,
     ) -> None:
         self.threads = (os.cpu_count() or 1) if threads is None else threads
         self._args = dict(
@@ -286,6 +290,7 @@ class MCTSPolicy:
             replan_components=replan_components,
             cleanup_cpr=cleanup_cpr,
             finish_check=finish_check,
+            memory_mb=memory_mb,
         )
         self._planner = _core.CorePlanner(
             iterations=iterations,
@@ -299,6 +304,7 @@ class MCTSPolicy:
             replan_components=replan_components,
             cleanup_cpr=convert.optional_number("cleanup_cpr", cleanup_cpr),
             finish_check=bool(finish_check),
+            memory_mb=convert.optional_number("memory_mb", memory_mb),
         )
         self._rng = np.random.default_rng(convert.policy_seed(seed))
         self.last_stats: dict[str, Any] | None = None

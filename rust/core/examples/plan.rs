@@ -1,6 +1,6 @@
 //! Plans a warehouse episode with MCTS and prints decision latency and the
 //! memory the trees hold.
-//! `cargo run --release --example plan -- [iterations] [threads] [steps] [robots] [reuse]`;
+//! `cargo run --release --example plan -- [iterations] [threads] [steps] [robots] [reuse] [memory_mb]`;
 //! also a profiling target.
 
 use std::alloc::{GlobalAlloc, Layout};
@@ -45,6 +45,7 @@ fn main() {
     let (iterations, threads, steps) =
         (arg(1, 1200) as u32, arg(2, 1) as usize, arg(3, 60) as usize);
     let (robots, reuse) = (arg(4, 3) as usize, arg(5, 0) == 1);
+    let memory_mb = std::env::args().nth(6).and_then(|s| s.parse().ok());
     let spec = EnvSpec {
         scenario: Some("warehouse".into()),
         n_robots: Some(robots),
@@ -55,6 +56,7 @@ fn main() {
         iterations,
         time_limit: None,
         reuse,
+        memory_mb,
         ..MctsConfig::default()
     })
     .expect("valid config");
@@ -91,7 +93,8 @@ fn main() {
     let pct = |p: f64| ms[((ms.len() - 1) as f64 * p).round() as usize];
     let m = Metrics::of(env.world());
     println!(
-        "{robots} robots, {iterations} iterations, {threads} threads, reuse {reuse}: {} decisions, \
+        "{robots} robots, {iterations} iterations, {threads} threads, reuse {reuse}, memory_mb \
+         {memory_mb:?}: {} decisions, \
          p50 {:.1} ms, p99 {:.1} ms, peak {:.1} MB; cpr {:.3} after {} steps, overlap_max {:.3}, \
          decisions {h:016x}",
         ms.len(),

@@ -26,7 +26,7 @@ impl CorePlanner {
     #[new]
     #[pyo3(signature = (
         *, iterations, time_limit, c, threads, depth, mode, overlap_weight, reuse,
-        replan_components, cleanup_cpr, finish_check
+        replan_components, cleanup_cpr, finish_check, memory_mb
     ))]
     #[allow(clippy::too_many_arguments)]
     fn new(
@@ -42,6 +42,7 @@ impl CorePlanner {
         #[pyo3(from_py_with = args::replan_components)] replan_components: Option<usize>,
         cleanup_cpr: Option<f64>,
         finish_check: bool,
+        memory_mb: Option<f64>,
     ) -> PyResult<Self> {
         let mode = args::pick(
             "mode",
@@ -64,6 +65,7 @@ impl CorePlanner {
             replan_components,
             cleanup_cpr,
             finish_check,
+            memory_mb,
             ..MctsConfig::default()
         };
         let planner = Planner::new(cfg).or_raise(py)?;

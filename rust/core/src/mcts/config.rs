@@ -49,6 +49,11 @@ pub struct MctsConfig {
     /// Play the guidance out to the end before departing from its move, and
     /// refine the move robot by robot by playouts (see `completion`).
     pub finish_check: bool,
+    /// Most megabytes of worlds the trees keep (None: 1 plus 1 per robot).
+    /// Past it the least visited nodes' worlds are dropped and replayed
+    /// from an ancestor's when the search comes back: decisions stay the
+    /// same, they only take longer.
+    pub memory_mb: Option<f64>,
 }
 
 impl Default for MctsConfig {
@@ -70,11 +75,18 @@ impl Default for MctsConfig {
             replan_components: Some(5),
             cleanup_cpr: Some(0.95),
             finish_check: true,
+            memory_mb: None,
         }
     }
 }
 
 impl MctsConfig {
+    /// Bytes of worlds one of the trees may keep for `robots` robots.
+    pub fn tree_budget(&self, robots: usize) -> usize {
+        let mb = self.memory_mb.unwrap_or(1.0 + robots as f64);
+        (mb * 1e6 / self.trees.max(1) as f64) as usize
+    }
+
     pub fn validate(&self) -> Result<()> {
         let bad = |m: String| Err(Error::Config(m));
         if self.iterations == 0 {
@@ -115,6 +127,13 @@ impl MctsConfig {
                 }
             }
         }
+        if let Some(m) = self.memory_mb {
+            if !(m.is_finite() && m > 0.0) {
+                return bad(format!(
+                    "memory_mb must be a finite number > 0 or None, got {m}"
+                ));
+            }
+        }
         if self.joint_limit == 0 {
             return bad("joint_limit must be >= 1".into());
         }
@@ -140,7 +159,8 @@ pub struct Decision {
     pub phase: &'static str,
     /// Nodes kept from the previous decision's trees.
     pub reused: usize,
-    /// Approximate bytes the trees hold.
+    /// Bytes the trees hold: nodes, bodies, worlds and their guidance
+    /// fields (each shared allocation once).
     pub tree_bytes: usize,
     /// The most visited line of joint actions from the root (of the first
     /// tree), starting with `actions`; `actions` alone when the completion

@@ -11,7 +11,7 @@ use super::completion::{check, Guided};
 use super::config::{Decision, MctsConfig};
 use super::rollout::RootValue;
 use super::selection::NONE;
-use super::tree::{Edges, Node, Tree};
+use super::tree::{Edges, Tree};
 use crate::error::{Error, Result};
 use crate::rng::Rng;
 use crate::world::World;
@@ -361,11 +361,7 @@ pub(super) fn decide(
         seconds: start.elapsed().as_secs_f64(),
         phase,
         reused,
-        tree_bytes: trees
-            .iter()
-            .flat_map(|t| t.nodes.iter())
-            .map(Node::bytes)
-            .sum(),
+        tree_bytes: super::tree::bytes(trees),
         finish: None,
         choice: "search",
     }

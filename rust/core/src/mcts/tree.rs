@@ -1,7 +1,12 @@
 //! The search tree of Monte Carlo Tree Search (Kocsis & Szepesvári 2006,
 //! "Bandit based Monte-Carlo Planning"): nodes in one vector, a world kept
-//! only at nodes the search comes back to, selection by the rules of
-//! `selection`, expansion, backup, and re-rooting between decisions.
+//! only at nodes the search comes back to and within a memory budget,
+//! selection by the rules of `selection`, expansion, backup, and
+//! re-rooting between decisions.
+
+use std::borrow::Cow;
+use std::cmp::Reverse;
+use std::collections::HashSet;
 
 use super::config::{MctsConfig, TreeMode, MAX_JOINT};
 use super::joint::Legal;
@@ -29,10 +34,19 @@ pub(super) enum Edges {
 /// once, so a node gets its body on its second visit, its world replayed
 /// by one step from its parent's; a tree then holds a world per inner
 /// node instead of one per node.
+///
+/// Worlds are most of a tree's memory. Past its budget a tree drops the
+/// worlds of its least visited nodes (the ones the search is least likely
+/// to come back to) and replays them from the nearest ancestor's world
+/// when it does: steps are deterministic, so the search is the same, only
+/// slower.
 pub(super) struct Body {
-    pub(super) world: World,
+    /// None once dropped for the budget; the root always has its world.
+    pub(super) world: Option<World>,
     pub(super) legal: Legal,
     pub(super) edges: Edges,
+    /// Bytes the tree's account holds for the world.
+    charged: usize,
 }
 
 pub(super) struct Node {
@@ -74,6 +88,9 @@ pub(super) struct Tree {
     pub(super) nodes: Vec<Node>,
     pub(super) lo: f64,
     pub(super) hi: f64,
+    /// Bytes of the worlds the bodies keep, and the most they may keep.
+    held: usize,
+    budget: usize,
 }
 
 impl Body {
@@ -102,9 +119,10 @@ impl Body {
             }
         };
         Body {
-            world,
+            world: Some(world),
             legal,
             edges,
+            charged: 0,
         }
     }
 
@@ -126,7 +144,11 @@ impl Body {
             Edges::Leaf => 0,
         };
         // own_bytes counts the world inline, as the body holds it.
-        self.world.own_bytes() + size_of::<Body>() - size_of::<World>() + legal + edges
+        let world = self
+            .world
+            .as_ref()
+            .map_or(0, |w| w.own_bytes() - size_of::<World>());
+        size_of::<Body>() + world + legal + edges
     }
 }
 
@@ -136,6 +158,8 @@ impl Tree {
             nodes: Vec::new(),
             lo: f64::INFINITY,
             hi: f64::NEG_INFINITY,
+            held: 0,
+            budget: 0,
         }
         .restart(root, cfg)
     }
@@ -147,6 +171,7 @@ impl Tree {
         self.nodes.clear();
         self.nodes.push(node);
         (self.lo, self.hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        (self.held, self.budget) = (0, cfg.tree_budget(root.n_robots()));
         self
     }
 
@@ -158,16 +183,109 @@ impl Tree {
             .expect("the node has its body")
     }
 
+    /// The world of node `i`: kept in its body, or replayed from the
+    /// nearest ancestor's that is.
+    pub(super) fn world(&self, i: usize) -> Result<Cow<'_, World>> {
+        let mut path = Vec::new();
+        let mut at = i;
+        let base = loop {
+            if let Some(w) = self.nodes[at]
+                .body
+                .as_deref()
+                .and_then(|b| b.world.as_ref())
+            {
+                break w;
+            }
+            path.push(at);
+            at = self.nodes[at].parent as usize;
+        };
+        if path.is_empty() {
+            return Ok(Cow::Borrowed(base));
+        }
+        let mut world = base.clone();
+        for &c in path.iter().rev() {
+            let parent = self.body(self.nodes[c].parent as usize);
+            world.step(&parent.legal.actions(&self.nodes[c].via))?;
+        }
+        Ok(Cow::Owned(world))
+    }
+
     /// Gives node `i` its body, its world replayed from its parent's.
     fn materialise(&mut self, cfg: &MctsConfig, i: usize) -> Result<()> {
         if self.nodes[i].body.is_some() {
             return Ok(());
         }
-        let parent = self.body(self.nodes[i].parent as usize);
-        let mut world = parent.world.clone();
-        world.step(&parent.legal.actions(&self.nodes[i].via))?;
-        self.nodes[i].body = Some(Box::new(Body::new(world, cfg)));
+        let world = self.world(i)?.into_owned();
+        let charged = self.charge(i, &world);
+        let mut body = Body::new(world, cfg);
+        body.charged = charged;
+        self.nodes[i].body = Some(Box::new(body));
+        self.held += charged;
+        if self.held > self.budget {
+            self.shed(i);
+        }
         Ok(())
+    }
+
+    /// Bytes that keeping `world` at node `i` adds: the world, and the
+    /// parts of its guidance fields its nearest kept ancestor's world does
+    /// not share.
+    fn charge(&self, i: usize, world: &World) -> usize {
+        let mut shared = Vec::new();
+        let mut at = self.nodes[i].parent;
+        while at != NONE {
+            if let Some(w) = self.nodes[at as usize]
+                .body
+                .as_deref()
+                .and_then(|b| b.world.as_ref())
+            {
+                w.field_parts(|ptr, _| shared.push(ptr));
+                break;
+            }
+            at = self.nodes[at as usize].parent;
+        }
+        let mut bytes = world.own_bytes();
+        world.field_parts(|ptr, b| {
+            if !shared.contains(&ptr) {
+                bytes += b;
+            }
+        });
+        bytes
+    }
+
+    /// Drops the worlds of the least visited nodes (the deepest first
+    /// among equals; never the root's, nor that of `busy`, which the
+    /// search is at) until a quarter of the budget is free again, so that
+    /// dropping runs once per many new bodies.
+    fn shed(&mut self, busy: usize) {
+        let mut kept: Vec<usize> = (1..self.nodes.len())
+            .filter(|&i| {
+                i != busy
+                    && self.nodes[i]
+                        .body
+                        .as_ref()
+                        .is_some_and(|b| b.world.is_some())
+            })
+            .collect();
+        kept.sort_unstable_by_key(|&i| {
+            (
+                self.nodes[i].visits,
+                Reverse(self.nodes[i].depth),
+                Reverse(i),
+            )
+        });
+        let goal = self.budget / 4 * 3;
+        for i in kept {
+            if self.held <= goal {
+                break;
+            }
+            let body = self.nodes[i]
+                .body
+                .as_deref_mut()
+                .expect("kept worlds have bodies");
+            body.world = None;
+            self.held -= std::mem::take(&mut body.charged);
+        }
     }
 
     pub(super) fn norm(&self, value: f64) -> f64 {
@@ -229,9 +347,8 @@ impl Tree {
     /// Adds the child of node `i` reached by `picks`; returns it and its
     /// world, which the caller rolls out from.
     pub(super) fn expand(&mut self, i: usize, picks: Vec<u8>) -> Result<(usize, World)> {
-        let body = self.body(i);
-        let mut world = body.world.clone();
-        world.step(&body.legal.actions(&picks))?;
+        let mut world = self.world(i)?.into_owned();
+        world.step(&self.body(i).legal.actions(&picks))?;
         let child = self.nodes.len() as u32;
         let depth = self.nodes[i].depth + 1;
         let body = self.nodes[i]
@@ -258,7 +375,7 @@ impl Tree {
         let leaf = loop {
             self.materialise(cfg, i)?;
             if self.terminal(cfg, i) {
-                break self.body(i).world.clone();
+                break self.world(i)?.into_owned();
             }
             match self.choose(cfg, i, rng) {
                 Ok(child) => i = child,
@@ -390,8 +507,14 @@ impl Tree {
             return Ok(self.restart(world, cfg));
         };
         self.materialise(cfg, child)?;
-        if !self.body(child).world.same_state(world) {
+        if !self.world(child)?.same_state(world) {
             return Ok(self.restart(world, cfg));
+        }
+        if self.body(child).world.is_none() {
+            let kept = self.world(child)?.into_owned();
+            let body = self.nodes[child].body.as_deref_mut().expect("materialised");
+            body.charged = kept.own_bytes();
+            body.world = Some(kept);
         }
         // Kept values stay as measured from the old root, so they include
         // the gain of the step just taken: the reused line starts ahead of
@@ -435,8 +558,32 @@ impl Tree {
             }
             self.nodes.push(n);
         }
+        self.held = self
+            .nodes
+            .iter()
+            .filter_map(|n| n.body.as_deref())
+            .map(|b| b.charged)
+            .sum();
         Ok(self)
     }
+}
+
+/// Bytes `trees` hold: nodes, bodies and worlds, and the worlds' guidance
+/// fields with each shared allocation counted once.
+pub(super) fn bytes(trees: &[Tree]) -> usize {
+    let mut seen = HashSet::new();
+    let mut total = 0;
+    for node in trees.iter().flat_map(|t| t.nodes.iter()) {
+        total += node.bytes();
+        if let Some(w) = node.body.as_deref().and_then(|b| b.world.as_ref()) {
+            w.field_parts(|ptr, b| {
+                if seen.insert(ptr) {
+                    total += b;
+                }
+            });
+        }
+    }
+    total
 }
 
 #[cfg(test)]
@@ -446,12 +593,19 @@ mod tests {
     use crate::episode::env::{Env, EnvSpec};
 
     fn grown(iterations: usize) -> (Env, MctsConfig, Tree) {
+        grown_within(iterations, None)
+    }
+
+    fn grown_within(iterations: usize, memory_mb: Option<f64>) -> (Env, MctsConfig, Tree) {
         let spec = EnvSpec {
             scenario: Some("warehouse".into()),
             ..EnvSpec::default()
         };
         let env = Env::new(spec, Config::default(), 4).unwrap();
-        let cfg = MctsConfig::default();
+        let cfg = MctsConfig {
+            memory_mb,
+            ..MctsConfig::default()
+        };
         let mut tree = Tree::new(env.world(), &cfg);
         let (root, mut rng) = (RootValue::of(env.world()), Rng::new(1));
         for _ in 0..iterations {
@@ -475,14 +629,59 @@ mod tests {
         );
         // A replayed world is the one the expansion stepped to.
         for (i, n) in tree.nodes.iter().enumerate().skip(1) {
-            if let Some(body) = &n.body {
+            if let Some(kept) = n.body.as_ref().and_then(|b| b.world.as_ref()) {
                 let parent = tree.body(n.parent as usize);
-                let mut world = parent.world.clone();
+                let mut world = parent.world.clone().unwrap();
                 world.step(&parent.legal.actions(&n.via)).unwrap();
-                assert!(world.same_state(&body.world), "node {i}");
+                assert!(world.same_state(kept), "node {i}");
                 assert_eq!(world.cpr(), n.cpr);
             }
         }
+    }
+
+    #[test]
+    fn a_tree_past_its_budget_drops_worlds_and_searches_the_same() {
+        let (_, _, roomy) = grown_within(600, Some(1000.0));
+        let (_, _, tight) = grown_within(600, Some(0.2));
+        let worlds = |t: &Tree| {
+            t.nodes
+                .iter()
+                .filter(|n| n.body.as_ref().is_some_and(|b| b.world.is_some()))
+                .count()
+        };
+        let (kept, bodies) = (
+            worlds(&tight),
+            tight.nodes.iter().filter(|n| n.body.is_some()).count(),
+        );
+        assert_eq!(
+            worlds(&roomy),
+            bodies,
+            "without a tight budget every body keeps its world"
+        );
+        assert!(kept * 2 < bodies, "{kept} worlds kept of {bodies}");
+        assert!(
+            tight.held <= tight.budget,
+            "{} held of {}",
+            tight.held,
+            tight.budget
+        );
+        assert!(bytes(std::slice::from_ref(&tight)) < bytes(std::slice::from_ref(&roomy)));
+        // Replayed worlds are the kept ones, so the search took the same turns.
+        assert_eq!(roomy.nodes.len(), tight.nodes.len());
+        for (i, (a, b)) in roomy.nodes.iter().zip(&tight.nodes).enumerate() {
+            assert_eq!(
+                (a.visits, a.value, a.parent, &a.via),
+                (b.visits, b.value, b.parent, &b.via),
+                "node {i}"
+            );
+            if a.body.is_some() {
+                assert!(
+                    roomy.world(i).unwrap().same_state(&tight.world(i).unwrap()),
+                    "node {i}"
+                );
+            }
+        }
+        assert!(tight.body(0).world.is_some(), "the root keeps its world");
     }
 
     #[test]

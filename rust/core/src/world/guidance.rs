@@ -59,6 +59,31 @@ impl Fields {
         (robots + 1) * cells * 2 + cells * 4 + 2 * bitmap + padded
     }
 
+    /// The allocations these fields hold, as (address, bytes): the struct
+    /// with its bitmap and lists, then each component's cells and field and
+    /// the search grid, which versions of the fields share (see
+    /// [`Fields::refresh`]), so that memory accounting counts each once.
+    pub fn parts(&self, mut f: impl FnMut(usize, usize)) {
+        use std::mem::size_of;
+        f(
+            self as *const Fields as usize,
+            size_of::<Fields>()
+                + self.uncovered.heap_bytes()
+                + (self.cells.capacity() + self.fields.capacity()) * size_of::<Arc<[u32]>>(),
+        );
+        for c in &self.cells {
+            f(c.as_ptr() as usize, c.len() * 4);
+        }
+        for d in &self.fields {
+            f(d.as_ptr() as usize, d.len() * 2);
+        }
+        let grid = &self.grid;
+        f(
+            Arc::as_ptr(grid) as usize,
+            size_of::<Grid>() + grid.open.heap_bytes() + grid.padded.capacity() * 2,
+        );
+    }
+
     /// True when these fields were built for exactly this uncovered set.
     pub fn exact(&self, uncovered: &GridBits) -> bool {
         self.uncovered == *uncovered

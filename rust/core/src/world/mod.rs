@@ -283,6 +283,15 @@ impl World {
             + self.components.get().map_or(0, vec)
     }
 
+    /// The allocations of this world's guidance fields (see
+    /// [`Fields::parts`]); worlds that step from one another share them,
+    /// so [`World::own_bytes`] leaves them out.
+    pub fn field_parts(&self, f: impl FnMut(usize, usize)) {
+        if let Some(fields) = &self.fields {
+            fields.parts(f);
+        }
+    }
+
     /// Cells robots swept that a teammate had swept before them.
     pub fn shared_sweeps(&self) -> u32 {
         self.shared_sweeps
