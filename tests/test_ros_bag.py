@@ -249,13 +249,14 @@ def test_plans_are_the_smoothed_timestamped_plans(bag):
     first = plans[0][2]
     assert first.header.frame_id == "map" and stamp(first) == START_NS
     stamps = [stamp(p) for p in first.poses]
-    # 10 Hz from the decision on: every 5th sample of the 50 Hz smoothed plan.
-    assert stamps[0] == START_NS and np.all(np.diff(stamps) == 100_000_000)
-    assert len(first.poses) >= 11
+    # 5 Hz from the decision on: every 10th sample of the 50 Hz smoothed plan.
+    assert PLAN_STRIDE == 10
+    assert stamps[0] == START_NS and np.all(np.diff(stamps) == 200_000_000)
+    assert len(first.poses) >= 6
     start = truth["poses"][0][1]
     p0 = first.poses[0].pose.position
     assert (p0.x, p0.y) == pytest.approx((start[0], start[1]))
-    # Every decision's path is the smoothed plan itself, at 10 Hz.
+    # Every decision's path is the smoothed plan itself, at 5 Hz.
     made = [p for p in truth["plans"] if p is not None]
     assert len(made) == len(plans) > 1
     for (_, _, path), plan in zip(plans, made):

@@ -33,8 +33,12 @@ FRAME = "map"
 HEAT_CAP = 5
 #: Largest count an OccupancyGrid cell can hold.
 COUNT_CAP = 100
-#: Plan poses are published every PLAN_STRIDE-th sample of the 50 Hz plan.
-PLAN_STRIDE = 5
+#: Plan poses are published every PLAN_STRIDE-th sample of the 50 Hz plan
+#: (5 Hz: 14 cm apart at the top speed of 0.7 m/s).
+PLAN_STRIDE = 10
+#: Odometry covariances: unknown, as nav2's simulators leave them.
+_NO_COVARIANCE = np.zeros(36)
+_NO_COVARIANCE.flags.writeable = False
 #: The metrics /coverage/metrics carries, in this order.
 METRIC_KEYS = (
     "cpr",
@@ -134,72 +138,75 @@ class Encoder:
     def _serialise(self, topic: str, ns: int, msg: Any) -> Message:
         return Message(topic, ns, bytes(TYPESTORE.serialize_cdr(msg, self.topics[topic])))
 
-    def _grid(self, ns: int, data: np.ndarray) -> Any:
+    def _grid(self, head: Any, data: np.ndarray) -> Any:
         m = self.map
         rows, cols = m.shape
         ox, oy, yaw = m.origin
         info = _T["nav_msgs/msg/MapMetaData"](
-            map_load_time=_time(ns),
+            map_load_time=head.stamp,
             resolution=float(m.resolution),
             width=cols,
             height=rows,
             origin=_pose(ox, oy, yaw),
         )
-        return _T["nav_msgs/msg/OccupancyGrid"](header=_header(ns, FRAME), info=info, data=data)
+        return _T["nav_msgs/msg/OccupancyGrid"](header=head, info=info, data=data)
 
     def occupancy(self, ns: int) -> Message:
         """``/map``: free 0, occupied 100, unknown -1, as map_server publishes."""
-        return self._serialise("/map", ns, self._grid(ns, self._occupancy))
+        return self._serialise("/map", ns, self._grid(_header(ns, FRAME), self._occupancy))
 
     def sample(
         self, ns: int, poses: np.ndarray, counts: np.ndarray, metrics: dict[str, Any]
     ) -> list[Message]:
         """Every per-sample topic at one instant: the robots (N, 5: x, y,
         theta, v, omega), the detection counts and the metrics then."""
+        # Messages only read their headers, so the instant's are shared.
+        head = _header(ns, FRAME)
         out = [
-            self._serialise("/coverage/heatmap", ns, self._heatmap(ns, counts)),
+            self._serialise("/coverage/heatmap", ns, self._heatmap(head, counts)),
             self._serialise(
                 "/coverage/counts",
                 ns,
-                self._grid(ns, np.minimum(counts, COUNT_CAP).astype(np.int8).ravel()),
+                self._grid(head, np.minimum(counts, COUNT_CAP).astype(np.int8).ravel()),
             ),
             self._serialise("/coverage/robot_states", ns, self._states(poses)),
             self._serialise("/coverage/metrics", ns, self._diagnostics(ns, metrics)),
-            self._serialise("/tf", ns, self._tf(ns, poses)),
+            self._serialise("/tf", ns, self._tf(head, poses)),
         ]
         scans = self.map.scan(np.asarray(poses, np.float64), self.angles, self.sensor_range)
         for i, agent in enumerate(self.agents):
-            out.append(self._serialise(f"/{agent}/odom", ns, self._odometry(ns, agent, poses[i])))
+            out.append(self._serialise(f"/{agent}/odom", ns, self._odometry(head, agent, poses[i])))
             out.append(self._serialise(f"/{agent}/scan", ns, self._scan(ns, agent, scans[i])))
         return out
 
     def plan(self, ns: int, plan: Any) -> list[Message]:
         """``/robot_i/plan``: each robot's smoothed reference as a
         nav_msgs/Path whose poses carry their own times, every
-        :data:`PLAN_STRIDE`-th 50 Hz sample (10 Hz: the path a viewer draws,
-        at a fifth of the cost); ``plan.times`` are seconds from the episode
+        :data:`PLAN_STRIDE`-th 50 Hz sample (5 Hz: the path a viewer draws,
+        at a tenth of the cost); ``plan.times`` are seconds from the episode
         start, ``ns`` is the stamp of its start."""
         base = ns - round(plan.start_time * 1e9)
-        # Plain floats (tolist) and the stamps computed once for the team:
-        # a Path carries dozens of poses per robot.
-        stamps = [base + round(t * 1e9) for t in plan.times[::PLAN_STRIDE].tolist()]
+        # Plain floats (tolist) and the headers made once for the team: a
+        # Path carries dozens of poses per robot.
+        stamps = plan.times[::PLAN_STRIDE].tolist()
+        heads = [_header(base + round(t * 1e9), FRAME) for t in stamps]
         stamped = _T["geometry_msgs/msg/PoseStamped"]
         out = []
         for i, agent in enumerate(self.agents):
             poses = [
-                stamped(header=_header(t, FRAME), pose=_pose(x, y, yaw))
-                for t, (x, y, yaw) in zip(stamps, plan.poses[i, ::PLAN_STRIDE].tolist())
+                stamped(header=head, pose=_pose(x, y, yaw))
+                for head, (x, y, yaw) in zip(heads, plan.poses[i, ::PLAN_STRIDE].tolist())
             ]
             path = _T["nav_msgs/msg/Path"](header=_header(ns, FRAME), poses=poses)
             out.append(self._serialise(f"/{agent}/plan", ns, path))
         return out
 
-    def _heatmap(self, ns: int, counts: np.ndarray) -> Any:
+    def _heatmap(self, head: Any, counts: np.ndarray) -> Any:
         rows, cols = counts.shape
         # Image rows run top down: the highest y first, so north is up.
         scaled = np.minimum(counts, HEAT_CAP).astype(np.uint16) * 255 // HEAT_CAP
         return _T["sensor_msgs/msg/Image"](
-            header=_header(ns, FRAME),
+            header=head,
             height=rows,
             width=cols,
             encoding="mono8",
@@ -234,11 +241,11 @@ class Encoder:
         )
         return _T["diagnostic_msgs/msg/DiagnosticArray"](header=_header(ns, ""), status=[status])
 
-    def _tf(self, ns: int, poses: np.ndarray) -> Any:
+    def _tf(self, head: Any, poses: np.ndarray) -> Any:
         stamped = _T["geometry_msgs/msg/TransformStamped"]
         transforms = [
             stamped(
-                header=_header(ns, FRAME),
+                header=head,
                 child_frame_id=f"{agent}/base_link",
                 transform=_T["geometry_msgs/msg/Transform"](
                     translation=_vector(p[0], p[1]), rotation=_quaternion(float(p[2]))
@@ -248,16 +255,17 @@ class Encoder:
         ]
         return _T["tf2_msgs/msg/TFMessage"](transforms=transforms)
 
-    def _odometry(self, ns: int, agent: str, p: np.ndarray) -> Any:
-        zeros = np.zeros(36)
+    def _odometry(self, head: Any, agent: str, p: np.ndarray) -> Any:
         twist = _T["geometry_msgs/msg/Twist"](linear=_vector(p[3]), angular=_vector(z=p[4]))
         return _T["nav_msgs/msg/Odometry"](
-            header=_header(ns, FRAME),
+            header=head,
             child_frame_id=f"{agent}/base_link",
             pose=_T["geometry_msgs/msg/PoseWithCovariance"](
-                pose=_pose(p[0], p[1], p[2]), covariance=zeros
+                pose=_pose(p[0], p[1], p[2]), covariance=_NO_COVARIANCE
             ),
-            twist=_T["geometry_msgs/msg/TwistWithCovariance"](twist=twist, covariance=zeros),
+            twist=_T["geometry_msgs/msg/TwistWithCovariance"](
+                twist=twist, covariance=_NO_COVARIANCE
+            ),
         )
 
     def _scan(self, ns: int, agent: str, r: np.ndarray) -> Any:
