@@ -210,7 +210,8 @@ impl Tree {
         Ok(Cow::Owned(world))
     }
 
-    /// Gives node `i` its body, its world replayed from its parent's.
+    /// Gives node `i` its body, its world replayed from its parent's (or
+    /// the nearest kept ancestor's), dropping others' past the budget.
     fn materialise(&mut self, cfg: &MctsConfig, i: usize) -> Result<()> {
         if self.nodes[i].body.is_some() {
             return Ok(());
@@ -507,14 +508,15 @@ impl Tree {
             return Ok(self.restart(world, cfg));
         };
         self.materialise(cfg, child)?;
-        if !self.world(child)?.same_state(world) {
-            return Ok(self.restart(world, cfg));
-        }
+        // The new root keeps its world whatever the budget dropped.
         if self.body(child).world.is_none() {
             let kept = self.world(child)?.into_owned();
             let body = self.nodes[child].body.as_deref_mut().expect("materialised");
             body.charged = kept.own_bytes();
             body.world = Some(kept);
+        }
+        if !self.world(child)?.same_state(world) {
+            return Ok(self.restart(world, cfg));
         }
         // Kept values stay as measured from the old root, so they include
         // the gain of the step just taken: the reused line starts ahead of
