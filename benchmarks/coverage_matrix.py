@@ -43,6 +43,8 @@ class Args:
     sizes: str = "1,2,3,5,8,16"
     sensors: str = "lidar,footprint"
     seeds: int = 10
+    first_seed: int = 0
+    """seeds first_seed .. first_seed + seeds - 1 (to extend an earlier run)"""
     action_set: str = "top3"
     iterations: int = 1200
     workers: int = 2
@@ -201,8 +203,11 @@ def main() -> None:
         return
     sensors = args.sensors.split(",")
     unknown = set(sensors) - {s for s, _ in SENSORS}
-    if unknown or args.workers < 1:
-        sys.exit(f"--sensors takes lidar and footprint, --workers at least 1: {args}")
+    if unknown or args.workers < 1 or args.first_seed < 0:
+        sys.exit(
+            f"--sensors takes lidar and footprint, --workers at least 1, --first-seed"
+            f" at least 0: {args}"
+        )
     # Small teams first and each seed's policies together, so that a run
     # cut short still holds paired episodes of every scenario.
     work = [
@@ -211,7 +216,7 @@ def main() -> None:
         for sensor, k in SENSORS
         if sensor in sensors
         for scenario in args.scenarios.split(",")
-        for seed in range(args.seeds)
+        for seed in range(args.first_seed, args.first_seed + args.seeds)
         for policy in policies
     ]
     rows = []
