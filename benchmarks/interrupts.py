@@ -44,7 +44,14 @@ except KeyboardInterrupt:
 
 
 def latency(case: str) -> float:
-    child = subprocess.Popen([sys.executable, "-c", CHILD, case], stdout=subprocess.PIPE, text=True)
+    # SIGINT's default action restored: started from a background shell the
+    # child would inherit it ignored, and Python would install no handler.
+    child = subprocess.Popen(
+        [sys.executable, "-c", CHILD, case],
+        stdout=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     assert child.stdout is not None
     if child.stdout.readline().strip() != "ready":
         raise SystemExit(f"{case}: the child did not start")

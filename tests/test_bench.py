@@ -16,6 +16,7 @@ from robocover import bench  # noqa: E402
 from robocover.bench import cells as cells_mod  # noqa: E402
 from robocover.bench.report import bootstrap_ci  # noqa: E402
 from robocover.bench.suite import METRICS  # noqa: E402
+from test_interrupts import sigint_default  # noqa: E402
 
 CHECKPOINT = Path(__file__).resolve().parents[1] / "docs" / "training" / "checkpoint.pt"
 
@@ -186,7 +187,10 @@ def test_ctrl_c_keeps_every_finished_cell(tmp_path):
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "robocover.cli", "bench", str(path), "--out", str(out)]
     proc = subprocess.Popen(
-        [*cmd, "--workers", "1", "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE
+        [*cmd, "--workers", "1", "--quiet"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        preexec_fn=sigint_default,
     )
     try:
         # Wait for a few saved cells, however long the machine takes.

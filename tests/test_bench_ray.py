@@ -45,7 +45,7 @@ def compare_backends(tmp_path: Path) -> None:
 def test_smoke_on_ray_matches_the_local_backend(tmp_path, monkeypatch):
     # A new local instance, whatever the environment points at.
     monkeypatch.delenv("RAY_ADDRESS", raising=False)
-    # In a process of its own: after a Ray driver has run in the test
-    # process, a later test's SIGINT no longer interrupted an engine call.
+    # In a process of its own: a Ray driver leaves threads and state behind
+    # in the process that ran it.
     with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
         pool.submit(compare_backends, tmp_path).result()

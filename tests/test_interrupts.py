@@ -8,11 +8,9 @@ between them. How soon the exception follows the signal is measured by
 ``benchmarks/interrupts.py``; here only with a margin no loaded machine
 should reach.
 
-Each in-process case runs in a fresh interpreter, as a user's script does:
-after the other test modules have run Ray drivers, process pools and
-training stacks in pytest's own process, a SIGINT there was once no longer
-seen by Python's handler, and an unlimited search then ran on without end.
-A child that does not finish in time fails the test instead of hanging it.
+Each case runs in a child process, as a user's script does, with SIGINT's
+default action restored before it starts (see :func:`sigint_default`). A
+child that does not finish in time fails the test instead of hanging it.
 """
 
 from __future__ import annotations
@@ -35,12 +33,24 @@ MARGIN_S = 5.0
 CHILD_TIMEOUT_S = 300
 
 
+def sigint_default() -> None:
+    """Gives a child SIGINT's default action. A command a non-interactive
+    shell starts in the background (``cmd &``, nohup, many CI runners)
+    inherits SIGINT ignored, and Python then installs no KeyboardInterrupt
+    handler: the signal would be lost and an unlimited search run on."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def in_fresh_process(case: str) -> None:
     """Runs the function `case` of this module in a new interpreter."""
     here = str(Path(__file__).parent)
     code = f"import sys; sys.path.insert(0, {here!r}); import test_interrupts as t; t.{case}()"
     child = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, timeout=CHILD_TIMEOUT_S
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        timeout=CHILD_TIMEOUT_S,
+        preexec_fn=sigint_default,
     )
     assert child.returncode == 0, child.stdout + child.stderr
 
@@ -124,6 +134,7 @@ def test_the_cli_stops_mid_decision_and_writes_nothing(tmp_path):
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=sigint_default,
     )
     # Past the env's construction and into the first hour-long decision.
     time.sleep(3.0)
