@@ -84,7 +84,7 @@ impl MctsConfig {
     /// Bytes of worlds one of the trees may keep for `robots` robots.
     pub fn tree_budget(&self, robots: usize) -> usize {
         let mb = self.memory_mb.unwrap_or(1.0 + robots as f64);
-        (mb * 1e6 / self.trees.max(1) as f64) as usize
+        (mb * 1e6 / self.trees as f64) as usize
     }
 
     pub fn validate(&self) -> Result<()> {

@@ -76,6 +76,12 @@ impl Node {
         }
     }
 
+    /// The world this node's body keeps, if it has a body and the budget
+    /// left it its world.
+    pub(super) fn kept_world(&self) -> Option<&World> {
+        self.body.as_deref().and_then(|b| b.world.as_ref())
+    }
+
     /// Heap and inline bytes this node holds.
     pub(super) fn bytes(&self) -> usize {
         std::mem::size_of::<Node>()
@@ -189,11 +195,7 @@ impl Tree {
         let mut path = Vec::new();
         let mut at = i;
         let base = loop {
-            if let Some(w) = self.nodes[at]
-                .body
-                .as_deref()
-                .and_then(|b| b.world.as_ref())
-            {
+            if let Some(w) = self.nodes[at].kept_world() {
                 break w;
             }
             path.push(at);
@@ -235,11 +237,7 @@ impl Tree {
         let mut shared = Vec::new();
         let mut at = self.nodes[i].parent;
         while at != NONE {
-            if let Some(w) = self.nodes[at as usize]
-                .body
-                .as_deref()
-                .and_then(|b| b.world.as_ref())
-            {
+            if let Some(w) = self.nodes[at as usize].kept_world() {
                 w.field_parts(|ptr, _| shared.push(ptr));
                 break;
             }
@@ -260,13 +258,7 @@ impl Tree {
     /// dropping runs once per many new bodies.
     fn shed(&mut self, busy: usize) {
         let mut kept: Vec<usize> = (1..self.nodes.len())
-            .filter(|&i| {
-                i != busy
-                    && self.nodes[i]
-                        .body
-                        .as_ref()
-                        .is_some_and(|b| b.world.is_some())
-            })
+            .filter(|&i| i != busy && self.nodes[i].kept_world().is_some())
             .collect();
         kept.sort_unstable_by_key(|&i| {
             (
@@ -577,7 +569,7 @@ pub(super) fn bytes(trees: &[Tree]) -> usize {
     let mut total = 0;
     for node in trees.iter().flat_map(|t| t.nodes.iter()) {
         total += node.bytes();
-        if let Some(w) = node.body.as_deref().and_then(|b| b.world.as_ref()) {
+        if let Some(w) = node.kept_world() {
             w.field_parts(|ptr, b| {
                 if seen.insert(ptr) {
                     total += b;
@@ -631,7 +623,7 @@ mod tests {
         );
         // A replayed world is the one the expansion stepped to.
         for (i, n) in tree.nodes.iter().enumerate().skip(1) {
-            if let Some(kept) = n.body.as_ref().and_then(|b| b.world.as_ref()) {
+            if let Some(kept) = n.kept_world() {
                 let parent = tree.body(n.parent as usize);
                 let mut world = parent.world.clone().unwrap();
                 world.step(&parent.legal.actions(&n.via)).unwrap();
@@ -645,12 +637,7 @@ mod tests {
     fn a_tree_past_its_budget_drops_worlds_and_searches_the_same() {
         let (_, _, roomy) = grown_within(600, Some(1000.0));
         let (_, _, tight) = grown_within(600, Some(0.2));
-        let worlds = |t: &Tree| {
-            t.nodes
-                .iter()
-                .filter(|n| n.body.as_ref().is_some_and(|b| b.world.is_some()))
-                .count()
-        };
+        let worlds = |t: &Tree| t.nodes.iter().filter(|n| n.kept_world().is_some()).count();
         let (kept, bodies) = (
             worlds(&tight),
             tight.nodes.iter().filter(|n| n.body.is_some()).count(),
