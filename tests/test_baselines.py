@@ -82,3 +82,29 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, script, args, message):
     result = _run(script, *args, "--out", str(tmp_path))
     assert result.returncode == 2
     assert message in result.stderr.strip().splitlines()[-1]
+
+
+def test_the_network_reads_a_world_grouped_as_it_reads_its_rows():
+    # Grouped by world, the first layer reads the part the robots share
+    # once; logits and values must be those of the rows read one by one.
+    import numpy as np
+    import robocover
+    from robocover.bench.ppo import Agent
+
+    envs = robocover.VectorEnv(3, n_robots=4, seed=5, action_features=True)
+    obs, infos = envs.reset(seed=5)
+    obs, _, _, _, infos = envs.step(np.zeros((3, 4), dtype=np.int64))
+    torch.manual_seed(1)
+    agent = Agent(obs.shape[-1], envs.single_action_space.n, 16)
+    o = torch.from_numpy(obs.copy())
+    f = torch.from_numpy(infos["action_features"].copy())
+    m = torch.from_numpy(infos["action_mask"].astype(bool))
+    # The robots' rows differ (each sees the poses in its own order)...
+    assert not torch.equal(o[:, 0], o[:, 1])
+    logits, values = agent(o, f, m)
+    rows_logits, rows_values = agent(
+        o.reshape(12, -1), f.reshape(12, *f.shape[2:]), m.reshape(12, -1)
+    )
+    assert logits.shape == (3, 4, 3) and values.shape == (3, 4)
+    assert torch.allclose(logits.reshape(12, -1), rows_logits, atol=1e-6)
+    assert torch.allclose(values.reshape(12), rows_values, atol=1e-6)

@@ -18,11 +18,23 @@ FEATURES = 5
 MASKED_LOGIT = -1e8
 
 
+#: The observation's layout (the env card): a heatmap first and the
+#: uncovered components last, which every robot of a world shares, around
+#: the robots' poses, which each robot sees in its own order.
+HEATMAP, COMPONENTS = 256, 15
+
+
 class Agent(nn.Module):
     """A shared body reads the robot's observation; each action's logit adds
     what its features and rank say to it (a first layer over [body, features,
     rank] split in two, so the body's part is computed once, not once per
-    action); the value reads the body alone."""
+    action); the value reads the body alone.
+
+    Observations come as rows (B, L), or grouped by world as (W, N, L) with
+    features (W, N, A, 5) and masks (W, N, A). Grouped, the body's first
+    layer reads the part every robot of a world shares (heatmap and
+    components, nine tenths of a row) once per world instead of once per
+    robot: the same products, summed in another order."""
 
     def __init__(self, obs_len: int, n_actions: int, hidden: int) -> None:
         super().__init__()
@@ -39,14 +51,23 @@ class Agent(nn.Module):
         nn.init.orthogonal_(self.logit.weight, 0.01)
         nn.init.orthogonal_(self.value.weight, 1.0)
 
+    def _first_layer(self, obs: torch.Tensor) -> torch.Tensor:
+        first = self.body[0]
+        if obs.dim() != 3:
+            return first(obs)
+        w, own = first.weight, slice(HEATMAP, obs.shape[-1] - COMPONENTS)
+        world = obs[:, 0]
+        shared = world[:, :HEATMAP] @ w[:, :HEATMAP].T + world[:, own.stop :] @ w[:, own.stop :].T
+        return shared.unsqueeze(1) + obs[:, :, own] @ w[:, own].T + first.bias
+
     def forward(
         self, obs: torch.Tensor, features: torch.Tensor, mask: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor]:
-        """Masked logits (B, A) and values (B,) for observations (B, L),
-        features (B, A, 5) and legal actions (B, A) bool."""
-        h = self.body(obs)
-        rank = self.rank.expand(features.shape[0], -1, -1)
-        joint = self.from_body(h).unsqueeze(1) + self.from_action(torch.cat([features, rank], -1))
+        """Masked logits (..., A) and values (...) for observations (..., L),
+        features (..., A, 5) and legal actions (..., A) bool."""
+        h = self.body[1:](self._first_layer(obs))
+        rank = self.rank.expand(*features.shape[:-1], self.n_actions)
+        joint = self.from_body(h).unsqueeze(-2) + self.from_action(torch.cat([features, rank], -1))
         logits = self.logit(torch.tanh(joint)).squeeze(-1)
         return logits.masked_fill(~mask, MASKED_LOGIT), self.value(h).squeeze(-1)
 
