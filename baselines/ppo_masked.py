@@ -61,8 +61,8 @@ class Args:
     gae_lambda: float = 0.95
     reward_scale: float = 0.1
     """the team reward (about 100 per episode) times this, so values stay near 1-10"""
-    update_epochs: int = 4
-    minibatches: int = 8
+    update_epochs: int = 2
+    minibatches: int = 4
     clip: float = 0.2
     ent_coef: float = 0.003
     vf_coef: float = 0.5
