@@ -74,6 +74,7 @@ def test_train_then_evaluate(tmp_path):
     [
         ("ppo_masked.py", ["--num-envs", "0"], "--num-envs must be at least 1"),
         ("ppo_masked.py", ["--scenario", "moon", "--total-steps", "1"], "moon"),
+        ("ppo_masked.py", ["--activation", "gelu"], "--activation must be one of relu, tanh"),
         ("evaluate.py", ["missing.pt"], "no checkpoint file 'missing.pt'"),
         ("evaluate.py", ["--policies", "greedy,best"], "['best']"),
     ],
@@ -108,3 +109,21 @@ def test_the_network_reads_a_world_grouped_as_it_reads_its_rows():
     assert logits.shape == (3, 4, 3) and values.shape == (3, 4)
     assert torch.allclose(logits.reshape(12, -1), rows_logits, atol=1e-6)
     assert torch.allclose(values.reshape(12), rows_values, atol=1e-6)
+
+
+def test_a_checkpoint_from_before_the_activation_choice_plays_as_tanh():
+    from robocover.bench.ppo import Agent, agent_from
+
+    torch.manual_seed(2)
+    old = Agent(286, 3, 8, "tanh")
+    saved = {"model": old.state_dict(), "obs_len": 286, "n_actions": 3, "args": {"hidden": 8}}
+    obs, features = torch.rand(5, 286), torch.rand(5, 3, 5)
+    mask = torch.ones(5, 3, dtype=torch.bool)
+    with torch.no_grad():
+        want = old(obs, features, mask)
+        got = agent_from(saved)(obs, features, mask)
+        relu = agent_from({**saved, "args": {"hidden": 8, "activation": "relu"}})(
+            obs, features, mask
+        )
+    assert all(torch.equal(a, b) for a, b in zip(want, got))
+    assert not torch.equal(want[0], relu[0])

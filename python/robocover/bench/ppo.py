@@ -16,6 +16,9 @@ FEATURES = 5
 #: The logit an illegal action gets: far below any legal one, yet finite, so
 #: that the softmax and the entropy stay free of NaN.
 MASKED_LOGIT = -1e8
+#: The hidden layers' activations a network can have. Checkpoints made
+#: before the choice existed are tanh networks.
+ACTIVATIONS = {"relu": (nn.ReLU, torch.relu), "tanh": (nn.Tanh, torch.tanh)}
 
 
 #: The observation's layout (the env card): a heatmap first and the
@@ -34,13 +37,20 @@ class Agent(nn.Module):
     features (W, N, A, 5) and masks (W, N, A). Grouped, the body's first
     layer reads the part every robot of a world shares (heatmap and
     components, nine tenths of a row) once per world instead of once per
-    robot: the same products, summed in another order."""
+    robot: the same products, summed in another order.
 
-    def __init__(self, obs_len: int, n_actions: int, hidden: int) -> None:
+    ``activation`` is one of :data:`ACTIVATIONS`."""
+
+    def __init__(self, obs_len: int, n_actions: int, hidden: int, activation: str = "relu") -> None:
         super().__init__()
+        if activation not in ACTIVATIONS:
+            raise ValueError(
+                f"activation must be one of {', '.join(ACTIVATIONS)}, got {activation!r}"
+            )
+        layer, self._act = ACTIVATIONS[activation]
         self.n_actions = n_actions
         self.body = nn.Sequential(
-            nn.Linear(obs_len, hidden), nn.Tanh(), nn.Linear(hidden, hidden), nn.Tanh()
+            nn.Linear(obs_len, hidden), layer(), nn.Linear(hidden, hidden), layer()
         )
         self.from_body = nn.Linear(hidden, hidden)
         self.from_action = nn.Linear(FEATURES + n_actions, hidden, bias=False)
@@ -68,7 +78,7 @@ class Agent(nn.Module):
         h = self.body[1:](self._first_layer(obs))
         rank = self.rank.expand(*features.shape[:-1], self.n_actions)
         joint = self.from_body(h).unsqueeze(-2) + self.from_action(torch.cat([features, rank], -1))
-        logits = self.logit(torch.tanh(joint)).squeeze(-1)
+        logits = self.logit(self._act(joint)).squeeze(-1)
         return logits.masked_fill(~mask, MASKED_LOGIT), self.value(h).squeeze(-1)
 
 
@@ -81,7 +91,10 @@ def read_checkpoint(path: str | os.PathLike) -> dict:
 
 def agent_from(saved: dict) -> Agent:
     """The network of a checkpoint's contents, ready to play."""
-    agent = Agent(saved["obs_len"], saved["n_actions"], saved["args"]["hidden"])
+    args = saved["args"]
+    agent = Agent(
+        saved["obs_len"], saved["n_actions"], args["hidden"], args.get("activation", "tanh")
+    )
     agent.load_state_dict(saved["model"])
     agent.eval()
     return agent
