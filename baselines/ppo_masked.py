@@ -56,7 +56,7 @@ class Args:
     """episode length; 0 keeps the scenario's"""
     hidden: int = 64
     activation: str = "relu"
-    """relu or tanh, the hidden layers' (relu trains about 1.5x faster here, as well)"""
+    """the hidden layers': relu, or tanh (the earlier networks'; dearer to compute on a CPU)"""
     lr: float = 2e-3
     anneal_lr: bool = True
     gamma: float = 0.99
