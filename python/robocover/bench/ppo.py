@@ -18,7 +18,7 @@ FEATURES = 5
 MASKED_LOGIT = -1e8
 #: The hidden layers' activations a network can have. Checkpoints made
 #: before the choice existed are tanh networks.
-ACTIVATIONS = {"relu": (nn.ReLU, torch.relu), "tanh": (nn.Tanh, torch.tanh)}
+ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh}
 
 
 #: The observation's layout (the env card): a heatmap first and the
@@ -47,11 +47,13 @@ class Agent(nn.Module):
             raise ValueError(
                 f"activation must be one of {', '.join(ACTIVATIONS)}, got {activation!r}"
             )
-        layer, self._act = ACTIVATIONS[activation]
+        layer = ACTIVATIONS[activation]
         self.n_actions = n_actions
         self.body = nn.Sequential(
             nn.Linear(obs_len, hidden), layer(), nn.Linear(hidden, hidden), layer()
         )
+        # Stateless, so the checkpoint's keys are those of before the choice.
+        self.act = layer()
         self.from_body = nn.Linear(hidden, hidden)
         self.from_action = nn.Linear(FEATURES + n_actions, hidden, bias=False)
         self.logit = nn.Linear(hidden, 1)
@@ -78,7 +80,7 @@ class Agent(nn.Module):
         h = self.body[1:](self._first_layer(obs))
         rank = self.rank.expand(*features.shape[:-1], self.n_actions)
         joint = self.from_body(h).unsqueeze(-2) + self.from_action(torch.cat([features, rank], -1))
-        logits = self.logit(self._act(joint)).squeeze(-1)
+        logits = self.logit(self.act(joint)).squeeze(-1)
         return logits.masked_fill(~mask, MASKED_LOGIT), self.value(h).squeeze(-1)
 
 
