@@ -1,13 +1,14 @@
-//! Plans a warehouse episode with MCTS and prints decision latency and the
-//! memory the trees hold.
-//! `cargo run --release --example plan -- [iterations] [threads] [steps] [robots] [reuse] [memory_mb]`;
-//! also a profiling target.
+//! Plans an episode with MCTS and prints decision latency and the memory
+//! the trees hold.
+//! `cargo run --release --example plan -- [iterations] [threads] [steps] [robots] [reuse] [memory_mb] [scenario] [sensor]`
+//! (`memory_mb` `-` for the default budget; scenario warehouse and sensor
+//! lidar unless given, footprint with k = 1); also a profiling target.
 
 use std::alloc::{GlobalAlloc, Layout};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
-use robocover_core::config::Config;
+use robocover_core::config::{Config, SensorKind};
 use robocover_core::episode::env::{Env, EnvSpec};
 use robocover_core::mcts::{MctsConfig, Planner};
 use robocover_core::obs::metrics::Metrics;
@@ -46,12 +47,22 @@ fn main() {
         (arg(1, 1200) as u32, arg(2, 1) as usize, arg(3, 60) as usize);
     let (robots, reuse) = (arg(4, 3) as usize, arg(5, 0) == 1);
     let memory_mb = std::env::args().nth(6).and_then(|s| s.parse().ok());
+    let scenario = std::env::args().nth(7).unwrap_or_else(|| "warehouse".into());
+    let cfg = match std::env::args().nth(8).as_deref() {
+        None | Some("lidar") => Config::default(),
+        Some("footprint") => Config {
+            sensor: SensorKind::Footprint,
+            k: 1,
+            ..Config::default()
+        },
+        Some(other) => panic!("sensor must be lidar or footprint, got {other}"),
+    };
     let spec = EnvSpec {
-        scenario: Some("warehouse".into()),
+        scenario: Some(scenario.clone()),
         n_robots: Some(robots),
         ..EnvSpec::default()
     };
-    let mut env = Env::new(spec, Config::default(), 0).expect("warehouse builds");
+    let mut env = Env::new(spec, cfg, 0).expect("the scenario builds");
     let mut planner = Planner::new(MctsConfig {
         iterations,
         time_limit: None,
@@ -93,7 +104,7 @@ fn main() {
     let pct = |p: f64| ms[((ms.len() - 1) as f64 * p).round() as usize];
     let m = Metrics::of(env.world());
     println!(
-        "{robots} robots, {iterations} iterations, {threads} threads, reuse {reuse}, memory_mb \
+        "{scenario}, {robots} robots, {iterations} iterations, {threads} threads, reuse {reuse}, memory_mb \
          {memory_mb:?}: {} decisions, \
          p50 {:.1} ms, p99 {:.1} ms, peak {:.1} MB; cpr {:.3} after {} steps, overlap_max {:.3}, \
          decisions {h:016x}",
