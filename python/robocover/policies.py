@@ -248,9 +248,9 @@ class MCTSPolicy:
     per-robot (decoupled) statistics; ``mode`` forces either. With
     ``reuse=True`` trees are kept between decisions when the world is where
     the last plan led. The trees keep at most ``memory_mb`` megabytes of
-    worlds (None: 1 plus 1 per robot); past it the least visited nodes'
-    worlds are dropped and replayed when the search comes back, which
-    changes no decision, only the time it takes.
+    worlds (None: 1 plus 1 per robot, at most 8); past it the least
+    visited nodes' worlds are dropped and replayed when the search comes
+    back, which changes no decision, only the time it takes.
     With ``time_limit=None`` and a ``seed`` the decisions do not depend on
     the thread count or the machine's speed; with a time limit that cuts a
     search short they can. ``last_stats`` holds the last decision's phase,

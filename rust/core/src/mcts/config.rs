@@ -49,7 +49,8 @@ pub struct MctsConfig {
     /// Play the guidance out to the end before departing from its move, and
     /// refine the move robot by robot by playouts (see `completion`).
     pub finish_check: bool,
-    /// Most megabytes of worlds the trees keep (None: 1 plus 1 per robot).
+    /// Most megabytes of worlds the trees keep (None: 1 plus 1 per robot,
+    /// at most [`DEFAULT_MEMORY_CAP_MB`]).
     /// Past it the least visited nodes' worlds are dropped and replayed
     /// from an ancestor's when the search comes back: decisions stay the
     /// same, they only take longer.
@@ -80,10 +81,18 @@ impl Default for MctsConfig {
     }
 }
 
+/// The default budget's ceiling, MB of worlds. Beside its worlds a search
+/// holds nodes and the worlds it steps (about 1.3 MB with eight robots on
+/// the maze), so the ceiling keeps a team of eight within 10 MB; larger
+/// teams' trees stay far below it at 1,200 iterations.
+pub const DEFAULT_MEMORY_CAP_MB: f64 = 8.0;
+
 impl MctsConfig {
     /// Bytes of worlds one of the trees may keep for `robots` robots.
     pub fn tree_budget(&self, robots: usize) -> usize {
-        let mb = self.memory_mb.unwrap_or(1.0 + robots as f64);
+        let mb = self
+            .memory_mb
+            .unwrap_or((1.0 + robots as f64).min(DEFAULT_MEMORY_CAP_MB));
         (mb * 1e6 / self.trees as f64) as usize
     }
 
@@ -175,4 +184,28 @@ pub struct Decision {
     /// (the guidance's: the tree's finished later, or no search ran) or
     /// "rollout" (a robot-by-robot playout found one that finishes sooner).
     pub choice: &'static str,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_default_budget_grows_with_the_team_up_to_its_ceiling() {
+        let cfg = MctsConfig::default();
+        let per_tree = |mb: f64| (mb * 1e6 / cfg.trees as f64) as usize;
+        assert_eq!(cfg.tree_budget(3), per_tree(4.0));
+        assert_eq!(cfg.tree_budget(7), per_tree(8.0));
+        assert_eq!(cfg.tree_budget(8), per_tree(DEFAULT_MEMORY_CAP_MB));
+        assert_eq!(cfg.tree_budget(16), per_tree(DEFAULT_MEMORY_CAP_MB));
+        let set = MctsConfig {
+            memory_mb: Some(30.0),
+            ..MctsConfig::default()
+        };
+        assert_eq!(
+            set.tree_budget(16),
+            per_tree(30.0),
+            "a set budget is not capped"
+        );
+    }
 }

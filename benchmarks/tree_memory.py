@@ -1,0 +1,104 @@
+"""Peak MCTS tree memory over the whole matrix: every built-in scenario,
+both sensors, 3, 8 and 16 robots, fresh and reused trees.
+
+Runs the engine's `plan` example (a counting allocator: the bytes the
+trees really hold, not an estimate) for `--decisions` decisions of 1,200
+iterations on one thread, with the default memory budget, and prints the
+peak per cell with the issue's targets beside it.
+
+    python benchmarks/tree_memory.py [--decisions 40] [--out F.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import subprocess
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+from tqdm import tqdm
+
+SCENARIOS = ("warehouse", "open", "maze", "office", "random")
+SENSORS = ("lidar", "footprint")
+TEAMS = (3, 8, 16)
+#: Peak tree memory allowed at 1,200 iterations, MB (10^6 bytes).
+TARGET_MB = {3: 5.0, 8: 10.0, 16: 20.0}
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@dataclass
+class Args:
+    decisions: int = 40
+    iterations: int = 1200
+    out: str = "benchmarks/results/tree_memory.json"
+
+
+def parse() -> Args:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    for name, default in vars(Args()).items():
+        p.add_argument(f"--{name}", type=type(default), default=default)
+    return Args(**vars(p.parse_args()))
+
+
+def build() -> Path:
+    subprocess.run(
+        ["cargo", "build", "--release", "--quiet", "-p", "robocover-core", "--example", "plan"],
+        cwd=ROOT,
+        check=True,
+    )
+    meta = subprocess.run(
+        ["cargo", "metadata", "--format-version", "1", "--no-deps"],
+        cwd=ROOT,
+        check=True,
+        capture_output=True,
+        text=True,
+    )
+    return Path(json.loads(meta.stdout)["target_directory"]) / "release" / "examples" / "plan"
+
+
+def peak_mb(binary: Path, args: Args, sensor: str, scenario: str, n: int, reuse: bool) -> float:
+    cmd = [binary, args.iterations, 1, args.decisions, n, int(reuse), "-", scenario, sensor]
+    out = subprocess.run([str(c) for c in cmd], check=True, capture_output=True, text=True)
+    match = re.search(r"peak ([\d.]+) MB", out.stdout)
+    if match is None:
+        raise RuntimeError(f"no peak in the plan example's output: {out.stdout!r}")
+    return float(match.group(1))
+
+
+def main() -> None:
+    args = parse()
+    binary = build()
+    cells = [
+        (s, sc, n, r) for s in SENSORS for n in TEAMS for sc in SCENARIOS for r in (False, True)
+    ]
+    peaks = {
+        cell: peak_mb(binary, args, *cell) for cell in tqdm(cells, desc="tree memory", unit="cell")
+    }
+    print("| sensor | robots | target | " + " | ".join(SCENARIOS) + " |")
+    print("|---|---|---|" + "---|" * len(SCENARIOS))
+    for sensor in SENSORS:
+        for n in TEAMS:
+            line = [
+                f"{peaks[sensor, sc, n, False]:.1f} / {peaks[sensor, sc, n, True]:.1f}"
+                for sc in SCENARIOS
+            ]
+            print(f"| {sensor} | {n} | {TARGET_MB[n]:g} MB | " + " | ".join(line) + " |")
+    print("(peak MB, fresh / reused trees)")
+    for n in TEAMS:
+        worst = max(mb for (_, _, m, _), mb in peaks.items() if m == n)
+        verdict = "within" if worst <= TARGET_MB[n] else "OVER"
+        print(f"{n} robots: worst {worst:.1f} MB, {verdict} the {TARGET_MB[n]:g} MB target")
+    rows = [
+        {"sensor": s, "scenario": sc, "robots": n, "reuse": r, "peak_mb": mb}
+        for (s, sc, n, r), mb in peaks.items()
+    ]
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps({"args": asdict(args), "rows": rows}, indent=2) + "\n")
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()
