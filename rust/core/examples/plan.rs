@@ -47,7 +47,9 @@ fn main() {
         (arg(1, 1200) as u32, arg(2, 1) as usize, arg(3, 60) as usize);
     let (robots, reuse) = (arg(4, 3) as usize, arg(5, 0) == 1);
     let memory_mb = std::env::args().nth(6).and_then(|s| s.parse().ok());
-    let scenario = std::env::args().nth(7).unwrap_or_else(|| "warehouse".into());
+    let scenario = std::env::args()
+        .nth(7)
+        .unwrap_or_else(|| "warehouse".into());
     let cfg = match std::env::args().nth(8).as_deref() {
         None | Some("lidar") => Config::default(),
         Some("footprint") => Config {
