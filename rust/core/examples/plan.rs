@@ -57,14 +57,20 @@ fn main() {
             k: 1,
             ..Config::default()
         },
-        Some(other) => panic!("sensor must be lidar or footprint, got {other}"),
+        Some(other) => {
+            eprintln!("sensor must be lidar or footprint, got {other:?}");
+            std::process::exit(2);
+        }
     };
     let spec = EnvSpec {
         scenario: Some(scenario.clone()),
         n_robots: Some(robots),
         ..EnvSpec::default()
     };
-    let mut env = Env::new(spec, cfg, 0).expect("the scenario builds");
+    let mut env = Env::new(spec, cfg, 0).unwrap_or_else(|e| {
+        eprintln!("{e}");
+        std::process::exit(2);
+    });
     let mut planner = Planner::new(MctsConfig {
         iterations,
         time_limit: None,
