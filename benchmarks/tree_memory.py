@@ -2,11 +2,12 @@
 both sensors, 3, 8 and 16 robots, fresh and reused trees.
 
 Runs the engine's `plan` example (a counting allocator: the bytes the
-trees really hold, not an estimate) for `--decisions` decisions of 1,200
-iterations on one thread, with the default memory budget, and prints the
-peak per cell with the issue's targets beside it.
+trees really hold, not an estimate) for `--decisions` decisions (or the
+whole episode) of `--iterations` on one thread, with the default memory
+budget, and prints the peak per cell beside the targets, which hold at
+1,200 iterations: 5, 10 and 20 MB for 3, 8 and 16 robots.
 
-    python benchmarks/tree_memory.py [--decisions 40] [--out F.json]
+    python benchmarks/tree_memory.py [--decisions 40] [--iterations 1200] [--out F.json]
 """
 
 from __future__ import annotations
@@ -60,10 +61,13 @@ def build() -> Path:
 
 def peak_mb(binary: Path, args: Args, sensor: str, scenario: str, n: int, reuse: bool) -> float:
     cmd = [binary, args.iterations, 1, args.decisions, n, int(reuse), "-", scenario, sensor]
-    out = subprocess.run([str(c) for c in cmd], check=True, capture_output=True, text=True)
+    out = subprocess.run([str(c) for c in cmd], capture_output=True, text=True)
     match = re.search(r"peak ([\d.]+) MB", out.stdout)
-    if match is None:
-        raise RuntimeError(f"no peak in the plan example's output: {out.stdout!r}")
+    if out.returncode != 0 or match is None:
+        raise RuntimeError(
+            f"{' '.join(map(str, cmd))} failed (exit {out.returncode}): "
+            f"{out.stderr.strip() or out.stdout.strip()}"
+        )
     return float(match.group(1))
 
 
