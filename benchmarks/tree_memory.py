@@ -19,9 +19,10 @@ import subprocess
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+import robocover
 from tqdm import tqdm
 
-SCENARIOS = ("warehouse", "open", "maze", "office", "random")
+SCENARIOS = tuple(robocover.scenarios())
 SENSORS = ("lidar", "footprint")
 TEAMS = (3, 8, 16)
 #: Peak tree memory allowed at 1,200 iterations, MB (10^6 bytes).
