@@ -1,14 +1,15 @@
 //! Plans an episode with MCTS and prints decision latency and the memory
 //! the trees hold.
-//! `cargo run --release --example plan -- [iterations] [threads] [steps] [robots] [reuse] [memory_mb] [scenario] [sensor]`
-//! (`memory_mb` `-` for the default budget; scenario warehouse and sensor
-//! lidar unless given, footprint with k = 1); also a profiling target.
+//! `cargo run --release --example plan -- [iterations] [threads] [steps] [robots] [reuse] [memory_mb] [scenario] [sensor] [action_set]`
+//! (`memory_mb` `-` for the default budget; scenario warehouse, sensor
+//! lidar and action set top3 unless given, footprint with k = 1); also a
+//! profiling target.
 
 use std::alloc::{GlobalAlloc, Layout};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
-use robocover_core::config::{Config, SensorKind};
+use robocover_core::config::{ActionSet, Config, SensorKind};
 use robocover_core::episode::env::{Env, EnvSpec};
 use robocover_core::mcts::{MctsConfig, Planner};
 use robocover_core::obs::metrics::Metrics;
@@ -50,7 +51,7 @@ fn main() {
     let scenario = std::env::args()
         .nth(7)
         .unwrap_or_else(|| "warehouse".into());
-    let cfg = match std::env::args().nth(8).as_deref() {
+    let mut cfg = match std::env::args().nth(8).as_deref() {
         None | Some("lidar") => Config::default(),
         Some("footprint") => Config {
             sensor: SensorKind::Footprint,
@@ -59,6 +60,14 @@ fn main() {
         },
         Some(other) => {
             eprintln!("sensor must be lidar or footprint, got {other:?}");
+            std::process::exit(2);
+        }
+    };
+    cfg.action_set = match std::env::args().nth(9).as_deref() {
+        None | Some("top3") => ActionSet::Top3,
+        Some("raw") => ActionSet::Raw,
+        Some(other) => {
+            eprintln!("action set must be top3 or raw, got {other:?}");
             std::process::exit(2);
         }
     };
@@ -112,10 +121,11 @@ fn main() {
     let pct = |p: f64| ms[((ms.len() - 1) as f64 * p).round() as usize];
     let m = Metrics::of(env.world());
     println!(
-        "{scenario}, {robots} robots, {iterations} iterations, {threads} threads, reuse {reuse}, memory_mb \
-         {memory_mb:?}: {} decisions, \
+        "{scenario}, {robots} robots, {:?} actions, {iterations} iterations, {threads} threads, reuse \
+         {reuse}, memory_mb {memory_mb:?}: {} decisions, \
          p50 {:.1} ms, p99 {:.1} ms, peak {:.1} MB; cpr {:.3} after {} steps, overlap_max {:.3}, \
          decisions {h:016x}",
+        env.world().config().action_set,
         ms.len(),
         pct(0.5),
         pct(0.99),

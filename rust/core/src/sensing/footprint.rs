@@ -25,26 +25,37 @@ pub fn footprint_rows(map: &Map, x: f64, y: f64, radius: f64, f: impl FnMut(usiz
 /// The cells (r0, r1, c0, c1) of the disc's bounding box, rows r0..=r1 and
 /// columns c0..=c1, clipped to the map; None where the box misses the map.
 /// Every cell of the footprint lies in it.
+#[inline]
 pub fn footprint_box(
     map: &Map,
     x: f64,
     y: f64,
     radius: f64,
 ) -> Option<(usize, usize, usize, usize)> {
+    cells_box(map, [x - radius, x + radius], [y - radius, y + radius])
+}
+
+/// The cells (r0, r1, c0, c1) that the rectangle xs[0]..xs[1] by
+/// ys[0]..ys[1] (metres) overlaps, clipped to the map; None where it
+/// misses the map.
+#[inline]
+pub fn cells_box(map: &Map, xs: [f64; 2], ys: [f64; 2]) -> Option<(usize, usize, usize, usize)> {
     let (ox, oy) = (map.origin()[0], map.origin()[1]);
     // Truncation is floor once the lower ends are clipped at zero. Casts
-    // through u32 (maps are far narrower than 2^32 cells) are cheaper than
-    // to usize and, saturating, clip the same.
+    // to i64 are cheaper than to usize and, saturating, clip the same.
     let span = |lo: f64, hi: f64, n: usize| -> Option<(usize, usize)> {
         let (a, b) = (map.in_cells(lo), map.in_cells(hi));
         // NaN fails both tests.
-        if !(b >= 0.0 && a < n as f64) {
+        if !(b >= 0.0 && a < n as u32 as f64) {
             return None;
         }
-        Some((a.max(0.0) as u32 as usize, (b as u32 as usize).min(n - 1)))
+        Some((
+            (a as i64).max(0) as usize,
+            (b as i64).min(n as i64 - 1) as usize,
+        ))
     };
-    let (c0, c1) = span(x - radius - ox, x + radius - ox, map.cols())?;
-    let (r0, r1) = span(y - radius - oy, y + radius - oy, map.rows())?;
+    let (c0, c1) = span(xs[0] - ox, xs[1] - ox, map.cols())?;
+    let (r0, r1) = span(ys[0] - oy, ys[1] - oy, map.rows())?;
     Some((r0, r1, c0, c1))
 }
 
@@ -59,13 +70,16 @@ pub fn footprint_rows_in(
 ) {
     let (ox, oy, res) = (map.origin()[0], map.origin()[1], map.resolution());
     let r2 = radius * radius;
+    // Indices go to f64 through u32, one instruction where usize takes
+    // several; positions are finite, so a plain maximum is f64::max.
+    let max = |a: f64, b: f64| if a > b { a } else { b };
     for r in r0..r1 + 1 {
-        let cy0 = oy + r as f64 * res;
-        let dy = (cy0 - y).max(0.0).max(y - (cy0 + res));
+        let cy0 = oy + r as u32 as f64 * res;
+        let dy = max(max(cy0 - y, 0.0), y - (cy0 + res));
         let (mut first, mut last) = (usize::MAX, 0);
         for c in c0..c1 + 1 {
-            let cx0 = ox + c as f64 * res;
-            let dx = (cx0 - x).max(0.0).max(x - (cx0 + res));
+            let cx0 = ox + c as u32 as f64 * res;
+            let dx = max(max(cx0 - x, 0.0), x - (cx0 + res));
             if dx * dx + dy * dy < r2 {
                 first = first.min(c);
                 last = c;

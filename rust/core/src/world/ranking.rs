@@ -12,19 +12,21 @@
 //! three are found), so the costly sub-step checks run only where they can
 //! change the answer. Score = gain / cost, where gain counts the not-yet-covered
 //! cells visible from the end pose (line of sight, heading rounded to
-//! 1/32 turn; for the footprint sensor, the disc at the end point) and
+//! 1/32 turn; for the footprint sensor, the cells its disc sweeps on the
+//! way) and
 //! cost = 1 + cost_length * path / (v_max dt) + cost_turn * |turn| /
 //! (omega_max dt) is at least 1, so a zero-length or zero-turn candidate
 //! never divides by zero.
 
 use crate::config::{ActionSet, Config, CountRule, SensorKind, HOLD, N_CANDIDATES};
 use crate::grid::angle::{heading_bin, HEADING_BINS};
-use crate::grid::bits::GridBits;
+use crate::grid::bits::{read64, GridBits};
+use crate::grid::map::Map;
 use crate::rng::Rng;
 use crate::robot::candidates::{command, path_length, trajectory, Start};
 use crate::robot::comm;
 use crate::robot::kinematics::{reachable, simulate, MotionTable, State};
-use crate::sensing::{footprint_cells, InSight};
+use crate::sensing::{cells_box, footprint_cells, footprint_rows, InSight};
 use crate::world::coverage::Coverage;
 use crate::world::model::MapModel;
 
@@ -644,22 +646,19 @@ fn gains(ctx: &Context, moves: &Moves, traj: &mut Vec<State>) -> [u32; N_CANDIDA
     let vis = match (ctx.cfg.sensor, &model.visibility) {
         (SensorKind::Lidar, Some(vis)) => vis,
         _ => {
-            let mut disc = GridBits::new(map.rows(), cols);
+            let mut disc = None;
             for cand in moves.iter() {
                 let end = &moves.ends[cand];
                 let Some((r, c)) = map.cell_of(end.x, end.y) else {
                     continue;
                 };
                 trajectory(ctx.motions, ctx.cfg, &moves.start, cand, traj);
-                disc.clear_all();
-                for p in traj.iter() {
-                    footprint_cells(map, p.x, p.y, model.radius, |r, c| disc.set(r, c));
-                }
-                disc.and_assign(uncovered);
-                if let Some(seen) = seen_from(r * cols + c) {
-                    disc.and_not_assign(seen);
-                }
-                gains[cand] = disc.count() as u32;
+                let seen = seen_from(r * cols + c);
+                gains[cand] =
+                    swept_gain(map, traj, model.radius, uncovered, seen).unwrap_or_else(|| {
+                        let disc = disc.get_or_insert_with(|| GridBits::new(map.rows(), cols));
+                        swept_gain_on_grid(map, traj, model.radius, uncovered, seen, disc)
+                    });
             }
             return gains;
         }
@@ -704,6 +703,72 @@ fn gains(ctx: &Context, moves: &Moves, traj: &mut Vec<State>) -> [u32; N_CANDIDA
     gains
 }
 
+/// Rows of the window [`swept_gain`] counts in.
+const SWEEP_ROWS: usize = 32;
+
+/// Uncovered cells, less `seen`, that the disc of `radius` overlaps at some
+/// pose of `path`, counted in a window of [`SWEEP_ROWS`] rows of 64 cells
+/// around it; None when the path's discs do not fit one. A step sweeps a
+/// few cells, so this reads a few words where the whole grid is hundreds.
+fn swept_gain(
+    map: &Map,
+    path: &[State],
+    radius: f64,
+    uncovered: &GridBits,
+    seen: Option<&GridBits>,
+) -> Option<u32> {
+    let (mut xs, mut ys) = (
+        [f64::INFINITY, f64::NEG_INFINITY],
+        [f64::INFINITY, f64::NEG_INFINITY],
+    );
+    for p in path {
+        xs = [xs[0].min(p.x), xs[1].max(p.x)];
+        ys = [ys[0].min(p.y), ys[1].max(p.y)];
+    }
+    // Every pose's disc lies in the box of the path's extent.
+    let (r0, r1, c0, c1) = cells_box(
+        map,
+        [xs[0] - radius, xs[1] + radius],
+        [ys[0] - radius, ys[1] + radius],
+    )?;
+    if r1 - r0 >= SWEEP_ROWS || c1 - c0 >= 64 {
+        return None;
+    }
+    let mut window = [0u64; SWEEP_ROWS];
+    for p in path {
+        footprint_rows(map, p.x, p.y, radius, |r, a, b| {
+            window[r - r0] |= (u64::MAX >> (63 - (b - a))) << (a - c0);
+        });
+    }
+    let start = c0 as isize;
+    let count = (r0..=r1).zip(&window).map(|(r, &swept)| {
+        let fresh = read64(uncovered.row(r), start) & !seen.map_or(0, |s| read64(s.row(r), start));
+        (swept & fresh).count_ones()
+    });
+    Some(count.sum())
+}
+
+/// [`swept_gain`] on a whole-grid scratch bitmap, for paths too wide for
+/// its window.
+fn swept_gain_on_grid(
+    map: &Map,
+    path: &[State],
+    radius: f64,
+    uncovered: &GridBits,
+    seen: Option<&GridBits>,
+    disc: &mut GridBits,
+) -> u32 {
+    disc.clear_all();
+    for p in path {
+        footprint_cells(map, p.x, p.y, radius, |r, c| disc.set(r, c));
+    }
+    disc.and_assign(uncovered);
+    if let Some(seen) = seen {
+        disc.and_not_assign(seen);
+    }
+    disc.count() as u32
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -743,6 +808,61 @@ mod tests {
         r.mask(ActionSet::Top3, &mut m);
         assert_eq!(m, [1, 0, 0]);
         assert_eq!(r.candidate(ActionSet::Top3, 0), Some(HOLD));
+    }
+
+    #[test]
+    fn a_swept_window_counts_what_the_whole_grid_counts() {
+        use crate::grid::map::FREE;
+        // Wider than a word, so windows straddle words; paths run off the
+        // edges, start on cell boundaries and sweep up to a few metres.
+        let (rows, cols) = (40, 150);
+        let map = Map::new(rows, cols, vec![FREE; rows * cols], 0.5, [-1.0, 2.0, 0.0]).unwrap();
+        let mut rng = Rng::new(7);
+        let mut bits = |p: f64| {
+            let mut b = GridBits::new(rows, cols);
+            for r in 0..rows {
+                for c in 0..cols {
+                    if rng.next_f64() < p {
+                        b.set(r, c);
+                    }
+                }
+            }
+            b
+        };
+        let (uncovered, seen) = (bits(0.7), bits(0.3));
+        let mut rng = Rng::new(8);
+        let mut disc = GridBits::new(rows, cols);
+        let (mut windowed, mut wide) = (0, 0);
+        for k in 0..2000 {
+            let at = |u: f64, n: usize, o: f64| o + (u * (n as f64 + 4.0) - 2.0).round() * 0.25;
+            let (x, y) = (
+                at(rng.next_f64(), 2 * cols, -1.0),
+                at(rng.next_f64(), 2 * rows, 2.0),
+            );
+            let (heading, reach) = (rng.next_f64() * 6.3, [0.0, 0.7, 3.0, 40.0][k % 4]);
+            let path: Vec<State> = (0..=10)
+                .map(|j| State {
+                    x: x + reach * j as f64 / 10.0 * heading.cos(),
+                    y: y + reach * j as f64 / 10.0 * heading.sin(),
+                    theta: heading,
+                    v: 0.0,
+                    omega: 0.0,
+                })
+                .collect();
+            let seen = (k % 2 == 0).then_some(&seen);
+            let whole = swept_gain_on_grid(&map, &path, 0.25, &uncovered, seen, &mut disc);
+            match swept_gain(&map, &path, 0.25, &uncovered, seen) {
+                Some(n) => {
+                    assert_eq!(n, whole, "path {k} from ({x}, {y})");
+                    windowed += usize::from(n > 0);
+                }
+                None => wide += 1,
+            }
+        }
+        assert!(
+            windowed > 500 && wide > 100,
+            "{windowed} windowed, {wide} wide"
+        );
     }
 
     #[test]
