@@ -248,7 +248,9 @@ class MCTSPolicy:
     per-robot (decoupled) statistics; ``mode`` forces either. With
     ``reuse=True`` trees are kept between decisions when the world is where
     the last plan led. The trees keep at most ``memory_mb`` megabytes of
-    worlds (None: 1 plus 1 per robot, at most 8); past it the least
+    worlds (None: 1 plus 1 per robot, at most 8, and 1 less for two or
+    more robots on the raw action set, whose statistics take about that
+    much more); past it the least
     visited nodes' worlds are dropped and replayed when the search comes
     back, which changes no decision, only the time it takes.
     With ``time_limit=None`` and a ``seed`` the decisions do not depend on

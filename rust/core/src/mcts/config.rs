@@ -1,6 +1,7 @@
 //! Settings of the PUCT tree search (Silver et al. 2017, "Mastering the
 //! game of Go without human knowledge") and what a decision reports.
 
+use crate::config::ActionSet;
 use crate::error::{Error, Result};
 
 /// Most children a joint node may have; larger joint spaces are searched
@@ -50,7 +51,8 @@ pub struct MctsConfig {
     /// refine the move robot by robot by playouts (see `completion`).
     pub finish_check: bool,
     /// Most megabytes of worlds the trees keep (None: 1 plus 1 per robot,
-    /// at most [`DEFAULT_MEMORY_CAP_MB`]).
+    /// at most [`DEFAULT_MEMORY_CAP_MB`], less [`RAW_STATS_MB`] for teams
+    /// searching the raw action set).
     /// Past it the least visited nodes' worlds are dropped and replayed
     /// from an ancestor's when the search comes back: decisions stay the
     /// same, they only take longer.
@@ -86,13 +88,25 @@ impl Default for MctsConfig {
 /// the maze), so the ceiling keeps a team of eight within 10 MB; larger
 /// teams' trees stay far below it at 1,200 iterations.
 pub const DEFAULT_MEMORY_CAP_MB: f64 = 8.0;
+/// What the default budget leaves out for a team of two or more robots on
+/// the raw action set, MB: their decoupled statistics, 15 arms per robot at
+/// every node, take about this much more than `top3`'s at 1,200 iterations
+/// (three robots on the warehouse and maze: 5.4-5.5 MB at the full budget,
+/// 4.5 MB without this, for 0.8 % more instructions). One robot searches
+/// its 15 moves jointly and keeps the full budget.
+pub const RAW_STATS_MB: f64 = 1.0;
 
 impl MctsConfig {
-    /// Bytes of worlds one of the trees may keep for `robots` robots.
-    pub fn tree_budget(&self, robots: usize) -> usize {
-        let mb = self
-            .memory_mb
-            .unwrap_or((1.0 + robots as f64).min(DEFAULT_MEMORY_CAP_MB));
+    /// Bytes of worlds one of the trees may keep for `robots` robots
+    /// choosing from `set`.
+    pub fn tree_budget(&self, robots: usize, set: ActionSet) -> usize {
+        let mb = self.memory_mb.unwrap_or_else(|| {
+            let worlds = (1.0 + robots as f64).min(DEFAULT_MEMORY_CAP_MB);
+            match set {
+                ActionSet::Raw if robots > 1 => worlds - RAW_STATS_MB,
+                _ => worlds,
+            }
+        });
         (mb * 1e6 / self.trees as f64) as usize
     }
 
@@ -194,18 +208,25 @@ mod tests {
     fn the_default_budget_grows_with_the_team_up_to_its_ceiling() {
         let cfg = MctsConfig::default();
         let per_tree = |mb: f64| (mb * 1e6 / cfg.trees as f64) as usize;
-        assert_eq!(cfg.tree_budget(3), per_tree(4.0));
-        assert_eq!(cfg.tree_budget(7), per_tree(8.0));
-        assert_eq!(cfg.tree_budget(8), per_tree(DEFAULT_MEMORY_CAP_MB));
-        assert_eq!(cfg.tree_budget(16), per_tree(DEFAULT_MEMORY_CAP_MB));
+        let top3 = |n: usize| cfg.tree_budget(n, ActionSet::Top3);
+        assert_eq!(top3(3), per_tree(4.0));
+        assert_eq!(top3(7), per_tree(8.0));
+        assert_eq!(top3(8), per_tree(DEFAULT_MEMORY_CAP_MB));
+        assert_eq!(top3(16), per_tree(DEFAULT_MEMORY_CAP_MB));
+        let raw = |n: usize| cfg.tree_budget(n, ActionSet::Raw);
+        assert_eq!(raw(1), top3(1), "one robot searches jointly");
+        assert_eq!(raw(3), per_tree(4.0 - RAW_STATS_MB));
+        assert_eq!(raw(16), per_tree(DEFAULT_MEMORY_CAP_MB - RAW_STATS_MB));
         let set = MctsConfig {
             memory_mb: Some(30.0),
             ..MctsConfig::default()
         };
-        assert_eq!(
-            set.tree_budget(16),
-            per_tree(30.0),
-            "a set budget is not capped"
-        );
+        for actions in [ActionSet::Top3, ActionSet::Raw] {
+            assert_eq!(
+                set.tree_budget(16, actions),
+                per_tree(30.0),
+                "a set budget is not capped"
+            );
+        }
     }
 }

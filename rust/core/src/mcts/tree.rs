@@ -177,7 +177,8 @@ impl Tree {
         self.nodes.clear();
         self.nodes.push(node);
         (self.lo, self.hi) = (f64::INFINITY, f64::NEG_INFINITY);
-        (self.held, self.budget) = (0, cfg.tree_budget(root.n_robots()));
+        let budget = cfg.tree_budget(root.n_robots(), root.config().action_set);
+        (self.held, self.budget) = (0, budget);
         self
     }
 
