@@ -40,14 +40,19 @@ class Args:
     iterations: int = 1200
     teams: str = "3,8,16"
     action_set: str = "top3"
-    out: str = "benchmarks/results/tree_memory.json"
+    #: Default: benchmarks/results/tree_memory_ACTION_SET.json.
+    out: str = ""
 
 
 def parse() -> Args:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     for name, default in vars(Args()).items():
-        p.add_argument(f"--{name.replace('_', '-')}", type=type(default), default=default)
-    return Args(**vars(p.parse_args()))
+        choices = ("top3", "raw") if name == "action_set" else None
+        flag = f"--{name.replace('_', '-')}"
+        p.add_argument(flag, type=type(default), default=default, choices=choices)
+    args = Args(**vars(p.parse_args()))
+    args.out = args.out or f"benchmarks/results/tree_memory_{args.action_set}.json"
+    return args
 
 
 def build() -> Path:
@@ -67,8 +72,8 @@ def build() -> Path:
 
 
 def peak_mb(binary: Path, args: Args, sensor: str, scenario: str, n: int, reuse: bool) -> float:
-    cmd = [binary, args.iterations, 1, args.decisions, n, int(reuse), "-", scenario, sensor]
-    cmd.append(args.action_set)
+    cmd = [binary, args.iterations, 1, args.decisions, n, int(reuse), "-"]
+    cmd += [scenario, sensor, args.action_set]
     out = subprocess.run([str(c) for c in cmd], capture_output=True, text=True)
     match = re.search(r"peak ([\d.]+) MB", out.stdout)
     if out.returncode != 0 or match is None:
@@ -89,8 +94,8 @@ def main() -> None:
     peaks = {
         cell: peak_mb(binary, args, *cell) for cell in tqdm(cells, desc="tree memory", unit="cell")
     }
-    print("| sensor | robots | target | " + " | ".join(SCENARIOS) + " |")
-    print("|---|---|---|" + "---|" * len(SCENARIOS))
+    print("| actions | sensor | robots | target | " + " | ".join(SCENARIOS) + " |")
+    print("|---|---|---|---|" + "---|" * len(SCENARIOS))
     for sensor in SENSORS:
         for n in teams:
             line = [
@@ -98,7 +103,8 @@ def main() -> None:
                 for sc in SCENARIOS
             ]
             target = f"{TARGET_MB[n]:g} MB" if n in TARGET_MB else "-"
-            print(f"| {sensor} | {n} | {target} | " + " | ".join(line) + " |")
+            cells = " | ".join(line)
+            print(f"| {args.action_set} | {sensor} | {n} | {target} | {cells} |")
     print(f"(peak MB, fresh / reused trees, {args.action_set} actions)")
     for n in teams:
         worst = max(mb for (_, _, m, _), mb in peaks.items() if m == n)

@@ -121,11 +121,11 @@ fn main() {
     let pct = |p: f64| ms[((ms.len() - 1) as f64 * p).round() as usize];
     let m = Metrics::of(env.world());
     println!(
-        "{scenario}, {robots} robots, {:?} actions, {iterations} iterations, {threads} threads, reuse \
+        "{scenario}, {robots} robots, {} actions, {iterations} iterations, {threads} threads, reuse \
          {reuse}, memory_mb {memory_mb:?}: {} decisions, \
          p50 {:.1} ms, p99 {:.1} ms, peak {:.1} MB; cpr {:.3} after {} steps, overlap_max {:.3}, \
          decisions {h:016x}",
-        env.world().config().action_set,
+        format!("{:?}", env.world().config().action_set).to_lowercase(),
         ms.len(),
         pct(0.5),
         pct(0.99),

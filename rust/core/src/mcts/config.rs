@@ -51,8 +51,8 @@ pub struct MctsConfig {
     /// refine the move robot by robot by playouts (see `completion`).
     pub finish_check: bool,
     /// Most megabytes of worlds the trees keep (None: 1 plus 1 per robot,
-    /// at most [`DEFAULT_MEMORY_CAP_MB`], less [`RAW_STATS_MB`] for teams
-    /// searching the raw action set).
+    /// at most [`DEFAULT_MEMORY_CAP_MB`], less [`RAW_STATS_MB`] for two or
+    /// more robots on the raw action set).
     /// Past it the least visited nodes' worlds are dropped and replayed
     /// from an ancestor's when the search comes back: decisions stay the
     /// same, they only take longer.
@@ -91,9 +91,10 @@ pub const DEFAULT_MEMORY_CAP_MB: f64 = 8.0;
 /// What the default budget leaves out for a team of two or more robots on
 /// the raw action set, MB: their decoupled statistics, 15 arms per robot at
 /// every node, take about this much more than `top3`'s at 1,200 iterations
-/// (three robots on the warehouse and maze: 5.4-5.5 MB at the full budget,
-/// 4.5 MB without this, for 0.8 % more instructions). One robot searches
-/// its 15 moves jointly and keeps the full budget.
+/// (three robots, every scenario and both sensors: 5.3-5.5 MB on the full
+/// budget, 4.4-4.5 MB with this cut, for 0.8 % more instructions). The rule
+/// goes by team size, standing in for "searched decoupled by default": one
+/// robot searches its 15 moves jointly and keeps the full budget.
 pub const RAW_STATS_MB: f64 = 1.0;
 
 impl MctsConfig {
@@ -215,6 +216,7 @@ mod tests {
         assert_eq!(top3(16), per_tree(DEFAULT_MEMORY_CAP_MB));
         let raw = |n: usize| cfg.tree_budget(n, ActionSet::Raw);
         assert_eq!(raw(1), top3(1), "one robot searches jointly");
+        assert_eq!(raw(2), per_tree(3.0 - RAW_STATS_MB));
         assert_eq!(raw(3), per_tree(4.0 - RAW_STATS_MB));
         assert_eq!(raw(16), per_tree(DEFAULT_MEMORY_CAP_MB - RAW_STATS_MB));
         let set = MctsConfig {

@@ -41,8 +41,10 @@ pub fn footprint_box(
 #[inline]
 pub fn cells_box(map: &Map, xs: [f64; 2], ys: [f64; 2]) -> Option<(usize, usize, usize, usize)> {
     let (ox, oy) = (map.origin()[0], map.origin()[1]);
-    // Truncation is floor once the lower ends are clipped at zero. Casts
-    // to i64 are cheaper than to usize and, saturating, clip the same.
+    // Truncation differs from floor only in (-1, 0), which the clip at
+    // zero maps to 0 either way. Casts to i64 (and of n through u32) are
+    // one instruction where usize's take several, and, saturating, clip
+    // the same.
     let span = |lo: f64, hi: f64, n: usize| -> Option<(usize, usize)> {
         let (a, b) = (map.in_cells(lo), map.in_cells(hi));
         // NaN fails both tests.

@@ -10,13 +10,12 @@
 //! Candidates the limits let the robot reach are scored, then checked for
 //! feasibility best first until the action set is full (for `Top3`, until
 //! three are found), so the costly sub-step checks run only where they can
-//! change the answer. Score = gain / cost, where gain counts the not-yet-covered
-//! cells visible from the end pose (line of sight, heading rounded to
-//! 1/32 turn; for the footprint sensor, the cells its disc sweeps on the
-//! way) and
-//! cost = 1 + cost_length * path / (v_max dt) + cost_turn * |turn| /
-//! (omega_max dt) is at least 1, so a zero-length or zero-turn candidate
-//! never divides by zero.
+//! change the answer. Score = gain / cost, where gain counts the
+//! not-yet-covered cells visible from the end pose (line of sight, heading
+//! rounded to 1/32 turn; for the footprint sensor, the cells its disc
+//! sweeps on the way) and cost = 1 + cost_length * path / (v_max dt) +
+//! cost_turn * |turn| / (omega_max dt) is at least 1, so a zero-length or
+//! zero-turn candidate never divides by zero.
 
 use crate::config::{ActionSet, Config, CountRule, SensorKind, HOLD, N_CANDIDATES};
 use crate::grid::angle::{heading_bin, HEADING_BINS};
@@ -708,8 +707,9 @@ const SWEEP_ROWS: usize = 32;
 
 /// Uncovered cells, less `seen`, that the disc of `radius` overlaps at some
 /// pose of `path`, counted in a window of [`SWEEP_ROWS`] rows of 64 cells
-/// around it; None when the path's discs do not fit one. A step sweeps a
-/// few cells, so this reads a few words where the whole grid is hundreds.
+/// around it (0 when they miss the map); None when they do not fit one. A
+/// step sweeps a few cells, so this reads a few words where the whole grid
+/// is hundreds.
 fn swept_gain(
     map: &Map,
     path: &[State],
@@ -726,11 +726,13 @@ fn swept_gain(
         ys = [ys[0].min(p.y), ys[1].max(p.y)];
     }
     // Every pose's disc lies in the box of the path's extent.
-    let (r0, r1, c0, c1) = cells_box(
+    let Some((r0, r1, c0, c1)) = cells_box(
         map,
         [xs[0] - radius, xs[1] + radius],
         [ys[0] - radius, ys[1] + radius],
-    )?;
+    ) else {
+        return Some(0);
+    };
     if r1 - r0 >= SWEEP_ROWS || c1 - c0 >= 64 {
         return None;
     }
@@ -810,59 +812,96 @@ mod tests {
         assert_eq!(r.candidate(ActionSet::Top3, 0), Some(HOLD));
     }
 
+    fn random_bits(rows: usize, cols: usize, p: f64, rng: &mut Rng) -> GridBits {
+        let mut b = GridBits::new(rows, cols);
+        for r in 0..rows {
+            for c in 0..cols {
+                if rng.next_f64() < p {
+                    b.set(r, c);
+                }
+            }
+        }
+        b
+    }
+
+    fn straight(x: f64, y: f64, heading: f64, reach: f64) -> Vec<State> {
+        (0..=10)
+            .map(|j| State {
+                x: x + reach * j as f64 / 10.0 * heading.cos(),
+                y: y + reach * j as f64 / 10.0 * heading.sin(),
+                theta: heading,
+                v: 0.0,
+                omega: 0.0,
+            })
+            .collect()
+    }
+
     #[test]
     fn a_swept_window_counts_what_the_whole_grid_counts() {
         use crate::grid::map::FREE;
-        // Wider than a word, so windows straddle words; paths run off the
-        // edges, start on cell boundaries and sweep up to a few metres.
+        // Wider than a word, so windows straddle words; paths start on and
+        // off cell boundaries, run off the edges, and (the 40 m ones) are
+        // too long for a window. Both resolutions: 0.5 m divides exactly,
+        // 0.3 m goes through a division.
         let (rows, cols) = (40, 150);
-        let map = Map::new(rows, cols, vec![FREE; rows * cols], 0.5, [-1.0, 2.0, 0.0]).unwrap();
         let mut rng = Rng::new(7);
-        let mut bits = |p: f64| {
-            let mut b = GridBits::new(rows, cols);
-            for r in 0..rows {
-                for c in 0..cols {
-                    if rng.next_f64() < p {
-                        b.set(r, c);
-                    }
-                }
-            }
-            b
-        };
-        let (uncovered, seen) = (bits(0.7), bits(0.3));
-        let mut rng = Rng::new(8);
-        let mut disc = GridBits::new(rows, cols);
-        let (mut windowed, mut wide) = (0, 0);
-        for k in 0..2000 {
-            let at = |u: f64, n: usize, o: f64| o + (u * (n as f64 + 4.0) - 2.0).round() * 0.25;
-            let (x, y) = (
-                at(rng.next_f64(), 2 * cols, -1.0),
-                at(rng.next_f64(), 2 * rows, 2.0),
-            );
-            let (heading, reach) = (rng.next_f64() * 6.3, [0.0, 0.7, 3.0, 40.0][k % 4]);
-            let path: Vec<State> = (0..=10)
-                .map(|j| State {
-                    x: x + reach * j as f64 / 10.0 * heading.cos(),
-                    y: y + reach * j as f64 / 10.0 * heading.sin(),
-                    theta: heading,
-                    v: 0.0,
-                    omega: 0.0,
-                })
-                .collect();
-            let seen = (k % 2 == 0).then_some(&seen);
-            let whole = swept_gain_on_grid(&map, &path, 0.25, &uncovered, seen, &mut disc);
-            match swept_gain(&map, &path, 0.25, &uncovered, seen) {
-                Some(n) => {
-                    assert_eq!(n, whole, "path {k} from ({x}, {y})");
-                    windowed += usize::from(n > 0);
-                }
-                None => wide += 1,
-            }
-        }
-        assert!(
-            windowed > 500 && wide > 100,
-            "{windowed} windowed, {wide} wide"
+        let (uncovered, seen) = (
+            random_bits(rows, cols, 0.7, &mut rng),
+            random_bits(rows, cols, 0.3, &mut rng),
         );
+        let mut disc = GridBits::new(rows, cols);
+        for res in [0.5, 0.3] {
+            let origin = [-1.0, 2.0, 0.0];
+            let map = Map::new(rows, cols, vec![FREE; rows * cols], res, origin).unwrap();
+            let (mut windowed, mut wide) = (0, 0);
+            for k in 0..3000 {
+                let at =
+                    |u: f64, n: usize, o: f64| o + (u * (n as f64 + 4.0) - 2.0).round() * res / 2.0;
+                let (x, y) = (
+                    at(rng.next_f64(), 2 * cols, origin[0]),
+                    at(rng.next_f64(), 2 * rows, origin[1]),
+                );
+                let reach = [0.0, 0.7, 3.0, 40.0][k % 4];
+                let radius = [0.25, 0.9, 3.0][k / 4 % 3];
+                let path = straight(x, y, rng.next_f64() * 6.3, reach);
+                let seen = (k / 12 % 2 == 0).then_some(&seen);
+                let whole = swept_gain_on_grid(&map, &path, radius, &uncovered, seen, &mut disc);
+                match swept_gain(&map, &path, radius, &uncovered, seen) {
+                    Some(n) => {
+                        assert_eq!(n, whole, "res {res}, path {k} from ({x}, {y})");
+                        windowed += usize::from(n > 0);
+                    }
+                    None => wide += 1,
+                }
+            }
+            assert!(
+                windowed > 1000 && wide > 300,
+                "res {res}: {windowed} windowed, {wide} wide"
+            );
+        }
+    }
+
+    #[test]
+    fn a_swept_window_takes_paths_up_to_its_size_exactly() {
+        use crate::grid::map::FREE;
+        let (rows, cols) = (40, 150);
+        let map = Map::new(rows, cols, vec![FREE; rows * cols], 1.0, [0.0; 3]).unwrap();
+        let uncovered = random_bits(rows, cols, 0.5, &mut Rng::new(3));
+        let mut disc = GridBits::new(rows, cols);
+        // A radius of 0.4 m on 1 m cells: a pose at a cell centre overlaps
+        // that cell only, so a path from column 10 to column 10 + w - 1
+        // boxes exactly w columns.
+        let gain = |path: &[State]| swept_gain(&map, path, 0.4, &uncovered, None);
+        let along = |w: usize| straight(10.5, 5.5, 0.0, w as f64 - 1.0);
+        let down = |h: usize| straight(10.5, 5.5, std::f64::consts::FRAC_PI_2, h as f64 - 1.0);
+        for path in [along(64), down(SWEEP_ROWS)] {
+            let whole = swept_gain_on_grid(&map, &path, 0.4, &uncovered, None, &mut disc);
+            assert_eq!(gain(&path), Some(whole));
+        }
+        assert_eq!(gain(&along(65)), None);
+        assert_eq!(gain(&down(SWEEP_ROWS + 1)), None);
+        let off_map = straight(-20.0, -20.0, 0.0, 1.0);
+        assert_eq!(gain(&off_map), Some(0));
     }
 
     #[test]
