@@ -32,14 +32,6 @@ pub fn footprint_box(
     y: f64,
     radius: f64,
 ) -> Option<(usize, usize, usize, usize)> {
-    cells_box(map, [x - radius, x + radius], [y - radius, y + radius])
-}
-
-/// The cells (r0, r1, c0, c1) that the rectangle xs[0]..xs[1] by
-/// ys[0]..ys[1] (metres) overlaps, clipped to the map; None where it
-/// misses the map.
-#[inline]
-pub fn cells_box(map: &Map, xs: [f64; 2], ys: [f64; 2]) -> Option<(usize, usize, usize, usize)> {
     let (ox, oy) = (map.origin()[0], map.origin()[1]);
     // Truncation differs from floor only in (-1, 0), which the clip at
     // zero maps to 0 either way. Casts to i64 (and of n through u32) are
@@ -56,8 +48,8 @@ pub fn cells_box(map: &Map, xs: [f64; 2], ys: [f64; 2]) -> Option<(usize, usize,
             (b as i64).min(n as i64 - 1) as usize,
         ))
     };
-    let (c0, c1) = span(xs[0] - ox, xs[1] - ox, map.cols())?;
-    let (r0, r1) = span(ys[0] - oy, ys[1] - oy, map.rows())?;
+    let (c0, c1) = span(x - radius - ox, x + radius - ox, map.cols())?;
+    let (r0, r1) = span(y - radius - oy, y + radius - oy, map.rows())?;
     Some((r0, r1, c0, c1))
 }
 

@@ -17,6 +17,7 @@ pub mod ranking;
 mod snapshot;
 mod starts;
 mod step;
+mod swept;
 
 use std::sync::{Arc, OnceLock};
 

@@ -19,15 +19,16 @@
 
 use crate::config::{ActionSet, Config, CountRule, SensorKind, HOLD, N_CANDIDATES};
 use crate::grid::angle::{heading_bin, HEADING_BINS};
-use crate::grid::bits::{read64, GridBits};
+use crate::grid::bits::GridBits;
 use crate::grid::map::Map;
 use crate::rng::Rng;
 use crate::robot::candidates::{command, path_length, trajectory, Start};
 use crate::robot::comm;
 use crate::robot::kinematics::{reachable, simulate, MotionTable, State};
-use crate::sensing::{cells_box, footprint_cells, footprint_rows, InSight};
+use crate::sensing::InSight;
 use crate::world::coverage::Coverage;
 use crate::world::model::MapModel;
+use crate::world::swept::SweptWords;
 
 /// One robot's candidates after scoring and feasibility.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -653,11 +654,7 @@ fn gains(ctx: &Context, moves: &Moves, traj: &mut Vec<State>) -> [u32; N_CANDIDA
                 };
                 trajectory(ctx.motions, ctx.cfg, &moves.start, cand, traj);
                 let seen = seen_from(r * cols + c);
-                gains[cand] =
-                    swept_gain(map, traj, model.radius, uncovered, seen).unwrap_or_else(|| {
-                        let disc = disc.get_or_insert_with(|| GridBits::new(map.rows(), cols));
-                        swept_gain_on_grid(map, traj, model.radius, uncovered, seen, disc)
-                    });
+                gains[cand] = swept_gain(map, model.radius, traj, uncovered, seen, &mut disc);
             }
             return gains;
         }
@@ -702,78 +699,52 @@ fn gains(ctx: &Context, moves: &Moves, traj: &mut Vec<State>) -> [u32; N_CANDIDA
     gains
 }
 
-/// Rows of the window [`swept_gain`] counts in.
-const SWEEP_ROWS: usize = 32;
-
 /// Uncovered cells, less `seen`, that the disc of `radius` overlaps at some
-/// pose of `path`, counted in a window of [`SWEEP_ROWS`] rows of 64 cells
-/// around it (0 when they miss the map); None when they do not fit one. A
-/// step sweeps a few cells, so this reads a few words where the whole grid
-/// is hundreds.
+/// pose of `path`. A step sweeps a handful of bitmap words, counted as
+/// gathered; a path that sweeps more is gathered on `disc`, a whole-grid
+/// scratch bitmap made when first needed.
 fn swept_gain(
     map: &Map,
-    path: &[State],
     radius: f64,
+    path: &[State],
     uncovered: &GridBits,
     seen: Option<&GridBits>,
-) -> Option<u32> {
-    let (mut xs, mut ys) = (
-        [f64::INFINITY, f64::NEG_INFINITY],
-        [f64::INFINITY, f64::NEG_INFINITY],
-    );
-    for p in path {
-        xs = [xs[0].min(p.x), xs[1].max(p.x)];
-        ys = [ys[0].min(p.y), ys[1].max(p.y)];
-    }
-    // Every pose's disc lies in the box of the path's extent.
-    let Some((r0, r1, c0, c1)) = cells_box(
-        map,
-        [xs[0] - radius, xs[1] + radius],
-        [ys[0] - radius, ys[1] + radius],
-    ) else {
-        return Some(0);
-    };
-    if r1 - r0 >= SWEEP_ROWS || c1 - c0 >= 64 {
-        return None;
-    }
-    let mut window = [0u64; SWEEP_ROWS];
-    for p in path {
-        footprint_rows(map, p.x, p.y, radius, |r, a, b| {
-            window[r - r0] |= (u64::MAX >> (63 - (b - a))) << (a - c0);
-        });
-    }
-    let start = c0 as isize;
-    let count = (r0..=r1).zip(&window).map(|(r, &swept)| {
-        let fresh = read64(uncovered.row(r), start) & !seen.map_or(0, |s| read64(s.row(r), start));
-        (swept & fresh).count_ones()
-    });
-    Some(count.sum())
-}
-
-/// [`swept_gain`] on a whole-grid scratch bitmap, for paths too wide for
-/// its window.
-fn swept_gain_on_grid(
-    map: &Map,
-    path: &[State],
-    radius: f64,
-    uncovered: &GridBits,
-    seen: Option<&GridBits>,
-    disc: &mut GridBits,
+    disc: &mut Option<GridBits>,
 ) -> u32 {
-    disc.clear_all();
-    for p in path {
-        footprint_cells(map, p.x, p.y, radius, |r, c| disc.set(r, c));
+    let or_into = |disc: &mut GridBits, words: &[(usize, u64)]| {
+        words
+            .iter()
+            .for_each(|&(i, bits)| disc.words_mut()[i] |= bits);
+    };
+    let (mut words, mut spilled) = (SweptWords::new(), false);
+    words.gather(map, radius, uncovered.words_per_row(), None, path, |w| {
+        let disc = disc.get_or_insert_with(|| GridBits::new(map.rows(), map.cols()));
+        if !spilled {
+            disc.clear_all();
+            spilled = true;
+        }
+        or_into(disc, w);
+    });
+    let fresh = |i: usize| uncovered.words()[i] & !seen.map_or(0, |s| s.words()[i]);
+    if !spilled {
+        let gathered = words.words().iter();
+        return gathered
+            .map(|&(i, bits)| (bits & fresh(i)).count_ones())
+            .sum();
     }
-    disc.and_assign(uncovered);
-    if let Some(seen) = seen {
-        disc.and_not_assign(seen);
-    }
-    disc.count() as u32
+    let disc = disc.as_mut().expect("spilled onto it");
+    or_into(disc, words.words());
+    disc.words()
+        .iter()
+        .enumerate()
+        .map(|(i, &bits)| (bits & fresh(i)).count_ones())
+        .sum()
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::sensing::footprint_cells;
 
     fn ranking(feasible: &[u8]) -> Ranking {
         let mut r = Ranking {
@@ -836,24 +807,44 @@ mod tests {
             .collect()
     }
 
+    /// What `swept_gain` counts, drawn cell by cell on the whole grid.
+    fn swept_on_grid(
+        map: &Map,
+        radius: f64,
+        path: &[State],
+        uncovered: &GridBits,
+        seen: Option<&GridBits>,
+    ) -> u32 {
+        let mut disc = GridBits::new(map.rows(), map.cols());
+        for p in path {
+            footprint_cells(map, p.x, p.y, radius, |r, c| disc.set(r, c));
+        }
+        disc.and_assign(uncovered);
+        if let Some(seen) = seen {
+            disc.and_not_assign(seen);
+        }
+        disc.count() as u32
+    }
+
     #[test]
-    fn a_swept_window_counts_what_the_whole_grid_counts() {
+    fn swept_gains_count_what_the_whole_grid_counts() {
         use crate::grid::map::FREE;
-        // Wider than a word, so windows straddle words; paths start on and
-        // off cell boundaries, run off the edges, and (the 40 m ones) are
-        // too long for a window. Both resolutions: 0.5 m divides exactly,
-        // 0.3 m goes through a division.
+        // Wider than a word, so sweeps straddle words; paths start on and
+        // off cell boundaries, run off the edges, and (the 40 m ones and
+        // the 3 m discs) sweep more words than are gathered at once. Both
+        // resolutions: 0.5 m divides exactly, 0.3 m goes through a division.
         let (rows, cols) = (40, 150);
         let mut rng = Rng::new(7);
         let (uncovered, seen) = (
             random_bits(rows, cols, 0.7, &mut rng),
             random_bits(rows, cols, 0.3, &mut rng),
         );
-        let mut disc = GridBits::new(rows, cols);
+        // One scratch for every path, as a robot's candidates share one.
+        let mut disc = None;
         for res in [0.5, 0.3] {
             let origin = [-1.0, 2.0, 0.0];
             let map = Map::new(rows, cols, vec![FREE; rows * cols], res, origin).unwrap();
-            let (mut windowed, mut wide) = (0, 0);
+            let (mut gathered, mut spilled) = (0, 0);
             for k in 0..3000 {
                 let at =
                     |u: f64, n: usize, o: f64| o + (u * (n as f64 + 4.0) - 2.0).round() * res / 2.0;
@@ -865,43 +856,30 @@ mod tests {
                 let radius = [0.25, 0.9, 3.0][k / 4 % 3];
                 let path = straight(x, y, rng.next_f64() * 6.3, reach);
                 let seen = (k / 12 % 2 == 0).then_some(&seen);
-                let whole = swept_gain_on_grid(&map, &path, radius, &uncovered, seen, &mut disc);
-                match swept_gain(&map, &path, radius, &uncovered, seen) {
-                    Some(n) => {
-                        assert_eq!(n, whole, "res {res}, path {k} from ({x}, {y})");
-                        windowed += usize::from(n > 0);
-                    }
-                    None => wide += 1,
+                let whole = swept_on_grid(&map, radius, &path, &uncovered, seen);
+                let mut fresh = None;
+                let n = swept_gain(&map, radius, &path, &uncovered, seen, &mut fresh);
+                assert_eq!(n, whole, "res {res}, path {k} from ({x}, {y})");
+                assert_eq!(
+                    swept_gain(&map, radius, &path, &uncovered, seen, &mut disc),
+                    whole
+                );
+                match fresh {
+                    None => gathered += usize::from(n > 0),
+                    Some(_) => spilled += 1,
                 }
             }
             assert!(
-                windowed > 1000 && wide > 300,
-                "res {res}: {windowed} windowed, {wide} wide"
+                gathered > 1000 && spilled > 300,
+                "res {res}: {gathered} gathered, {spilled} spilled"
             );
         }
-    }
-
-    #[test]
-    fn a_swept_window_takes_paths_up_to_its_size_exactly() {
-        use crate::grid::map::FREE;
-        let (rows, cols) = (40, 150);
         let map = Map::new(rows, cols, vec![FREE; rows * cols], 1.0, [0.0; 3]).unwrap();
-        let uncovered = random_bits(rows, cols, 0.5, &mut Rng::new(3));
-        let mut disc = GridBits::new(rows, cols);
-        // A radius of 0.4 m on 1 m cells: a pose at a cell centre overlaps
-        // that cell only, so a path from column 10 to column 10 + w - 1
-        // boxes exactly w columns.
-        let gain = |path: &[State]| swept_gain(&map, path, 0.4, &uncovered, None);
-        let along = |w: usize| straight(10.5, 5.5, 0.0, w as f64 - 1.0);
-        let down = |h: usize| straight(10.5, 5.5, std::f64::consts::FRAC_PI_2, h as f64 - 1.0);
-        for path in [along(64), down(SWEEP_ROWS)] {
-            let whole = swept_gain_on_grid(&map, &path, 0.4, &uncovered, None, &mut disc);
-            assert_eq!(gain(&path), Some(whole));
-        }
-        assert_eq!(gain(&along(65)), None);
-        assert_eq!(gain(&down(SWEEP_ROWS + 1)), None);
         let off_map = straight(-20.0, -20.0, 0.0, 1.0);
-        assert_eq!(gain(&off_map), Some(0));
+        assert_eq!(
+            swept_gain(&map, 0.4, &off_map, &uncovered, None, &mut None),
+            0
+        );
     }
 
     #[test]

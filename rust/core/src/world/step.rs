@@ -6,6 +6,7 @@ use std::sync::{Arc, OnceLock};
 
 use super::guidance::{self, Fields};
 use super::ranking::{self, Context, Ranking};
+use super::swept::SweptWords;
 use super::{Preview, StepInfo, World, MAX_ROBOTS};
 use crate::config::{ActionSet, CountRule, SensorKind, HOLD, N_CANDIDATES};
 use crate::error::{Error, Result};
@@ -13,9 +14,7 @@ use crate::grid::angle::{heading_bin, wrap_pi};
 use crate::grid::bits::GridBits;
 use crate::robot::candidates::{self, Start};
 use crate::robot::kinematics::{settle, State};
-use crate::sensing::{
-    any_in_window, footprint_box, footprint_cells, footprint_rows_in, or_bin_view, or_window,
-};
+use crate::sensing::{any_in_window, footprint_cells, or_bin_view, or_window};
 
 thread_local! {
     /// Buffers of the step and of ranking, kept between steps to save
@@ -64,33 +63,6 @@ fn mark_swept(swept: &mut [GridBits], i: usize, words: &[(usize, u64)]) -> u32 {
         swept[i].words_mut()[w] |= new;
     }
     shared
-}
-
-/// Calls `f(word, bits)` for the bitmap words (`wpr` a row) that hold the
-/// cells c0..=c1 of row `r`, a word at a time.
-fn run_words(wpr: usize, r: usize, c0: usize, c1: usize, mut f: impl FnMut(usize, u64)) {
-    let mut c = c0;
-    while c <= c1 {
-        let end = c1.min(c | 63);
-        f(r * wpr + c / 64, (u64::MAX >> (63 - (end - c))) << (c % 64));
-        c = end + 1;
-    }
-}
-
-/// True when `words` (word index, bits) hold every cell of rows r0..=r1,
-/// columns c0..=c1.
-fn holds_box(
-    words: &[(usize, u64)],
-    wpr: usize,
-    (r0, r1, c0, c1): (usize, usize, usize, usize),
-) -> bool {
-    let mut all = true;
-    for r in r0..=r1 {
-        run_words(wpr, r, c0, c1, |w, bits| {
-            all &= words.iter().any(|e| e.0 == w && e.1 & bits == bits);
-        });
-    }
-    all
 }
 
 impl World {
@@ -473,44 +445,14 @@ impl World {
     /// Marks the cells robot i's disc covers at `poses`; a pose at `from`
     /// (where the robot stood, already swept) adds nothing.
     pub(super) fn sweep(&mut self, i: usize, from: Option<(f64, f64)>, poses: &[State]) {
-        let map = &self.model.map;
+        let (map, radius) = (&self.model.map, self.model.radius);
         let wpr = self.swept[i].words_per_row();
-        // The footprint gathered as bitmap words, (word index, bits): one
-        // step covers a few rows, so a handful of words.
-        let mut words: [(usize, u64); 16] = [(0, 0); 16];
-        let mut used = 0;
-        let mut last = from;
-        for p in poses {
-            // Turning in place sweeps nothing new.
-            if last == Some((p.x, p.y)) {
-                continue;
-            }
-            last = Some((p.x, p.y));
-            let Some(cells) = footprint_box(map, p.x, p.y, self.model.radius) else {
-                continue;
-            };
-            // A footprint lies in its bounding box: consecutive poses a few
-            // centimetres apart mostly fill boxes already gathered whole.
-            if holds_box(&words[..used], wpr, cells) {
-                continue;
-            }
-            footprint_rows_in(map, cells, p.x, p.y, self.model.radius, |r, c0, c1| {
-                run_words(wpr, r, c0, c1, |w, bits| {
-                    match words[..used].iter_mut().find(|e| e.0 == w) {
-                        Some(e) => e.1 |= bits,
-                        None => {
-                            if used == words.len() {
-                                self.shared_sweeps += mark_swept(&mut self.swept, i, &words);
-                                used = 0;
-                            }
-                            words[used] = (w, bits);
-                            used += 1;
-                        }
-                    }
-                });
-            });
-        }
-        self.shared_sweeps += mark_swept(&mut self.swept, i, &words[..used]);
+        let (mut words, mut shared) = (SweptWords::new(), 0);
+        words.gather(map, radius, wpr, from, poses, |w| {
+            shared += mark_swept(&mut self.swept, i, w)
+        });
+        shared += mark_swept(&mut self.swept, i, words.words());
+        self.shared_sweeps += shared;
     }
 
     /// The action, in this world's action set, that best steers each
