@@ -2,6 +2,7 @@
 report, and bad input. The Ray backend's test is in test_bench_ray.py."""
 
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -212,6 +213,70 @@ def test_ctrl_c_keeps_every_finished_cell(tmp_path):
     meta = json.loads((out / "run.json").read_text())
     assert meta["played_cells"] == 8 - len(rows)
     assert pq.read_table(out / "results.parquet").num_rows == 8
+
+
+#: Cells that play for minutes: a worker is mid-cell whenever the run stops.
+ENDLESS = """
+seeds = 4
+robots = [3]
+sensors = [{sensor = "lidar", k = 2}]
+scenarios = [{name = "random", map_size = 16, label = "small"}]
+max_cycles = 200
+metrics = ["steps_to_full"]
+
+[[policies]]
+policy = "mcts"
+iterations = 200000
+"""
+
+
+def group_members(pgid):
+    """Command lines of the live processes in process group ``pgid`` (/proc)."""
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+            cmdline = (stat.parent / "cmdline").read_bytes()
+        except OSError:
+            continue
+        # After the name: state, ppid, pgrp; a zombie has exited.
+        if int(fields[2]) == pgid and fields[0] != "Z":
+            out.append(cmdline.replace(b"\0", b" ").decode(errors="replace")[:120])
+    return out
+
+
+def test_sigterm_stops_the_workers_too(tmp_path):
+    # timeout(1) and job schedulers send SIGTERM to the command alone: its
+    # pool's workers must stop with it, not play their cells on for minutes.
+    path = suite_file(tmp_path, ENDLESS)
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "robocover.cli", "bench", str(path), "--out", str(out)]
+    proc = subprocess.Popen(
+        [*cmd, "--workers", "2", "--quiet"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
+    )
+    try:
+        # The workers are up once the group holds more than the command.
+        while len(group_members(proc.pid)) < 3:
+            assert proc.poll() is None, proc.stderr.read().decode()
+            time.sleep(0.1)
+        time.sleep(1.0)
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+        assert proc.returncode == 128 + signal.SIGTERM, err.decode()
+        deadline = time.monotonic() + 20
+        while group_members(proc.pid) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not group_members(proc.pid)
+    finally:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    assert not row_files(out)
+    assert not [p for p in out.rglob("*") if ".part" in p.name]
 
 
 def test_bootstrap_intervals():

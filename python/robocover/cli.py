@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
+import threading
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -601,6 +603,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     if words and words[0].startswith("-") and words[0] not in ("-h", "--help"):
         p.error(f"unrecognized argument {words[0]!r} before the command")
     args = p.parse_args(words)
+    terminated: list[int] = []
+
+    def on_sigterm(signum: int, frame: Any) -> None:
+        # timeout, kill and job schedulers stop a command with SIGTERM:
+        # unwound like Ctrl-C, so that partial files are removed and a
+        # bench's workers stopped, not left playing their cells.
+        terminated.append(signum)
+        raise KeyboardInterrupt
+
+    # Handlers can be set from the main thread only (main() may run in another).
+    watch = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, on_sigterm) if watch else None
     try:
         if args.command == "scenarios":
             return cmd_scenarios(args)
@@ -618,7 +632,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (RobocoverError, OSError, RuntimeError) as err:
         p.exit(2, f"robocover: error: {err}\n")
     except KeyboardInterrupt:
-        return 130
+        return 128 + signal.SIGTERM if terminated else 130
+    finally:
+        if watch:
+            signal.signal(signal.SIGTERM, previous or signal.SIG_DFL)
 
 
 if __name__ == "__main__":

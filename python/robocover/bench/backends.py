@@ -51,7 +51,9 @@ def run_local(cells: list[Cell], payloads: dict[str, Any], workers: int) -> Iter
                 raise failed(cell, err) from err
             yield cell, row
         return
+    before = set(multiprocessing.active_children())
     pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
+    finished = False
     try:
         pending = {pool.submit(play, cell, *_inputs(cell, payloads)): cell for cell in cells}
         while pending:
@@ -63,9 +65,15 @@ def run_local(cells: list[Cell], payloads: dict[str, Any], workers: int) -> Iter
                 except Exception as err:
                     raise failed(cell, err) from err
                 yield cell, row
+        finished = True
     finally:
-        # Ctrl-C or a failed cell: what has not started never will.
+        # Ctrl-C, SIGTERM or a failed cell: what has not started never
+        # will, and what is playing is stopped (its row would not be
+        # saved). The pool's workers are the children started since it was.
         pool.shutdown(wait=False, cancel_futures=True)
+        if not finished:
+            for worker in set(multiprocessing.active_children()) - before:
+                worker.terminate()
 
 
 def ray_address(address: str | None) -> str | None:
