@@ -62,7 +62,7 @@ def saved_rows(out):
 
 
 def test_the_builtin_suites_load():
-    assert {"smoke", "standard", "scaling"} <= set(bench.builtin_suites())
+    assert {"smoke", "standard", "full", "scaling"} <= set(bench.builtin_suites())
     standard = bench.load_suite("standard")
     # ppo is left out without a checkpoint, and says so.
     assert [p.label for p in standard.policies] == [
@@ -70,19 +70,65 @@ def test_the_builtin_suites_load():
         "greedy",
         "sweep",
         "mcts-300",
+        "mcts-300",
         "mcts-1200",
     ]
     assert any("ppo" in note for note in standard.notes)
     cells = cells_mod.make_cells(standard)
-    # 5 scenarios x 4 sizes x 2 sensors x 10 seeds x 4 policies, and MCTS
-    # at 1,200 iterations on the LiDAR cells.
-    assert len(cells) == 5 * 4 * 2 * 10 * 4 + 5 * 4 * 10
+    # 5 scenarios x 4 sizes x 2 sensors x 10 seeds x 3 classic policies;
+    # MCTS at 300 iterations on every LiDAR cell and on the footprint's
+    # N = 3, at 1,200 on the LiDAR's N = 3.
+    assert len(cells) == 5 * 4 * 2 * 10 * 3 + 5 * 4 * 10 + 5 * 10 + 5 * 10
     assert len({c.key for c in cells}) == len(cells)
+    full = cells_mod.make_cells(bench.load_suite("full"))
+    # MCTS on every cell, at 1,200 iterations on the LiDAR's.
+    assert len(full) == 5 * 4 * 2 * 10 * 4 + 5 * 4 * 10
+    assert {c.key for c in cells} < {c.key for c in full}
     with_ppo = bench.load_suite("standard", checkpoint=str(CHECKPOINT))
     assert [p.label for p in with_ppo.policies][-1] == "ppo"
     scaling = bench.load_suite("scaling")
     assert max(scaling.robots) == 32
     assert max(s.map_size for s in scaling.sources) == 100
+
+
+SPLIT = """
+seeds = 2
+robots = [1, 2]
+sensors = [{sensor = "lidar", k = 2}, {sensor = "footprint", k = 1}]
+scenarios = [{name = "random", map_size = 10, label = "small"}]
+max_cycles = 20
+metrics = ["steps_to_full"]
+
+[[policies]]
+policy = "greedy"
+
+[[policies]]
+policy = "mcts"
+label = "mcts-5"
+iterations = 5
+sensors = ["lidar"]
+
+[[policies]]
+policy = "mcts"
+label = "mcts-5"
+iterations = 5
+sensors = ["footprint"]
+robots = [1]
+"""
+
+
+def test_one_label_over_two_entries_is_one_column(tmp_path):
+    suite = bench.load_suite(suite_file(tmp_path, SPLIT))
+    cells = cells_mod.make_cells(suite)
+    mcts = sorted({(c.sensor, c.n_robots) for c in cells if c.policy.label == "mcts-5"})
+    assert mcts == [("footprint", 1), ("lidar", 1), ("lidar", 2)]
+    assert len(cells) == 2 * 2 * 2 + 3 * 2
+    out = bench.run(suite, out=tmp_path / "out", workers=1, progress=False)
+    assert json.loads((out / "run.json").read_text())["order"]["policies"] == ["greedy", "mcts-5"]
+    board = (out / "leaderboard.md").read_text()
+    # Both sensors' tables have the one column; the footprint's has a dash at N = 2.
+    assert board.count("| scenario | N | greedy | mcts-5 |") == 2
+    assert "| small | 2 | " in board.split("footprint, k = 1")[1].split("###")[0]
 
 
 def test_a_checkpoint_must_fit_its_team_sizes(tmp_path):
@@ -292,6 +338,14 @@ BAD_SUITES = [
     ('metrics = ["speed"]\n', "unknown metric 'speed'"),
     ('[[policies]]\npolicy = "mcts"\nlabel = "x"\ntime_limit = 1.0\n', "time_limit"),
     ("seeds = [1, 1]\n", "seeds lists a seed twice"),
+    (
+        '[[policies]]\npolicy = "mcts"\nlabel = "mcts-20"\niterations = 40\n',
+        "two policies are labelled 'mcts-20' with different settings",
+    ),
+    (
+        '[[policies]]\npolicy = "mcts"\nlabel = "mcts-20"\niterations = 20\n',
+        "policy 'mcts-20' is listed twice for the same team size and sensor",
+    ),
 ]
 
 

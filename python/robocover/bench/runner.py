@@ -161,7 +161,7 @@ def run_meta(suite: Suite, cells: list[Cell], backend: str, workers: int, where:
             "scenarios": [s.label for s in suite.sources],
             "robots": suite.robots,
             "sensors": [list(s) for s in suite.sensors],
-            "policies": [p.label for p in suite.policies],
+            "policies": list(dict.fromkeys(p.label for p in suite.policies)),
             "metrics": suite.metrics,
         },
         "cells": [c.key for c in cells],

@@ -18,6 +18,11 @@ one clear error instead of a half-finished sweep. The keys:
     robots = [1, 3]                         # optional: only these team sizes
     sensors = ["lidar"]                     # optional: only these sensors
 
+Two entries may share a label when they name the same policy and
+parameters and play different team sizes or sensors: their cells make one
+column (a costly policy played at every team size on one sensor and at a
+few on the other).
+
 Paths (maps, a PPO checkpoint) are taken relative to the suite file.
 """
 
@@ -358,6 +363,22 @@ def _maps(value: Any, base: Path, fail) -> list[Source]:
     return out
 
 
+def _plays(
+    only_robots: tuple[int, ...] | None,
+    only_sensors: tuple[str, ...] | None,
+    robots: list[int],
+    sensors: list[tuple[str, int]],
+) -> set[tuple[int, str]]:
+    """The (team size, sensor) pairs a policy entry plays."""
+    return {
+        (n, sensor)
+        for n in robots
+        for sensor, _ in sensors
+        if (only_robots is None or n in only_robots)
+        and (only_sensors is None or sensor in only_sensors)
+    }
+
+
 def _policies(value, base, checkpoint, robots, sensors, fail, notes) -> list[PolicySpec]:
     if not isinstance(value, list) or not value:
         raise fail("policies must be a list of tables ([[policies]])")
@@ -406,8 +427,15 @@ def _policies(value, base, checkpoint, robots, sensors, fail, notes) -> list[Pol
                 raise fail(f"policy {label!r}: no checkpoint file {str(ckpt)!r}")
             params["checkpoint"] = str(ckpt)
             digest = file_sha256(ckpt)
-        if any(p.label == label for p in out):
-            raise fail(f"two policies are labelled {label!r}; give each a distinct label")
+        plays = _plays(only_robots, only_sensors, robots, sensors)
+        for other in (p for p in out if p.label == label):
+            if (other.kind, other.params, other.checkpoint_sha256) != (kind, params, digest):
+                raise fail(
+                    f"two policies are labelled {label!r} with different settings; "
+                    "give each a distinct label"
+                )
+            if plays & _plays(other.robots, other.sensors, robots, sensors):
+                raise fail(f"policy {label!r} is listed twice for the same team size and sensor")
         out.append(
             PolicySpec(
                 label=label,
