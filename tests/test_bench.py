@@ -128,7 +128,9 @@ def test_one_label_over_two_entries_is_one_column(tmp_path):
     board = (out / "leaderboard.md").read_text()
     # Both sensors' tables have the one column; the footprint's has a dash at N = 2.
     assert board.count("| scenario | N | greedy | mcts-5 |") == 2
-    assert "| small | 2 | " in board.split("footprint, k = 1")[1].split("###")[0]
+    footprint = board.split("## Steps to full coverage: footprint, k = 1")[1].split("###")[0]
+    rows = [line for line in footprint.splitlines() if line.startswith("| small |")]
+    assert not rows[0].endswith("| - |") and rows[1].endswith("| - |"), rows
 
 
 def test_a_checkpoint_must_fit_its_team_sizes(tmp_path):
@@ -273,6 +275,9 @@ metrics = ["steps_to_full"]
 [[policies]]
 policy = "mcts"
 iterations = 200000
+
+[[policies]]
+policy = "ppo"
 """
 
 
@@ -298,15 +303,18 @@ def test_sigterm_stops_the_workers_too(tmp_path):
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "robocover.cli", "bench", str(path), "--out", str(out)]
     proc = subprocess.Popen(
-        [*cmd, "--workers", "2", "--quiet"],
+        # The checkpoint makes the workers' payload larger than a pipe's buffer.
+        [*cmd, "--workers", "2", "--quiet", "--checkpoint", str(CHECKPOINT)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         start_new_session=True,
     )
     try:
-        # The workers are up once the group holds more than the command.
-        while len(group_members(proc.pid)) < 3:
+        # Both workers are up (the group also holds the resource tracker).
+        deadline = time.monotonic() + 120
+        while sum("spawn_main" in m for m in group_members(proc.pid)) < 2:
             assert proc.poll() is None, proc.stderr.read().decode()
+            assert time.monotonic() < deadline, group_members(proc.pid)
             time.sleep(0.1)
         time.sleep(1.0)
         proc.send_signal(signal.SIGTERM)

@@ -554,14 +554,15 @@ def parser() -> argparse.ArgumentParser:
     sub.add_parser("scenarios", help="list the built-in scenarios")
     bench = sub.add_parser(
         "bench",
-        help="run a benchmark suite (smoke, standard, scaling or a TOML file); "
+        help="run a benchmark suite (smoke, standard, full, scaling or a TOML file); "
         "`bench report DIR` rebuilds a run's report",
         description="Runs every cell (scenario, team size, sensor, policy, seed) of a suite and "
         "writes results.parquet, results.csv, run.json, leaderboard.md and plots/ into --out. "
         "`robocover bench report DIR` rebuilds the report from a run's saved rows.",
     )
     bench.add_argument(
-        "suite", help="a built-in suite (smoke, standard, scaling), a suite TOML file, or report"
+        "suite",
+        help="a built-in suite (smoke, standard, full, scaling), a suite TOML file, or report",
     )
     bench.add_argument("dir", nargs="?", default=None, help="with report: the run's folder")
     bench.add_argument("--out", default=None, help="output folder (default robocover-bench/SUITE)")
@@ -603,32 +604,33 @@ def main(argv: Sequence[str] | None = None) -> int:
     if words and words[0].startswith("-") and words[0] not in ("-h", "--help"):
         p.error(f"unrecognized argument {words[0]!r} before the command")
     args = p.parse_args(words)
-    terminated: list[int] = []
+    terminated = False
 
     def on_sigterm(signum: int, frame: Any) -> None:
         # timeout, kill and job schedulers stop a command with SIGTERM:
         # unwound like Ctrl-C, so that partial files are removed and a
-        # bench's workers stopped, not left playing their cells.
-        terminated.append(signum)
-        raise KeyboardInterrupt
+        # bench's workers stopped, not left playing their cells. Once: a
+        # second SIGTERM must not cut that clean-up short.
+        nonlocal terminated
+        if not terminated:
+            terminated = True
+            raise KeyboardInterrupt
 
     # Handlers can be set from the main thread only (main() may run in another).
     watch = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGTERM, on_sigterm) if watch else None
+    commands = {
+        "scenarios": cmd_scenarios,
+        "render": cmd_render,
+        "record": cmd_record,
+        "serve": cmd_serve,
+        "ros": cmd_ros,
+        "bench": cmd_bench,
+    }
     try:
-        if args.command == "scenarios":
-            return cmd_scenarios(args)
-        if args.command == "render":
-            return cmd_render(args)
-        if args.command == "record":
-            return cmd_record(args)
-        if args.command == "serve":
-            return cmd_serve(args)
-        if args.command == "ros":
-            return cmd_ros(args)
-        if args.command == "bench":
-            return cmd_bench(args)
-        return cmd_run(args)
+        code = commands.get(args.command, cmd_run)(args)
+        # serve and ros end on Ctrl-C by design, and say so with 0.
+        return 128 + signal.SIGTERM if terminated else code
     except (RobocoverError, OSError, RuntimeError) as err:
         p.exit(2, f"robocover: error: {err}\n")
     except KeyboardInterrupt:

@@ -8,7 +8,9 @@ from __future__ import annotations
 import logging
 import multiprocessing
 import os
+import signal
 import socket
+import threading
 from collections.abc import Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from typing import Any
@@ -39,6 +41,18 @@ def failed(cell: Cell, err: Exception) -> BenchError:
     )
 
 
+#: A pool worker's payloads, set once as it starts (see run_local).
+_PAYLOADS: dict[str, Any] = {}
+
+
+def _keep_payloads(payloads: dict[str, Any]) -> None:
+    _PAYLOADS.update(payloads)
+
+
+def _play_here(cell: Cell) -> dict[str, Any]:
+    return play(cell, *_inputs(cell, _PAYLOADS))
+
+
 def run_local(cells: list[Cell], payloads: dict[str, Any], workers: int) -> Iterator[Result]:
     """One worker: the cells one after another in this process. More: a
     pool of that many processes (spawned, so that nothing this process
@@ -52,10 +66,19 @@ def run_local(cells: list[Cell], payloads: dict[str, Any], workers: int) -> Iter
             yield cell, row
         return
     before = set(multiprocessing.active_children())
-    pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
+    # Payloads go to each worker once, when it starts: a task holding a
+    # checkpoint is larger than a pipe's buffer, and a worker stopped
+    # mid-read would leave the pool's feeder blocked (before Python 3.11.7
+    # its shutdown then waits forever).
+    pool = ProcessPoolExecutor(
+        workers,
+        mp_context=multiprocessing.get_context("spawn"),
+        initializer=_keep_payloads,
+        initargs=(payloads,),
+    )
     finished = False
     try:
-        pending = {pool.submit(play, cell, *_inputs(cell, payloads)): cell for cell in cells}
+        pending = {pool.submit(_play_here, cell): cell for cell in cells}
         while pending:
             done, _ = wait(pending, return_when=FIRST_COMPLETED)
             for future in done:
@@ -69,7 +92,9 @@ def run_local(cells: list[Cell], payloads: dict[str, Any], workers: int) -> Iter
     finally:
         # Ctrl-C, SIGTERM or a failed cell: what has not started never
         # will, and what is playing is stopped (its row would not be
-        # saved). The pool's workers are the children started since it was.
+        # saved). The pool's workers are the children started since it was
+        # (a caller starting processes from another thread meanwhile would
+        # see those stopped too).
         pool.shutdown(wait=False, cancel_futures=True)
         if not finished:
             for worker in set(multiprocessing.active_children()) - before:
@@ -111,6 +136,9 @@ def start_ray(address: str | None, workers: int) -> str:
     kwargs: dict[str, Any] = dict(
         include_dashboard=False, log_to_driver=False, logging_level=logging.ERROR
     )
+    # ray.init sets a SIGTERM handler of its own (sys.exit); the command's
+    # (a clean stop, exit 143) is put back.
+    sigterm = signal.getsignal(signal.SIGTERM)
     try:
         if address is None:
             # "local" starts a new instance even where `ray start` left one.
@@ -119,6 +147,9 @@ def start_ray(address: str | None, workers: int) -> str:
             ray.init(address=address, **kwargs)
     except (ConnectionError, RuntimeError, ValueError) as err:
         raise BenchError(f"cannot start Ray at {address or 'a local instance'}: {err}") from None
+    finally:
+        if threading.current_thread() is threading.main_thread() and sigterm is not None:
+            signal.signal(signal.SIGTERM, sigterm)
     return address or f"a local instance of {workers} CPUs"
 
 

@@ -98,7 +98,7 @@ def _play(suite, cells, todo, payloads, folder, backend, workers, where, progres
             store.save_row(folder, row)
             bar.update(1)
     finally:
-        # Ctrl-C or a failed cell: the pool or the cluster's tasks stop too.
+        # Ctrl-C, SIGTERM or a failed cell: the pool or the cluster's tasks stop too.
         stream.close()
         bar.close()
     meta["wall_time_s"] = round(time.perf_counter() - start, 2)

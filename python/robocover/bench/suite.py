@@ -434,8 +434,13 @@ def _policies(value, base, checkpoint, robots, sensors, fail, notes) -> list[Pol
                     f"two policies are labelled {label!r} with different settings; "
                     "give each a distinct label"
                 )
-            if plays & _plays(other.robots, other.sensors, robots, sensors):
-                raise fail(f"policy {label!r} is listed twice for the same team size and sensor")
+            both = plays & _plays(other.robots, other.sensors, robots, sensors)
+            if both:
+                n, sensor = min(both)
+                raise fail(
+                    f"policy {label!r} is listed twice for the same team size and sensor "
+                    f"(N = {n}, {sensor})"
+                )
         out.append(
             PolicySpec(
                 label=label,
