@@ -629,15 +629,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     }
     try:
         code = commands.get(args.command, cmd_run)(args)
-        # serve and ros end on Ctrl-C by design, and say so with 0.
-        return 128 + signal.SIGTERM if terminated else code
     except (RobocoverError, OSError, RuntimeError) as err:
         p.exit(2, f"robocover: error: {err}\n")
     except KeyboardInterrupt:
-        return 128 + signal.SIGTERM if terminated else 130
+        code = 130
     finally:
         if watch:
             signal.signal(signal.SIGTERM, previous or signal.SIG_DFL)
+    # serve and ros end on Ctrl-C by design, and say so with 0.
+    return 128 + signal.SIGTERM if terminated else code
 
 
 if __name__ == "__main__":

@@ -79,9 +79,7 @@ def make_cells(suite: Suite) -> list[Cell]:
         for n in suite.robots:
             for sensor, k in suite.sensors:
                 for policy in suite.policies:
-                    if policy.robots is not None and n not in policy.robots:
-                        continue
-                    if policy.sensors is not None and sensor not in policy.sensors:
+                    if not policy.plays(n, sensor):
                         continue
                     for seed in suite.seeds:
                         cells.append(Cell(source, n, sensor, k, policy, seed, suite.max_cycles))

@@ -129,6 +129,12 @@ class PolicySpec:
     #: For ppo: the checkpoint's file hash (it keys the cells).
     checkpoint_sha256: str | None = None
 
+    def plays(self, n: int, sensor: str) -> bool:
+        """Whether this entry plays team size ``n`` with ``sensor``."""
+        return (self.robots is None or n in self.robots) and (
+            self.sensors is None or sensor in self.sensors
+        )
+
 
 @dataclass
 class Suite:
@@ -363,22 +369,6 @@ def _maps(value: Any, base: Path, fail) -> list[Source]:
     return out
 
 
-def _plays(
-    only_robots: tuple[int, ...] | None,
-    only_sensors: tuple[str, ...] | None,
-    robots: list[int],
-    sensors: list[tuple[str, int]],
-) -> set[tuple[int, str]]:
-    """The (team size, sensor) pairs a policy entry plays."""
-    return {
-        (n, sensor)
-        for n in robots
-        for sensor, _ in sensors
-        if (only_robots is None or n in only_robots)
-        and (only_sensors is None or sensor in only_sensors)
-    }
-
-
 def _policies(value, base, checkpoint, robots, sensors, fail, notes) -> list[PolicySpec]:
     if not isinstance(value, list) or not value:
         raise fail("policies must be a list of tables ([[policies]])")
@@ -427,30 +417,33 @@ def _policies(value, base, checkpoint, robots, sensors, fail, notes) -> list[Pol
                 raise fail(f"policy {label!r}: no checkpoint file {str(ckpt)!r}")
             params["checkpoint"] = str(ckpt)
             digest = file_sha256(ckpt)
-        plays = _plays(only_robots, only_sensors, robots, sensors)
+        spec = PolicySpec(
+            label=label,
+            kind=kind,
+            params=params,
+            robots=only_robots,
+            sensors=only_sensors,
+            checkpoint_sha256=digest,
+        )
         for other in (p for p in out if p.label == label):
             if (other.kind, other.params, other.checkpoint_sha256) != (kind, params, digest):
                 raise fail(
                     f"two policies are labelled {label!r} with different settings; "
                     "give each a distinct label"
                 )
-            both = plays & _plays(other.robots, other.sensors, robots, sensors)
+            both = [
+                (n, sensor)
+                for n in robots
+                for sensor, _ in sensors
+                if spec.plays(n, sensor) and other.plays(n, sensor)
+            ]
             if both:
-                n, sensor = min(both)
+                n, sensor = both[0]
                 raise fail(
                     f"policy {label!r} is listed twice for the same team size and sensor "
                     f"(N = {n}, {sensor})"
                 )
-        out.append(
-            PolicySpec(
-                label=label,
-                kind=kind,
-                params=params,
-                robots=only_robots,
-                sensors=only_sensors,
-                checkpoint_sha256=digest,
-            )
-        )
+        out.append(spec)
     return out
 
 
