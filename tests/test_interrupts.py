@@ -16,6 +16,7 @@ child that does not finish in time fails the test instead of hanging it.
 from __future__ import annotations
 
 import os
+import select
 import signal
 import subprocess
 import sys
@@ -135,9 +136,15 @@ def test_the_cli_stops_mid_decision_and_writes_nothing(tmp_path):
         stderr=subprocess.PIPE,
         text=True,
         preexec_fn=sigint_default,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
     )
-    # Past the env's construction and into the first hour-long decision.
-    time.sleep(3.0)
+    # The command names its run once the env is built, right before the
+    # first hour-long decision; a fixed wait could end while a slow machine
+    # is still importing, before the command handles the signal.
+    ready, _, _ = select.select([child.stdout], [], [], CHILD_TIMEOUT_S)
+    assert ready, "the command never named its run"
+    assert child.stdout.readline().startswith("robocover: mcts policy")
+    time.sleep(0.5)
     assert child.poll() is None
     child.send_signal(signal.SIGINT)
     _, err = child.communicate(timeout=MARGIN_S)
