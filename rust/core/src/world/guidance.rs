@@ -143,11 +143,10 @@ impl Fields {
         uncovered: &GridBits,
         targets: usize,
     ) -> Arc<Fields> {
-        let mut comps = components(uncovered);
-        comps.sort_by_key(|c| std::cmp::Reverse(c.len()));
-        comps.truncate(targets);
+        let mut cells = components(uncovered);
+        cells.sort_by_key(|c| std::cmp::Reverse(c.len()));
+        cells.truncate(targets);
         let grid = Arc::new(Grid::new(reach));
-        let cells: Vec<Arc<[u32]>> = comps.into_iter().map(Arc::from).collect();
         let fields = cells
             .iter()
             .map(|c| field_to(model, &grid, c, None))
@@ -444,42 +443,47 @@ fn distances_by_rows(open: &GridBits, seeds: &GridBits) -> Arc<[u16]> {
     out
 }
 
-/// 4-connected components of a bitmap as row-major cell indices, each in
-/// discovery order.
-fn components(bits: &GridBits) -> Vec<Vec<u32>> {
-    let (rows, cols) = (bits.rows(), bits.cols());
-    let mut left = bits.clone();
-    // Clears cell (r, c) of `left`; true when it was set.
-    let mut take = |r: usize, c: usize| {
-        let (w, bit) = left.word_of(r, c);
-        let word = &mut left.words_mut()[w];
-        let was = *word & bit != 0;
-        *word &= !bit;
+/// 4-connected components of a bitmap as row-major cell indices, in the
+/// order of their first cells (row-major), each in depth-first discovery
+/// order from its first cell, neighbours pushed above, below, left, right.
+/// The order matters: a large component's field is seeded from every few
+/// of its cells in this order.
+fn components(bits: &GridBits) -> Vec<Arc<[u32]>> {
+    let (rows, cols, wpr) = (bits.rows(), bits.cols(), bits.words_per_row());
+    let mut left = bits.words().to_vec();
+    // Clears bit `bit` of word `w` of `left`; true when it was set.
+    let take = |left: &mut [u64], w: usize, bit: usize| {
+        let was = left[w] >> bit & 1 == 1;
+        left[w] &= !(1 << bit);
         was
     };
     let mut out = Vec::new();
-    let mut stack = Vec::new();
-    bits.for_each(|r0, c0| {
-        if !take(r0, c0) {
-            return;
-        }
-        stack.push((r0, c0));
-        let mut cells = Vec::new();
-        while let Some((r, c)) = stack.pop() {
-            cells.push((r * cols + c) as u32);
-            for (nr, nc) in [
-                (r.wrapping_sub(1), c),
-                (r + 1, c),
-                (r, c.wrapping_sub(1)),
-                (r, c + 1),
-            ] {
-                if nr < rows && nc < cols && take(nr, nc) {
-                    stack.push((nr, nc));
+    let (mut stack, mut cells) = (Vec::new(), Vec::new());
+    for w0 in 0..left.len() {
+        while left[w0] != 0 {
+            let bit = left[w0].trailing_zeros() as usize;
+            left[w0] &= left[w0] - 1;
+            stack.push((w0 / wpr, (w0 % wpr) * 64 + bit));
+            while let Some((r, c)) = stack.pop() {
+                cells.push((r * cols + c) as u32);
+                let w = r * wpr + c / 64;
+                if r > 0 && take(&mut left, w - wpr, c % 64) {
+                    stack.push((r - 1, c));
+                }
+                if r + 1 < rows && take(&mut left, w + wpr, c % 64) {
+                    stack.push((r + 1, c));
+                }
+                if c > 0 && take(&mut left, r * wpr + (c - 1) / 64, (c - 1) % 64) {
+                    stack.push((r, c - 1));
+                }
+                if c + 1 < cols && take(&mut left, r * wpr + (c + 1) / 64, (c + 1) % 64) {
+                    stack.push((r, c + 1));
                 }
             }
+            out.push(Arc::from(cells.as_slice()));
+            cells.clear();
         }
-        out.push(cells);
-    });
+    }
     out
 }
 
@@ -541,6 +545,62 @@ mod tests {
                 assert_eq!(
                     *Grid::new(&open).distances(&seeds),
                     *want,
+                    "{rows} x {cols} at {density}"
+                );
+            }
+        }
+    }
+
+    /// Components by a flood fill cell by cell, each from its row-major
+    /// first cell, neighbours pushed above, below, left, right.
+    fn reference_components(bits: &GridBits) -> Vec<Vec<u32>> {
+        let (rows, cols) = (bits.rows(), bits.cols());
+        let mut left = bits.clone();
+        let mut out = Vec::new();
+        for r0 in 0..rows {
+            for c0 in 0..cols {
+                if !left.get(r0, c0) {
+                    continue;
+                }
+                left.clear(r0, c0);
+                let (mut stack, mut cells) = (vec![(r0, c0)], Vec::new());
+                while let Some((r, c)) = stack.pop() {
+                    cells.push((r * cols + c) as u32);
+                    for (nr, nc) in [
+                        (r.wrapping_sub(1), c),
+                        (r + 1, c),
+                        (r, c.wrapping_sub(1)),
+                        (r, c + 1),
+                    ] {
+                        if nr < rows && nc < cols && left.get(nr, nc) {
+                            left.clear(nr, nc);
+                            stack.push((nr, nc));
+                        }
+                    }
+                }
+                out.push(cells);
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn components_come_in_flood_fill_order() {
+        let mut rng = Rng::new(11);
+        for (rows, cols) in [(1, 1), (40, 40), (23, 64), (17, 65), (12, 130)] {
+            for density in [0.3, 0.6, 0.9] {
+                let mut bits = GridBits::new(rows, cols);
+                for r in 0..rows {
+                    for c in 0..cols {
+                        if rng.next_f64() < density {
+                            bits.set(r, c);
+                        }
+                    }
+                }
+                let got: Vec<Vec<u32>> = components(&bits).iter().map(|c| c.to_vec()).collect();
+                assert_eq!(
+                    got,
+                    reference_components(&bits),
                     "{rows} x {cols} at {density}"
                 );
             }
