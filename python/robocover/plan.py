@@ -111,53 +111,87 @@ def make_plan(
     stats: dict | None = None,
 ) -> Plan:
     """The plan of following joint actions ``line`` from the env's state."""
-    base = env.unwrapped
-    core = base._core
-    dt = base.dt
-    if not line or not base.agents:
-        raise ValueError("a plan needs at least one joint action from a running episode")
-    states, commands = core.preview([list(map(int, joint)) for joint in line])
-    n, k, _ = states.shape
-    steps = commands.shape[1]
-    start = core.steps * dt if start_time is None else float(start_time)
-    now = core.poses()
-    knots = np.concatenate([now[:, None, :3], states[:, :, :3]], axis=1)
-    knot_times = start + np.arange(k + 1) * (dt * steps / k)
-    times = start + np.arange(int(round(steps * dt * RATE_HZ)) + 1) / RATE_HZ
-    # One spline for every robot (knots along axis 0, robots and x, y, theta
-    # behind it). It leaves at each robot's present velocity and ends at rest
-    # curvature, so the reference joins what the robot is doing now.
-    v0, w0, th0 = now[:, 3], now[:, 4], now[:, 2]
-    leave = np.stack([v0 * np.cos(th0), v0 * np.sin(th0), w0], axis=1)
-    spline = make_interp_spline(
-        knot_times,
-        knots.transpose(1, 0, 2),
-        k=3,
-        axis=0,
-        bc_type=([(1, leave)], [(2, np.zeros((n, 3)))]),
-    )
-    poses = spline(times).transpose(1, 0, 2)
-    d = spline(times, 1).transpose(1, 0, 2)
+    fit = _Fit(env, line, start_time)
+    poses = fit.spline(fit.times).transpose(1, 0, 2)
+    d = fit.spline(fit.times, 1).transpose(1, 0, 2)
     heading = poses[:, :, 2]
     velocities = np.stack(
         [d[:, :, 0] * np.cos(heading) + d[:, :, 1] * np.sin(heading), d[:, :, 2]], axis=2
     )
-    agents = list(base.possible_agents)
-    actions = [dict(zip(agents, map(int, joint))) for joint in line[:steps]]
+    agents = list(env.unwrapped.possible_agents)
+    actions = [dict(zip(agents, map(int, joint))) for joint in line[: fit.commands.shape[1]]]
     return Plan(
         agents,
-        start,
-        dt,
+        fit.start,
+        env.unwrapped.dt,
         actions,
-        knot_times,
-        knots,
-        commands,
-        now[:, 3:5].copy(),
-        times,
+        fit.knot_times,
+        fit.knots,
+        fit.commands,
+        fit.now[:, 3:5].copy(),
+        fit.times,
         poses,
         velocities,
         dict(stats or {}),
     )
+
+
+@dataclass(frozen=True)
+class Reference:
+    """Poses of a plan's smoothed reference (N, M, 3) and their times (M,):
+    :func:`reference`."""
+
+    start_time: float
+    times: np.ndarray
+    poses: np.ndarray
+
+
+def reference(
+    env: Any,
+    line: Sequence[Sequence[int]],
+    start_time: float | None = None,
+    stride: int = 1,
+) -> Reference:
+    """The smoothed reference of following ``line``, every ``stride``-th
+    50 Hz sample: :func:`make_plan`'s ``times[::stride]`` and ``poses[:,
+    ::stride]`` bit for bit (a spline is evaluated point by point), without
+    the rest of the plan, for what draws it."""
+    fit = _Fit(env, line, start_time)
+    times = fit.times[::stride]
+    return Reference(fit.start, times, fit.spline(times).transpose(1, 0, 2))
+
+
+class _Fit:
+    """The spline through the states of following ``line`` from the env's
+    state, and the times of its 50 Hz samples."""
+
+    def __init__(self, env: Any, line: Sequence[Sequence[int]], start_time: float | None) -> None:
+        base = env.unwrapped
+        core = base._core
+        dt = base.dt
+        if not line or not base.agents:
+            raise ValueError("a plan needs at least one joint action from a running episode")
+        states, self.commands = core.preview([list(map(int, joint)) for joint in line])
+        n, k, _ = states.shape
+        steps = self.commands.shape[1]
+        self.start = core.steps * dt if start_time is None else float(start_time)
+        self.now = now = core.poses()
+        self.knots = np.concatenate([now[:, None, :3], states[:, :, :3]], axis=1)
+        self.knot_times = self.start + np.arange(k + 1) * (dt * steps / k)
+        self.times = self.start + np.arange(int(round(steps * dt * RATE_HZ)) + 1) / RATE_HZ
+        # One spline for every robot (knots along axis 0, robots and x, y,
+        # theta behind it). It leaves at each robot's present velocity and
+        # ends at rest curvature, so the reference joins what the robot is
+        # doing now.
+        v0, w0, th0 = now[:, 3], now[:, 4], now[:, 2]
+        leave = np.stack([v0 * np.cos(th0), v0 * np.sin(th0), w0], axis=1)
+        self.spline = make_interp_spline(
+            self.knot_times,
+            self.knots.transpose(1, 0, 2),
+            k=3,
+            axis=0,
+            bc_type=([(1, leave)], [(2, np.zeros((n, 3)))]),
+        )
 
 
 def _linear(t: np.ndarray, values: np.ndarray, at: np.ndarray) -> np.ndarray:

@@ -109,12 +109,19 @@ def _vector(x: float = 0.0, y: float = 0.0, z: float = 0.0) -> Any:
     return _T["geometry_msgs/msg/Vector3"](x=float(x), y=float(y), z=float(z))
 
 
+def _place(pose: Any, x: float, y: float, yaw: float) -> None:
+    """Refills a planar pose from plain floats."""
+    pose.position.x, pose.position.y = x, y
+    pose.orientation.z, pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
+
+
 class Encoder:
     """Makes the messages of one world: its map, robots and sensor.
 
     ``agents`` name the robots (their topics and frames); ``scan_time`` is
     the period of the scans (s). ``plans`` adds a ``/robot_i/plan`` topic per
-    robot to :attr:`topics`.
+    robot to :attr:`topics`. It refills the same message objects at every
+    call, so one thread at a time uses it.
     """
 
     def __init__(
@@ -134,20 +141,25 @@ class Encoder:
         grid = map.grid
         self._occupancy = np.select([grid == 0, grid == 1], [0, 100], -1).astype(np.int8).ravel()
         self.topics = topic_types(self.agents, plans)
+        self._origin = _pose(*map.origin)
+        self._make_sample()
+        # A plan's poses, refilled in the same way: one header per instant,
+        # shared by the team, and per robot a PoseStamped per instant.
+        self._plan_heads: list[Any] = []
+        self._plan_poses: list[list[Any]] = [[] for _ in self.agents]
 
     def _serialise(self, topic: str, ns: int, msg: Any) -> Message:
         return Message(topic, ns, bytes(TYPESTORE.serialize_cdr(msg, self.topics[topic])))
 
-    def _grid(self, head: Any, data: np.ndarray) -> Any:
+    def _grid(self, head: Any, data: np.ndarray | None) -> Any:
         m = self.map
         rows, cols = m.shape
-        ox, oy, yaw = m.origin
         info = _T["nav_msgs/msg/MapMetaData"](
             map_load_time=head.stamp,
             resolution=float(m.resolution),
             width=cols,
             height=rows,
-            origin=_pose(ox, oy, yaw),
+            origin=self._origin,
         )
         return _T["nav_msgs/msg/OccupancyGrid"](header=head, info=info, data=data)
 
@@ -155,68 +167,25 @@ class Encoder:
         """``/map``: free 0, occupied 100, unknown -1, as map_server publishes."""
         return self._serialise("/map", ns, self._grid(_header(ns, FRAME), self._occupancy))
 
-    def sample(
-        self, ns: int, poses: np.ndarray, counts: np.ndarray, metrics: dict[str, Any]
-    ) -> list[Message]:
-        """Every per-sample topic at one instant: the robots (N, 5: x, y,
-        theta, v, omega), the detection counts and the metrics then."""
-        # Messages only read their headers, so the instant's are shared.
-        head = _header(ns, FRAME)
-        out = [
-            self._serialise("/coverage/heatmap", ns, self._heatmap(head, counts)),
-            self._serialise(
-                "/coverage/counts",
-                ns,
-                self._grid(head, np.minimum(counts, COUNT_CAP).astype(np.int8).ravel()),
-            ),
-            self._serialise("/coverage/robot_states", ns, self._states(poses)),
-            self._serialise("/coverage/metrics", ns, self._diagnostics(ns, metrics)),
-            self._serialise("/tf", ns, self._tf(head, poses)),
-        ]
-        scans = self.map.scan(np.asarray(poses, np.float64), self.angles, self.sensor_range)
-        for i, agent in enumerate(self.agents):
-            out.append(self._serialise(f"/{agent}/odom", ns, self._odometry(head, agent, poses[i])))
-            out.append(self._serialise(f"/{agent}/scan", ns, self._scan(ns, agent, scans[i])))
-        return out
-
-    def plan(self, ns: int, plan: Any) -> list[Message]:
-        """``/robot_i/plan``: each robot's smoothed reference as a
-        nav_msgs/Path whose poses carry their own times, every
-        :data:`PLAN_STRIDE`-th 50 Hz sample (5 Hz: the path a viewer draws,
-        at a tenth of the cost); ``plan.times`` are seconds from the episode
-        start, ``ns`` is the stamp of its start."""
-        base = ns - round(plan.start_time * 1e9)
-        # Plain floats (tolist) and the headers made once for the team: a
-        # Path carries dozens of poses per robot.
-        stamps = plan.times[::PLAN_STRIDE].tolist()
-        heads = [_header(base + round(t * 1e9), FRAME) for t in stamps]
-        stamped = _T["geometry_msgs/msg/PoseStamped"]
-        out = []
-        for i, agent in enumerate(self.agents):
-            poses = [
-                stamped(header=head, pose=_pose(x, y, yaw))
-                for head, (x, y, yaw) in zip(heads, plan.poses[i, ::PLAN_STRIDE].tolist())
-            ]
-            path = _T["nav_msgs/msg/Path"](header=_header(ns, FRAME), poses=poses)
-            out.append(self._serialise(f"/{agent}/plan", ns, path))
-        return out
-
-    def _heatmap(self, head: Any, counts: np.ndarray) -> Any:
-        rows, cols = counts.shape
-        # Image rows run top down: the highest y first, so north is up.
-        scaled = np.minimum(counts, HEAT_CAP).astype(np.uint16) * 255 // HEAT_CAP
-        return _T["sensor_msgs/msg/Image"](
+    def _make_sample(self) -> None:
+        """Makes the messages of a sample once, for :meth:`sample` to refill:
+        serialising reads a message at once and nothing keeps it, and
+        refilling its changing fields costs a tenth of making it anew. Every
+        header of a sample shares one stamp, :attr:`_stamp`."""
+        self._stamp = _T["builtin_interfaces/msg/Time"](sec=0, nanosec=0)
+        head = _T["std_msgs/msg/Header"](stamp=self._stamp, frame_id=FRAME)
+        rows, cols = self.map.shape
+        self._heatmap = _T["sensor_msgs/msg/Image"](
             header=head,
             height=rows,
             width=cols,
             encoding="mono8",
             is_bigendian=0,
             step=cols,
-            data=np.ascontiguousarray(scaled[::-1], dtype=np.uint8).ravel(),
+            data=None,
         )
-
-    def _states(self, poses: np.ndarray) -> Any:
-        n = len(poses)
+        self._counts = self._grid(head, None)
+        n = len(self.agents)
         dim = _T["std_msgs/msg/MultiArrayDimension"]
         layout = _T["std_msgs/msg/MultiArrayLayout"](
             dim=[
@@ -225,60 +194,125 @@ class Encoder:
             ],
             data_offset=0,
         )
-        return _T["std_msgs/msg/Float32MultiArray"](
-            layout=layout, data=np.asarray(poses, np.float32).ravel()
-        )
-
-    def _diagnostics(self, ns: int, metrics: dict[str, Any]) -> Any:
+        self._states = _T["std_msgs/msg/Float32MultiArray"](layout=layout, data=None)
+        status = _T["diagnostic_msgs/msg/DiagnosticStatus"]
         kv = _T["diagnostic_msgs/msg/KeyValue"]
-        status = _T["diagnostic_msgs/msg/DiagnosticStatus"](
-            level=_T["diagnostic_msgs/msg/DiagnosticStatus"].OK,
+        self._status = status(
+            level=status.OK,
             name="robocover: coverage",
-            message=f"CPR {100 * metrics['cpr']:.1f} %",
+            message="",
             hardware_id="robocover",
-            # repr gives back the very float (float(value) == metric).
-            values=[kv(key=k, value=repr(metrics[k])) for k in METRIC_KEYS],
+            values=[kv(key=k, value="") for k in METRIC_KEYS],
         )
-        return _T["diagnostic_msgs/msg/DiagnosticArray"](header=_header(ns, ""), status=[status])
-
-    def _tf(self, head: Any, poses: np.ndarray) -> Any:
-        stamped = _T["geometry_msgs/msg/TransformStamped"]
-        transforms = [
-            stamped(
+        self._diagnostics = _T["diagnostic_msgs/msg/DiagnosticArray"](
+            header=_T["std_msgs/msg/Header"](stamp=self._stamp, frame_id=""),
+            status=[self._status],
+        )
+        frames = [f"{agent}/base_link" for agent in self.agents]
+        # A robot's odometry and its /tf transform share the orientation.
+        self._odometry = [
+            _T["nav_msgs/msg/Odometry"](
                 header=head,
-                child_frame_id=f"{agent}/base_link",
-                transform=_T["geometry_msgs/msg/Transform"](
-                    translation=_vector(p[0], p[1]), rotation=_quaternion(float(p[2]))
+                child_frame_id=frame,
+                pose=_T["geometry_msgs/msg/PoseWithCovariance"](
+                    pose=_pose(0.0, 0.0, 0.0), covariance=_NO_COVARIANCE
+                ),
+                twist=_T["geometry_msgs/msg/TwistWithCovariance"](
+                    twist=_T["geometry_msgs/msg/Twist"](linear=_vector(), angular=_vector()),
+                    covariance=_NO_COVARIANCE,
                 ),
             )
-            for agent, p in zip(self.agents, poses)
+            for frame in frames
         ]
-        return _T["tf2_msgs/msg/TFMessage"](transforms=transforms)
-
-    def _odometry(self, head: Any, agent: str, p: np.ndarray) -> Any:
-        twist = _T["geometry_msgs/msg/Twist"](linear=_vector(p[3]), angular=_vector(z=p[4]))
-        return _T["nav_msgs/msg/Odometry"](
-            header=head,
-            child_frame_id=f"{agent}/base_link",
-            pose=_T["geometry_msgs/msg/PoseWithCovariance"](
-                pose=_pose(p[0], p[1], p[2]), covariance=_NO_COVARIANCE
-            ),
-            twist=_T["geometry_msgs/msg/TwistWithCovariance"](
-                twist=twist, covariance=_NO_COVARIANCE
-            ),
+        self._tf = _T["tf2_msgs/msg/TFMessage"](
+            transforms=[
+                _T["geometry_msgs/msg/TransformStamped"](
+                    header=head,
+                    child_frame_id=frame,
+                    transform=_T["geometry_msgs/msg/Transform"](
+                        translation=_vector(), rotation=odom.pose.pose.orientation
+                    ),
+                )
+                for frame, odom in zip(frames, self._odometry)
+            ]
         )
-
-    def _scan(self, ns: int, agent: str, r: np.ndarray) -> Any:
         a = self.angles
-        return _T["sensor_msgs/msg/LaserScan"](
-            header=_header(ns, f"{agent}/base_link"),
-            angle_min=float(a[0]),
-            angle_max=float(a[-1]),
-            angle_increment=float(a[1] - a[0]),
-            time_increment=0.0,
-            scan_time=self.scan_time,
-            range_min=0.0,
-            range_max=self.sensor_range,
-            ranges=r,
-            intensities=np.zeros(0, np.float32),
-        )
+        self._scans = [
+            _T["sensor_msgs/msg/LaserScan"](
+                header=_T["std_msgs/msg/Header"](stamp=self._stamp, frame_id=frame),
+                angle_min=float(a[0]),
+                angle_max=float(a[-1]),
+                angle_increment=float(a[1] - a[0]),
+                time_increment=0.0,
+                scan_time=self.scan_time,
+                range_min=0.0,
+                range_max=self.sensor_range,
+                ranges=None,
+                intensities=np.zeros(0, np.float32),
+            )
+            for frame in frames
+        ]
+
+    def sample(
+        self, ns: int, poses: np.ndarray, counts: np.ndarray, metrics: dict[str, Any]
+    ) -> list[Message]:
+        """Every per-sample topic at one instant: the robots (N, 5: x, y,
+        theta, v, omega), the detection counts and the metrics then."""
+        self._stamp.sec, self._stamp.nanosec = divmod(ns, 1_000_000_000)
+        # Image rows run top down: the highest y first, so north is up.
+        scaled = np.minimum(counts, HEAT_CAP).astype(np.uint16) * 255 // HEAT_CAP
+        self._heatmap.data = np.ascontiguousarray(scaled[::-1], dtype=np.uint8).ravel()
+        self._counts.data = np.minimum(counts, COUNT_CAP).astype(np.int8).ravel()
+        poses = np.asarray(poses, np.float64)
+        self._states.data = poses.astype(np.float32).ravel()
+        self._status.message = f"CPR {100 * metrics['cpr']:.1f} %"
+        for kv in self._status.values:
+            # repr gives back the very float (float(value) == metric).
+            kv.value = repr(metrics[kv.key])
+        for odom, stamped, (x, y, theta, v, omega) in zip(
+            self._odometry, self._tf.transforms, poses.tolist()
+        ):
+            _place(odom.pose.pose, x, y, theta)
+            translation = stamped.transform.translation
+            translation.x, translation.y = x, y
+            odom.twist.twist.linear.x, odom.twist.twist.angular.z = v, omega
+        ranges = self.map.scan(poses, self.angles, self.sensor_range)
+        out = [
+            self._serialise("/coverage/heatmap", ns, self._heatmap),
+            self._serialise("/coverage/counts", ns, self._counts),
+            self._serialise("/coverage/robot_states", ns, self._states),
+            self._serialise("/coverage/metrics", ns, self._diagnostics),
+            self._serialise("/tf", ns, self._tf),
+        ]
+        for agent, odom, scan, r in zip(self.agents, self._odometry, self._scans, ranges):
+            scan.ranges = r
+            out.append(self._serialise(f"/{agent}/odom", ns, odom))
+            out.append(self._serialise(f"/{agent}/scan", ns, scan))
+        return out
+
+    def plan(self, ns: int, reference: Any) -> list[Message]:
+        """``/robot_i/plan``: each robot's smoothed reference as a
+        nav_msgs/Path whose poses carry their own times; ``reference`` is a
+        :class:`~robocover.plan.Reference` whose times are seconds from the
+        episode start, ``ns`` the stamp of its start. A stream publishes
+        every :data:`PLAN_STRIDE`-th 50 Hz sample (5 Hz: the path a viewer
+        draws, at a tenth of the cost)."""
+        base = ns - round(reference.start_time * 1e9)
+        times = reference.times.tolist()
+        while len(self._plan_heads) < len(times):
+            head = _header(0, FRAME)
+            self._plan_heads.append(head)
+            for pool in self._plan_poses:
+                pool.append(
+                    _T["geometry_msgs/msg/PoseStamped"](header=head, pose=_pose(0.0, 0.0, 0.0))
+                )
+        for head, t in zip(self._plan_heads, times):
+            head.stamp.sec, head.stamp.nanosec = divmod(base + round(t * 1e9), 1_000_000_000)
+        out = []
+        # Plain floats (tolist): a Path carries dozens of poses per robot.
+        for agent, pool, robot in zip(self.agents, self._plan_poses, reference.poses.tolist()):
+            for stamped, (x, y, yaw) in zip(pool, robot):
+                _place(stamped.pose, x, y, yaw)
+            path = _T["nav_msgs/msg/Path"](header=_header(ns, FRAME), poses=pool[: len(times)])
+            out.append(self._serialise(f"/{agent}/plan", ns, path))
+        return out

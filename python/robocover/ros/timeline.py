@@ -24,8 +24,8 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError
-from ..plan import make_plan
-from .messages import Encoder, Message, topic_types
+from ..plan import reference
+from .messages import PLAN_STRIDE, Encoder, Message, topic_types
 
 #: What a stream hands its output: the stamp of a group of messages (ns)
 #: and the messages, all stamped then.
@@ -121,8 +121,8 @@ class Stream:
             raise RuntimeError("Stream.step before Stream.begin")
         t0 = self.core.steps * self.dt_ns
         if self.plans and line:
-            plan = make_plan(self.env, line, start_time=t0 / 1e9)
-            self.emit(self.start_ns + t0, self.encoder.plan(self.start_ns + t0, plan))
+            ref = reference(self.env, line, t0 / 1e9, PLAN_STRIDE)
+            self.emit(self.start_ns + t0, self.encoder.plan(self.start_ns + t0, ref))
         joint = [int(actions[a]) for a in self.base.possible_agents]
         states, _ = self.core.preview([joint])
         self.env.step(actions)
