@@ -215,6 +215,42 @@ pub fn or64(row: &mut [u64], start: isize, value: u64) {
     }
 }
 
+/// 4-connected components by a flood fill cell by cell, each from its
+/// row-major first cell, neighbours pushed above, below, left, right, and
+/// its cells in the order they are popped: the reference that the
+/// component labellings are tested against.
+#[cfg(test)]
+pub(crate) fn flood_fill(bits: &GridBits) -> Vec<Vec<(usize, usize)>> {
+    let (rows, cols) = (bits.rows(), bits.cols());
+    let mut left = bits.clone();
+    let mut out = Vec::new();
+    for r0 in 0..rows {
+        for c0 in 0..cols {
+            if !left.get(r0, c0) {
+                continue;
+            }
+            left.clear(r0, c0);
+            let (mut stack, mut cells) = (vec![(r0, c0)], Vec::new());
+            while let Some((r, c)) = stack.pop() {
+                cells.push((r, c));
+                for (nr, nc) in [
+                    (r.wrapping_sub(1), c),
+                    (r + 1, c),
+                    (r, c.wrapping_sub(1)),
+                    (r, c + 1),
+                ] {
+                    if nr < rows && nc < cols && left.get(nr, nc) {
+                        left.clear(nr, nc);
+                        stack.push((nr, nc));
+                    }
+                }
+            }
+            out.push(cells);
+        }
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

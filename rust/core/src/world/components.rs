@@ -239,6 +239,7 @@ impl Sums {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::grid::bits::flood_fill;
     use crate::grid::map::FREE;
     use crate::rng::Rng;
 
@@ -247,37 +248,20 @@ mod tests {
 
     /// Flood fill, cell by cell: the reference the run labelling must match.
     fn flood(bits: &GridBits) -> Vec<Found> {
-        let (rows, cols) = (bits.rows(), bits.cols());
-        let mut left = bits.clone();
-        let mut out = Vec::new();
-        for r0 in 0..rows {
-            for c0 in 0..cols {
-                if !left.get(r0, c0) {
-                    continue;
-                }
-                left.clear(r0, c0);
-                let mut stack = vec![(r0, c0)];
-                let (mut n, mut sx, mut sy, mut bbox) = (0u32, 0.0, 0.0, (r0, c0, r0, c0));
-                while let Some((r, c)) = stack.pop() {
-                    n += 1;
+        let mut out: Vec<Found> = flood_fill(bits)
+            .iter()
+            .map(|cells| {
+                let (r0, c0) = cells[0];
+                let (mut sx, mut sy, mut bbox) = (0.0, 0.0, (r0, c0, r0, c0));
+                for &(r, c) in cells {
                     sx += c as f64 + 0.5;
                     sy += r as f64 + 0.5;
                     bbox = (bbox.0.min(r), bbox.1.min(c), bbox.2.max(r), bbox.3.max(c));
-                    for (nr, nc) in [
-                        (r.wrapping_sub(1), c),
-                        (r + 1, c),
-                        (r, c.wrapping_sub(1)),
-                        (r, c + 1),
-                    ] {
-                        if nr < rows && nc < cols && left.get(nr, nc) {
-                            left.clear(nr, nc);
-                            stack.push((nr, nc));
-                        }
-                    }
                 }
-                out.push((n, bbox, sx / n as f64, sy / n as f64));
-            }
-        }
+                let n = cells.len() as f64;
+                (cells.len() as u32, bbox, sx / n, sy / n)
+            })
+            .collect();
         out.sort_by_key(|a| std::cmp::Reverse(a.0));
         out
     }

@@ -491,6 +491,7 @@ fn components(bits: &GridBits) -> Vec<Arc<[u32]>> {
 mod tests {
     use super::*;
     use crate::config::Config;
+    use crate::grid::bits::flood_fill;
     use crate::grid::map::{Map, FREE, OCCUPIED};
     use crate::rng::Rng;
 
@@ -551,39 +552,6 @@ mod tests {
         }
     }
 
-    /// Components by a flood fill cell by cell, each from its row-major
-    /// first cell, neighbours pushed above, below, left, right.
-    fn reference_components(bits: &GridBits) -> Vec<Vec<u32>> {
-        let (rows, cols) = (bits.rows(), bits.cols());
-        let mut left = bits.clone();
-        let mut out = Vec::new();
-        for r0 in 0..rows {
-            for c0 in 0..cols {
-                if !left.get(r0, c0) {
-                    continue;
-                }
-                left.clear(r0, c0);
-                let (mut stack, mut cells) = (vec![(r0, c0)], Vec::new());
-                while let Some((r, c)) = stack.pop() {
-                    cells.push((r * cols + c) as u32);
-                    for (nr, nc) in [
-                        (r.wrapping_sub(1), c),
-                        (r + 1, c),
-                        (r, c.wrapping_sub(1)),
-                        (r, c + 1),
-                    ] {
-                        if nr < rows && nc < cols && left.get(nr, nc) {
-                            left.clear(nr, nc);
-                            stack.push((nr, nc));
-                        }
-                    }
-                }
-                out.push(cells);
-            }
-        }
-        out
-    }
-
     #[test]
     fn components_come_in_flood_fill_order() {
         let mut rng = Rng::new(11);
@@ -598,11 +566,11 @@ mod tests {
                     }
                 }
                 let got: Vec<Vec<u32>> = components(&bits).iter().map(|c| c.to_vec()).collect();
-                assert_eq!(
-                    got,
-                    reference_components(&bits),
-                    "{rows} x {cols} at {density}"
-                );
+                let want: Vec<Vec<u32>> = flood_fill(&bits)
+                    .iter()
+                    .map(|cells| cells.iter().map(|&(r, c)| (r * cols + c) as u32).collect())
+                    .collect();
+                assert_eq!(got, want, "{rows} x {cols} at {density}");
             }
         }
     }
