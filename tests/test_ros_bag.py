@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import robocover
-from robocover.plan import make_plan
+from robocover.plan import make_plan, reference
 from robocover.policies import plan_line
 
 # Without the ros extra (pip install ".[ros]") these tests skip; CI installs it.
@@ -265,6 +265,19 @@ def test_plans_are_the_smoothed_timestamped_plans(bag):
         assert np.array(got) == pytest.approx(
             np.column_stack([want[:, :2], np.sin(want[:, 2] / 2)]), abs=1e-9
         )
+
+
+def test_the_stream_reference_is_the_plan_at_its_stride():
+    env = robocover.parallel_env(scenario="office", n_robots=2)
+    env.reset(seed=4)
+    env.step({a: 1 for a in env.agents})
+    line = [[0, 1], [2, 0], [1, 1], [0, 2]]
+    plan = make_plan(env, line, start_time=7.25)
+    for stride in (1, PLAN_STRIDE, 7):
+        ref = reference(env, line, 7.25, stride)
+        assert ref.start_time == plan.start_time
+        np.testing.assert_array_equal(ref.times, plan.times[::stride])
+        np.testing.assert_array_equal(ref.poses, plan.poses[:, ::stride])
 
 
 def test_rosbags_reads_the_same_topics_counts_stamps_and_values(bag):
