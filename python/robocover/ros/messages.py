@@ -87,32 +87,37 @@ def topic_types(agents: list[str], plans: bool = False) -> dict[str, str]:
 
 
 def _time(ns: int) -> Any:
-    return _T["builtin_interfaces/msg/Time"](sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+    stamp = _T["builtin_interfaces/msg/Time"](sec=0, nanosec=0)
+    _restamp(stamp, ns)
+    return stamp
+
+
+def _restamp(stamp: Any, ns: int) -> None:
+    """Sets a builtin_interfaces/Time to ``ns`` nanoseconds."""
+    stamp.sec, stamp.nanosec = divmod(ns, 1_000_000_000)
 
 
 def _header(ns: int, frame: str) -> Any:
     return _T["std_msgs/msg/Header"](stamp=_time(ns), frame_id=frame)
 
 
-def _quaternion(yaw: float) -> Any:
-    return _T["geometry_msgs/msg/Quaternion"](
-        x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2)
+def _pose(x: float = 0.0, y: float = 0.0, yaw: float = 0.0) -> Any:
+    pose = _T["geometry_msgs/msg/Pose"](
+        position=_T["geometry_msgs/msg/Point"](x=0.0, y=0.0, z=0.0),
+        orientation=_T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
     )
-
-
-def _pose(x: float, y: float, yaw: float) -> Any:
-    point = _T["geometry_msgs/msg/Point"](x=float(x), y=float(y), z=0.0)
-    return _T["geometry_msgs/msg/Pose"](position=point, orientation=_quaternion(float(yaw)))
-
-
-def _vector(x: float = 0.0, y: float = 0.0, z: float = 0.0) -> Any:
-    return _T["geometry_msgs/msg/Vector3"](x=float(x), y=float(y), z=float(z))
+    _place(pose, float(x), float(y), float(yaw))
+    return pose
 
 
 def _place(pose: Any, x: float, y: float, yaw: float) -> None:
     """Refills a planar pose from plain floats."""
     pose.position.x, pose.position.y = x, y
     pose.orientation.z, pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
+
+
+def _zero_vector() -> Any:
+    return _T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
 
 
 class Encoder:
@@ -172,7 +177,7 @@ class Encoder:
         serialising reads a message at once and nothing keeps it, and
         refilling its changing fields costs a tenth of making it anew. Every
         header of a sample shares one stamp, :attr:`_stamp`."""
-        self._stamp = _T["builtin_interfaces/msg/Time"](sec=0, nanosec=0)
+        self._stamp = _time(0)
         head = _T["std_msgs/msg/Header"](stamp=self._stamp, frame_id=FRAME)
         rows, cols = self.map.shape
         self._heatmap = _T["sensor_msgs/msg/Image"](
@@ -215,10 +220,12 @@ class Encoder:
                 header=head,
                 child_frame_id=frame,
                 pose=_T["geometry_msgs/msg/PoseWithCovariance"](
-                    pose=_pose(0.0, 0.0, 0.0), covariance=_NO_COVARIANCE
+                    pose=_pose(), covariance=_NO_COVARIANCE
                 ),
                 twist=_T["geometry_msgs/msg/TwistWithCovariance"](
-                    twist=_T["geometry_msgs/msg/Twist"](linear=_vector(), angular=_vector()),
+                    twist=_T["geometry_msgs/msg/Twist"](
+                        linear=_zero_vector(), angular=_zero_vector()
+                    ),
                     covariance=_NO_COVARIANCE,
                 ),
             )
@@ -230,7 +237,7 @@ class Encoder:
                     header=head,
                     child_frame_id=frame,
                     transform=_T["geometry_msgs/msg/Transform"](
-                        translation=_vector(), rotation=odom.pose.pose.orientation
+                        translation=_zero_vector(), rotation=odom.pose.pose.orientation
                     ),
                 )
                 for frame, odom in zip(frames, self._odometry)
@@ -258,7 +265,7 @@ class Encoder:
     ) -> list[Message]:
         """Every per-sample topic at one instant: the robots (N, 5: x, y,
         theta, v, omega), the detection counts and the metrics then."""
-        self._stamp.sec, self._stamp.nanosec = divmod(ns, 1_000_000_000)
+        _restamp(self._stamp, ns)
         # Image rows run top down: the highest y first, so north is up.
         scaled = np.minimum(counts, HEAT_CAP).astype(np.uint16) * 255 // HEAT_CAP
         self._heatmap.data = np.ascontiguousarray(scaled[::-1], dtype=np.uint8).ravel()
@@ -303,11 +310,9 @@ class Encoder:
             head = _header(0, FRAME)
             self._plan_heads.append(head)
             for pool in self._plan_poses:
-                pool.append(
-                    _T["geometry_msgs/msg/PoseStamped"](header=head, pose=_pose(0.0, 0.0, 0.0))
-                )
+                pool.append(_T["geometry_msgs/msg/PoseStamped"](header=head, pose=_pose()))
         for head, t in zip(self._plan_heads, times):
-            head.stamp.sec, head.stamp.nanosec = divmod(base + round(t * 1e9), 1_000_000_000)
+            _restamp(head.stamp, base + round(t * 1e9))
         out = []
         # Plain floats (tolist): a Path carries dozens of poses per robot.
         for agent, pool, robot in zip(self.agents, self._plan_poses, reference.poses.tolist()):
