@@ -215,6 +215,21 @@ pub fn or64(row: &mut [u64], start: isize, value: u64) {
     }
 }
 
+/// A bitmap whose every cell is set with probability `p`, drawn row by
+/// row from `rng`.
+#[cfg(test)]
+pub(crate) fn random_bits(rows: usize, cols: usize, p: f64, rng: &mut crate::rng::Rng) -> GridBits {
+    let mut b = GridBits::new(rows, cols);
+    for r in 0..rows {
+        for c in 0..cols {
+            if rng.next_f64() < p {
+                b.set(r, c);
+            }
+        }
+    }
+    b
+}
+
 /// 4-connected components by a flood fill cell by cell, each from its
 /// row-major first cell, neighbours pushed above, below, left, right, and
 /// its cells in the order they are popped: the reference that the

@@ -239,7 +239,7 @@ impl Sums {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::grid::bits::flood_fill;
+    use crate::grid::bits::{flood_fill, random_bits};
     use crate::grid::map::FREE;
     use crate::rng::Rng;
 
@@ -301,14 +301,7 @@ mod tests {
         for (rows, cols) in [(12, 20), (9, 70), (30, 130)] {
             let map = Map::new(rows, cols, vec![FREE; rows * cols], 1.0, [0.0; 3]).unwrap();
             for density in [0.3, 0.55, 0.8] {
-                let mut bits = GridBits::new(rows, cols);
-                for r in 0..rows {
-                    for c in 0..cols {
-                        if rng.next_f64() < density {
-                            bits.set(r, c);
-                        }
-                    }
-                }
+                let bits = random_bits(rows, cols, density, &mut rng);
                 let want: Vec<_> = flood(&bits).into_iter().filter(|c| c.0 > 2).collect();
                 let got = components_of(&map, &bits);
                 assert_eq!(got.len(), want.len(), "{rows}x{cols} at {density}");

@@ -491,7 +491,7 @@ fn components(bits: &GridBits) -> Vec<Arc<[u32]>> {
 mod tests {
     use super::*;
     use crate::config::Config;
-    use crate::grid::bits::flood_fill;
+    use crate::grid::bits::{flood_fill, random_bits};
     use crate::grid::map::{Map, FREE, OCCUPIED};
     use crate::rng::Rng;
 
@@ -557,14 +557,7 @@ mod tests {
         let mut rng = Rng::new(11);
         for (rows, cols) in [(1, 1), (40, 40), (23, 64), (17, 65), (12, 130)] {
             for density in [0.3, 0.6, 0.9] {
-                let mut bits = GridBits::new(rows, cols);
-                for r in 0..rows {
-                    for c in 0..cols {
-                        if rng.next_f64() < density {
-                            bits.set(r, c);
-                        }
-                    }
-                }
+                let bits = random_bits(rows, cols, density, &mut rng);
                 let got: Vec<Vec<u32>> = components(&bits).iter().map(|c| c.to_vec()).collect();
                 let want: Vec<Vec<u32>> = flood_fill(&bits)
                     .iter()

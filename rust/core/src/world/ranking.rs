@@ -744,6 +744,7 @@ fn swept_gain(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::grid::bits::random_bits;
     use crate::sensing::footprint_cells;
 
     fn ranking(feasible: &[u8]) -> Ranking {
@@ -781,18 +782,6 @@ mod tests {
         r.mask(ActionSet::Top3, &mut m);
         assert_eq!(m, [1, 0, 0]);
         assert_eq!(r.candidate(ActionSet::Top3, 0), Some(HOLD));
-    }
-
-    fn random_bits(rows: usize, cols: usize, p: f64, rng: &mut Rng) -> GridBits {
-        let mut b = GridBits::new(rows, cols);
-        for r in 0..rows {
-            for c in 0..cols {
-                if rng.next_f64() < p {
-                    b.set(r, c);
-                }
-            }
-        }
-        b
     }
 
     fn straight(x: f64, y: f64, heading: f64, reach: f64) -> Vec<State> {
