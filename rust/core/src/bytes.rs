@@ -6,7 +6,7 @@ use crate::error::{Error, Result};
 
 const MAGIC: &[u8; 8] = b"RCSNAP\0\0";
 /// Bumped whenever the layout of any snapshot changes.
-pub const VERSION: u16 = 1;
+pub const VERSION: u16 = 2;
 /// Longest run a snapshot may declare: far beyond any map's cells, short of
 /// an allocation that a corrupt length could make huge.
 const MAX_RUN: usize = 1 << 28;

@@ -42,6 +42,10 @@ pub struct Ranking {
     /// Score of each candidate the limits let the robot reach; 0 for the
     /// others and for those checked and found infeasible.
     pub scores: [f32; N_CANDIDATES],
+    /// Uncovered cells each reachable candidate would count (see
+    /// [`gains`]); 0 for the others. Kept for the action features, which
+    /// would otherwise sense from every end again.
+    pub gains: [u32; N_CANDIDATES],
 }
 
 impl Ranking {
@@ -153,11 +157,9 @@ impl Moves {
 pub fn moves(ctx: &Context, i: usize, traj: &mut Vec<State>) -> Moves {
     let cfg = ctx.cfg;
     let start = ctx.robots[i];
-    let placed = Start::new(ctx.motions, &start);
-    let (frame, row) = (placed.frame, placed.row);
     let mut out = Moves {
         robot: i,
-        start: placed,
+        start: Start::new(ctx.motions, &start),
         cands: [0; N_CANDIDATES],
         len: 0,
         ends: [start; N_CANDIDATES],
@@ -165,26 +167,9 @@ pub fn moves(ctx: &Context, i: usize, traj: &mut Vec<State>) -> Moves {
         lengths: [0.0; N_CANDIDATES],
     };
     let (full_length, full_turn) = (cfg.robot.v_max * cfg.dt, cfg.robot.omega_max * cfg.dt);
-    // A table row knows which commands its velocity can reach.
-    let reach = row.map(|r| ctx.motions.reachable_from(r));
     for cand in 0..N_CANDIDATES {
-        let (v, w) = command(cand, cfg);
-        let ok = match reach {
-            Some(bits) => bits >> cand & 1 == 1,
-            None => reachable(&start, v, w, &cfg.robot, cfg.dt),
-        };
-        if !ok {
+        let Some((end, length)) = reach(ctx, &out.start, cand, traj) else {
             continue;
-        }
-        let (end, length) = match row {
-            Some(r) => (
-                ctx.motions.end(&frame, r, cand),
-                ctx.motions.length(r, cand),
-            ),
-            None => {
-                simulate(&start, v, w, &cfg.robot, cfg.dt, cfg.substeps, traj);
-                (traj[traj.len() - 1], path_length(&start, traj))
-            }
         };
         let turn = (end.theta - start.theta).abs();
         out.costs[cand] =
@@ -195,6 +180,28 @@ pub fn moves(ctx: &Context, i: usize, traj: &mut Vec<State>) -> Moves {
         out.len += 1;
     }
     out
+}
+
+/// Where candidate `cand` takes a robot at `start` and its path length, or
+/// None when the acceleration limits do not let it reach that command.
+/// `traj` is scratch.
+#[inline(always)]
+fn reach(ctx: &Context, start: &Start, cand: usize, traj: &mut Vec<State>) -> Option<(State, f64)> {
+    let cfg = ctx.cfg;
+    let (v, w) = command(cand, cfg);
+    match start.row {
+        // A table row knows which commands its velocity can reach.
+        Some(r) => (ctx.motions.reachable_from(r) >> cand & 1 == 1).then(|| {
+            (
+                ctx.motions.end(&start.frame, r, cand),
+                ctx.motions.length(r, cand),
+            )
+        }),
+        None => reachable(&start.state, v, w, &cfg.robot, cfg.dt).then(|| {
+            simulate(&start.state, v, w, &cfg.robot, cfg.dt, cfg.substeps, traj);
+            (traj[traj.len() - 1], path_length(&start.state, traj))
+        }),
+    }
 }
 
 /// Features per action, what a policy can tell its choices apart by.
@@ -212,8 +219,7 @@ pub fn action_features(ctx: &Context, i: usize, ranking: &Ranking, out: &mut [f3
     let cfg = ctx.cfg;
     let set = cfg.action_set;
     let mut traj = Vec::with_capacity(cfg.substeps);
-    let moves = moves(ctx, i, &mut traj);
-    let gains = gains(ctx, &moves, &mut traj);
+    let start = Start::new(ctx.motions, &ctx.robots[i]);
     let (full_length, full_turn) = (cfg.robot.v_max * cfg.dt, cfg.robot.omega_max * cfg.dt);
     out.fill(0.0);
     for (action, row) in out.chunks_exact_mut(ACTION_FEATURES).enumerate() {
@@ -221,21 +227,24 @@ pub fn action_features(ctx: &Context, i: usize, ranking: &Ranking, out: &mut [f3
             continue;
         };
         let (v, w) = command(cand, cfg);
-        let turn = (moves.ends[cand].theta - moves.start.state.theta).abs();
+        // Hold where the limits do not reach it (nothing else feasible):
+        // the robot stays put.
+        let (end, length) = reach(ctx, &start, cand, &mut traj).unwrap_or((start.state, 0.0));
+        let turn = (end.theta - start.state.theta).abs();
         let unit = |x: f64| x.clamp(0.0, 1.0) as f32;
         row.copy_from_slice(&[
             unit(v / cfg.robot.v_max),
             unit((w + cfg.robot.omega_max) / (2.0 * cfg.robot.omega_max)),
-            unit(gains[cand] as f64 / GAIN_SCALE),
-            unit(moves.lengths[cand] / full_length),
+            unit(ranking.gains[cand] as f64 / GAIN_SCALE),
+            unit(length / full_length),
             unit(turn / full_turn),
         ]);
     }
 }
 
-/// Coverage scores: not-yet-covered cells seen from the end pose per cost.
-pub fn coverage_scores(ctx: &Context, moves: &Moves, traj: &mut Vec<State>) -> [f32; N_CANDIDATES] {
-    let gains = gains(ctx, moves, traj);
+/// Coverage scores: not-yet-covered cells seen from the end pose (`gains`)
+/// per cost.
+pub fn coverage_scores(moves: &Moves, gains: &[u32; N_CANDIDATES]) -> [f32; N_CANDIDATES] {
     let mut scores = [0f32; N_CANDIDATES];
     for cand in moves.iter() {
         scores[cand] = (gains[cand] as f64 / moves.costs[cand]) as f32;
@@ -332,6 +341,7 @@ pub fn check(
         n_feasible: 0,
         feasible: 0,
         scores: *scores,
+        gains: [0; N_CANDIDATES],
     };
     // Best score first, ties by index: one integer key per candidate, the
     // score's total order (as f32::total_cmp) negated above the index.
@@ -632,7 +642,7 @@ fn near_teammate(ctx: &Context, i: usize, s: &State) -> bool {
 /// what it has not counted there. Candidates often end in the same cell
 /// (turning in place always does), so what a cell sees is gathered once and
 /// then counted per heading bin.
-fn gains(ctx: &Context, moves: &Moves, traj: &mut Vec<State>) -> [u32; N_CANDIDATES] {
+pub fn gains(ctx: &Context, moves: &Moves, traj: &mut Vec<State>) -> [u32; N_CANDIDATES] {
     let model = ctx.model;
     let map = &model.map;
     let cols = map.cols();
@@ -753,6 +763,7 @@ mod tests {
             n_feasible: feasible.len() as u8,
             feasible: 0,
             scores: [0.0; N_CANDIDATES],
+            gains: [0; N_CANDIDATES],
         };
         for (i, &c) in feasible.iter().enumerate() {
             r.order[i] = c;

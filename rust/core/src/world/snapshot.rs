@@ -39,6 +39,7 @@ impl World {
             w.u8(r.n_feasible);
             w.u16(r.feasible);
             w.f32s(&r.scores);
+            w.u32s(&r.gains);
         }
         for i in 0..self.robots.len() {
             self.swept[i].write(w);
@@ -104,9 +105,10 @@ impl World {
         for _ in 0..ranked {
             let order = r.bytes()?;
             let (n_feasible, feasible) = (r.u8()?, r.u16()?);
-            let scores = r.f32s()?;
+            let (scores, gains) = (r.f32s()?, r.u32s()?);
             if order.len() != N_CANDIDATES
                 || scores.len() != N_CANDIDATES
+                || gains.len() != N_CANDIDATES
                 || n_feasible as usize > N_CANDIDATES
                 || order.iter().any(|&c| c as usize >= N_CANDIDATES)
             {
@@ -117,6 +119,7 @@ impl World {
                 n_feasible,
                 feasible,
                 scores: std::array::from_fn(|i| scores[i]),
+                gains: std::array::from_fn(|i| gains[i]),
             });
         }
         let (mut swept, mut viewpoint, mut counted, mut looked) = (vec![], vec![], vec![], vec![]);

@@ -37,8 +37,10 @@ struct Scratch {
     /// What a robot saw, and a line-of-sight window's worth of words.
     seen: GridBits,
     window: Vec<u64>,
-    /// Per robot: its moves, their coverage scores, its ranking so far.
+    /// Per robot: its moves, their gains and coverage scores, its ranking
+    /// so far.
     moves: Vec<ranking::Moves>,
+    gains: Vec<[u32; N_CANDIDATES]>,
     scores: Vec<[f32; N_CANDIDATES]>,
     ranked: Vec<Option<Ranking>>,
     /// Robots ranked by guidance.
@@ -549,6 +551,7 @@ impl World {
         let Scratch {
             traj,
             moves,
+            gains,
             scores,
             ranked,
             idle,
@@ -560,11 +563,14 @@ impl World {
         let n = self.robots.len();
         moves.clear();
         moves.extend((0..n).map(|i| ranking::moves(&ctx, i, traj)));
+        gains.clear();
+        gains.extend(moves.iter().map(|m| ranking::gains(&ctx, m, traj)));
         scores.clear();
         scores.extend(
             moves
                 .iter()
-                .map(|m| ranking::coverage_scores(&ctx, m, traj)),
+                .zip(gains.iter())
+                .map(|(m, g)| ranking::coverage_scores(m, g)),
         );
         // A robot none of whose moves sees anything uncovered is ranked by
         // the way to its share of what is left, and so is one whose only
@@ -603,6 +609,9 @@ impl World {
         rankings.extend(ranked.iter().enumerate().map(|(i, r)| {
             r.unwrap_or_else(|| ranking::check(&ctx, i, &moves[i], &scores[i], traj))
         }));
+        for (r, g) in rankings.iter_mut().zip(gains.iter()) {
+            r.gains = *g;
+        }
         self.rankings = rankings;
         if new_fields.is_some() {
             self.fields = new_fields;
@@ -684,4 +693,68 @@ fn guided_ranking(
         }
     }
     Some(ranked)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+    use crate::grid::map::{Map, FREE, OCCUPIED};
+    use crate::rng::Rng;
+    use crate::world::model::MapModel;
+
+    /// A 12 m square, 0.5 m cells, with two walls that leave doorways.
+    fn rooms() -> Map {
+        let n = 24;
+        let mut grid = vec![FREE; n * n];
+        for i in 0..n {
+            if !(10..13).contains(&i) {
+                grid[8 * n + i] = OCCUPIED;
+            }
+            if i > 12 && !(17..19).contains(&i) {
+                grid[i * n + 14] = OCCUPIED;
+            }
+        }
+        Map::new(n, n, grid, 0.5, [0.0; 3]).unwrap()
+    }
+
+    /// The gains a ranking keeps (what the action features read) are those
+    /// of the world it ranks, sensed again from scratch, after every step.
+    #[test]
+    fn rankings_keep_the_gains_of_their_world() {
+        let mut rng = Rng::new(5);
+        let (mut actions, mut traj) = (Vec::new(), Vec::new());
+        let starts = [[1.5, 1.5, 0.0], [10.5, 1.5, 3.0], [2.5, 10.5, -1.0]];
+        for (sensor, k) in [(SensorKind::Lidar, 2), (SensorKind::Footprint, 1)] {
+            for (action_set, count_rule) in [
+                (ActionSet::Top3, CountRule::NewViewpoint),
+                (ActionSet::Raw, CountRule::EveryStep),
+            ] {
+                let cfg = Config {
+                    sensor,
+                    k,
+                    action_set,
+                    count_rule,
+                    ..Config::default()
+                };
+                let model = MapModel::new(rooms(), &cfg).unwrap();
+                let mut world = World::new(model, Arc::new(cfg), &starts).unwrap();
+                let mut gaining = 0;
+                for _ in 0..60 {
+                    world.random_actions(&mut rng, &mut actions);
+                    if world.step(&actions).unwrap().terminated {
+                        break;
+                    }
+                    let ctx = world.context();
+                    for (i, r) in world.rankings().iter().enumerate() {
+                        let moves = ranking::moves(&ctx, i, &mut traj);
+                        let fresh = ranking::gains(&ctx, &moves, &mut traj);
+                        assert_eq!(r.gains, fresh, "{sensor:?} {action_set:?}");
+                        gaining += fresh.iter().any(|&g| g > 0) as usize;
+                    }
+                }
+                assert!(gaining > 0, "{sensor:?} {action_set:?}: nothing to gain");
+            }
+        }
+    }
 }
