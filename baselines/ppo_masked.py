@@ -52,6 +52,9 @@ class Args:
     threads: int = 2
     """engine threads stepping the batch"""
     torch_threads: int = 1
+    """torch threads while the rollout runs (the engine's threads share the cores)"""
+    learner_threads: int = 2
+    """torch threads for the update, when the engine is idle"""
     max_cycles: int = 0
     """episode length; 0 keeps the scenario's"""
     hidden: int = 64
@@ -85,6 +88,7 @@ def parse(argv: list[str] | None = None) -> Args:
             p.add_argument(flag, type=type(f.default), default=f.default)
     args = Args(**vars(p.parse_args(argv)))
     positive = ("robots", "total_steps", "num_envs", "num_steps", "threads", "torch_threads")
+    positive += ("learner_threads",)
     positive += ("hidden", "update_epochs", "minibatches")
     for name in positive:
         if getattr(args, name) < 1:
@@ -165,7 +169,7 @@ def train(args: Args) -> Path:
         action_features=True,
     )
     e, n = envs.num_envs, envs.n_robots
-    obs_len, n_actions = envs.single_observation_space.shape[0], envs.single_action_space.n
+    obs_len, n_actions = envs.single_observation_space.shape[0], int(envs.single_action_space.n)
     agent = Agent(obs_len, n_actions, args.hidden, args.activation)
     optimizer = torch.optim.Adam(agent.parameters(), lr=args.lr, eps=1e-5)
     refs = reference(args)
@@ -239,6 +243,7 @@ def train(args: Args) -> Path:
                 infer_time += (toc - tic) + (time.perf_counter() - tac)
 
             tic = time.perf_counter()
+            torch.set_num_threads(args.learner_threads)
             stats = _update(
                 args,
                 agent,
@@ -249,6 +254,7 @@ def train(args: Args) -> Path:
                 (obs_buf, feat_buf, mask_buf, act_buf, logp_buf, val_buf),
                 (rew_buf, term_buf, done_buf, valid_buf),
             )
+            torch.set_num_threads(args.torch_threads)
             learn_time += time.perf_counter() - tic
 
             elapsed = time.perf_counter() - start

@@ -45,7 +45,8 @@ def test_train_then_evaluate(tmp_path):
     assert summary["env_steps"] == 320
     assert set(summary["reference_steps_to_full"]) == {"greedy", "random"}
     assert (out / "learning_curve.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    saved = torch.load(out / "checkpoint.pt", weights_only=False)
+    # Plain numbers and tensors: torch's safe loader reads it.
+    saved = torch.load(out / "checkpoint.pt", weights_only=True)
     assert saved["args"]["max_cycles"] == 30 and saved["n_actions"] == 3
 
     evaluation = _run(
@@ -75,6 +76,7 @@ def test_train_then_evaluate(tmp_path):
         ("ppo_masked.py", ["--num-envs", "0"], "--num-envs must be at least 1"),
         ("ppo_masked.py", ["--scenario", "moon", "--total-steps", "1"], "moon"),
         ("ppo_masked.py", ["--activation", "gelu"], "--activation must be one of relu, tanh"),
+        ("ppo_masked.py", ["--learner-threads", "0"], "--learner-threads must be at least 1"),
         ("evaluate.py", ["missing.pt"], "no checkpoint file 'missing.pt'"),
         ("evaluate.py", ["--policies", "greedy,best"], "['best']"),
     ],

@@ -86,8 +86,9 @@ class Agent(nn.Module):
 
 def read_checkpoint(path: str | os.PathLike) -> dict:
     """What a checkpoint file holds: the weights, the training arguments and
-    the observation and action sizes. It is a pickle (numpy scalars among
-    the arguments): load only checkpoints you trust."""
+    the observation and action sizes. Read as a full pickle, so that older
+    checkpoints, whose action count was a numpy scalar, load too (newer ones
+    hold plain numbers and tensors only): load only checkpoints you trust."""
     return torch.load(path, map_location="cpu", weights_only=False)
 
 
