@@ -10,6 +10,7 @@ policies give numpy, which never reach the engine.
 from __future__ import annotations
 
 import numbers
+import os
 from collections.abc import Sequence
 from typing import Any
 
@@ -53,7 +54,7 @@ def policy_seed(seed: Any) -> int | None:
 
 def fresh_seed() -> int:
     """A seed from the operating system, for envs nobody seeded."""
-    return int(np.random.SeedSequence().generate_state(1, np.uint64)[0])
+    return int.from_bytes(os.urandom(8), "little")
 
 
 def starts(

@@ -185,11 +185,12 @@ class CoverageEnv(EnvBase, ParallelEnv):
         self._index = {a: i for i, a in enumerate(self.possible_agents)}
         length, n_actions = self._core.obs_len, self._core.n_actions
 
-        def obs_space() -> spaces.Space:
-            vector = spaces.Box(0.0, 1.0, (length,), np.float32)
-            if self.obs_mode == "vector":
-                return vector
-            return spaces.Dict(
+        # Every agent has the same spaces: one object each, shared, since a
+        # gymnasium Box takes longer to build than the rest of an env's copy.
+        vector = spaces.Box(0.0, 1.0, (length,), np.float32)
+        observation: spaces.Space = vector
+        if self.obs_mode == "dict":
+            observation = spaces.Dict(
                 {
                     "observation": vector,
                     "action_mask": spaces.Box(0, 1, (n_actions,), np.int8),
@@ -198,10 +199,10 @@ class CoverageEnv(EnvBase, ParallelEnv):
                     ),
                 }
             )
-
-        self.observation_spaces = {a: obs_space() for a in self.possible_agents}
-        self.action_spaces = {a: spaces.Discrete(n_actions) for a in self.possible_agents}
-        self.state_space = spaces.Box(0.0, 1.0, (length,), np.float32)
+        action = spaces.Discrete(n_actions)
+        self.observation_spaces = dict.fromkeys(self.possible_agents, observation)
+        self.action_spaces = dict.fromkeys(self.possible_agents, action)
+        self.state_space = vector
 
     _PICKLED = ("agents",)
 
