@@ -346,22 +346,23 @@ def _update(args, agent, optimizer, next_obs, next_feat, next_mask, rollout, out
             adv[s] = last
         returns = adv + val_buf
     # Rows run world by world, robot by robot; a world-step is valid or not
-    # for all its robots.
-    valid = valid_buf.reshape(-1, n)[:, 0]
+    # for all its robots. Minibatches gather their valid world-steps from
+    # the buffers directly, with no copy of all the valid ones first.
+    keep = valid_buf.reshape(-1, n)[:, 0].nonzero().squeeze(1)
 
     def worlds(buf: torch.Tensor) -> torch.Tensor:
-        return buf.reshape(-1, n, *buf.shape[2:])[valid]
+        return buf.reshape(-1, n, *buf.shape[2:])
 
     b_obs, b_feat, b_mask = worlds(obs_buf), worlds(feat_buf), worlds(mask_buf)
     b_act, b_logp, b_val = worlds(act_buf), worlds(logp_buf), worlds(val_buf)
     b_adv, b_ret = worlds(adv), worlds(returns)
-    size = b_obs.shape[0]
+    size = keep.shape[0]
     mb = max(1, size // args.minibatches)
     clipfracs, kls = [], []
     for _ in range(args.update_epochs):
         order = torch.randperm(size)
         for lo in range(0, size - mb + 1, mb):
-            idx = order[lo : lo + mb]
+            idx = keep[order[lo : lo + mb]]
             logits, value = agent(b_obs[idx], b_feat[idx], b_mask[idx])
             logp_all = torch.log_softmax(logits, -1)
             logp = logp_all.gather(-1, b_act[idx].unsqueeze(-1)).squeeze(-1)
@@ -380,6 +381,7 @@ def _update(args, agent, optimizer, next_obs, next_feat, next_mask, rollout, out
             loss.backward()
             nn.utils.clip_grad_norm_(agent.parameters(), args.max_grad_norm)
             optimizer.step()
+    b_ret, b_val = b_ret[keep], b_val[keep]
     var = b_ret.var()
     explained = float(1 - (b_ret - b_val).var() / var) if var > 0 else float("nan")
     return {
