@@ -1,5 +1,8 @@
 """What the binding hands back."""
 
+import subprocess
+import sys
+
 import numpy as np
 import robocover
 
@@ -16,3 +19,15 @@ def test_step_result_names_every_part():
     assert step.masked == [not forward_legal, False, False]
     assert step.cpr == env._core.cpr and isinstance(step.contacts, int)
     assert step.terminated is False and step.truncated is False
+
+
+def test_import_leaves_the_heavy_optional_libraries_unloaded():
+    # `import robocover` runs in every worker process a vector env or a
+    # trainer spawns; scipy (plans), matplotlib (pictures) and torch load
+    # when something needs them.
+    probe = (
+        "import sys, robocover; "
+        "print(sorted(m for m in ('scipy', 'matplotlib', 'torch') if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]", out.stdout

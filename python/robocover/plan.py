@@ -23,7 +23,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy.interpolate import make_interp_spline
 
 RATE_HZ = 50.0
 
@@ -185,6 +184,10 @@ class _Fit:
         # doing now.
         v0, w0, th0 = now[:, 3], now[:, 4], now[:, 2]
         leave = np.stack([v0 * np.cos(th0), v0 * np.sin(th0), w0], axis=1)
+        # Imported here: scipy.interpolate takes half a second to import,
+        # which every `import robocover` would pay for the plans' sake.
+        from scipy.interpolate import make_interp_spline
+
         self.spline = make_interp_spline(
             self.knot_times,
             self.knots.transpose(1, 0, 2),
