@@ -88,8 +88,7 @@ def parse(argv: list[str] | None = None) -> Args:
             p.add_argument(flag, type=type(f.default), default=f.default)
     args = Args(**vars(p.parse_args(argv)))
     positive = ("robots", "total_steps", "num_envs", "num_steps", "threads", "torch_threads")
-    positive += ("learner_threads",)
-    positive += ("hidden", "update_epochs", "minibatches")
+    positive += ("learner_threads", "hidden", "update_epochs", "minibatches")
     for name in positive:
         if getattr(args, name) < 1:
             p.error(f"--{name.replace('_', '-')} must be at least 1, got {getattr(args, name)}")
