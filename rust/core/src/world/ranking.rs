@@ -326,7 +326,9 @@ pub fn guided_scores(
 }
 
 /// Orders robot `i`'s moves by `scores` and checks them best first until
-/// the action set is full. `traj` is scratch.
+/// the action set is full. `traj` is scratch. The ranking's gains are left
+/// 0: the world's ranking pass sets them, once per robot, whichever scores
+/// ranked it.
 pub fn check(
     ctx: &Context,
     i: usize,
