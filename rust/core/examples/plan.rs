@@ -111,7 +111,7 @@ fn main() {
         let t = Instant::now();
         let d = pool.install(|| planner.plan(env.world())).expect("search");
         ms.push(t.elapsed().as_secs_f64() * 1e3);
-        peak_mb = peak_mb.max((PEAK.load(Ordering::Relaxed) - treeless) as f64 / 1e6);
+        peak_mb = peak_mb.max(PEAK.load(Ordering::Relaxed).saturating_sub(treeless) as f64 / 1e6);
         d.actions.iter().for_each(|&a| mix(a as u64));
         mix(u64::from(d.iterations) << 32 | d.nodes as u64);
         mix(d.expected_gain.to_bits());

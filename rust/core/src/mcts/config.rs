@@ -92,7 +92,7 @@ pub const DEFAULT_MEMORY_CAP_MB: f64 = 8.0;
 /// the raw action set, MB: their decoupled statistics, 15 arms per robot at
 /// every node, take about this much more than `top3`'s at 1,200 iterations
 /// (three robots, every scenario and both sensors: 5.3-5.5 MB on the full
-/// budget, 4.4-4.5 MB with this cut, for 0.8 % more instructions). The rule
+/// budget, 4.4-4.6 MB with this cut, for 0.8 % more instructions). The rule
 /// goes by team size, standing in for "searched decoupled by default": one
 /// robot searches its 15 moves jointly and keeps the full budget.
 pub const RAW_STATS_MB: f64 = 1.0;

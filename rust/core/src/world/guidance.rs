@@ -14,8 +14,14 @@
 //! a robot that arrives where its field ends and sees nothing (that end may
 //! have been computed for cells covered since) has its own component's
 //! field computed anew from the cells still uncovered.
+//!
+//! Each thread keeps its last few builds: a planner's playouts and the
+//! replays of dropped worlds reach the same uncovered sets again and again
+//! (warehouse, 3 robots, the first 5 decisions: 2,508 builds of 52
+//! distinct sets).
 
-use std::sync::Arc;
+use std::cell::RefCell;
+use std::sync::{Arc, Weak};
 
 use crate::bytes::{Reader, Writer};
 use crate::error::{Error, Result};
@@ -28,6 +34,26 @@ use crate::world::model::MapModel;
 const SEED_CELLS: usize = 48;
 /// Field value of cells from which no target can be reached.
 pub const FAR: u16 = u16::MAX;
+/// Builds each thread keeps, at most, and the bytes they may hold.
+const RECENT_BUILDS: usize = 8;
+const RECENT_BYTES: usize = 256 << 10;
+
+thread_local! {
+    /// This thread's last builds, most recent first.
+    static RECENT: RefCell<Vec<Built>> = const { RefCell::new(Vec::new()) };
+}
+
+/// Fields built for one uncovered set. The weak references keep the
+/// model's and the reachable set's addresses from being reused while the
+/// entry lives, so equal addresses mean the same inputs.
+struct Built {
+    model: Weak<MapModel>,
+    reach: Weak<GridBits>,
+    targets: usize,
+    hash: u64,
+    bytes: usize,
+    fields: Arc<Fields>,
+}
 
 /// Distance fields of the largest uncovered components.
 #[derive(Debug)]
@@ -136,8 +162,58 @@ impl Fields {
         }))
     }
 
-    /// Fields for the `targets` largest components of `uncovered`.
+    /// Fields for the `targets` largest components of `uncovered`: this
+    /// thread's last build for the same inputs, or a new one.
     pub fn build(
+        model: &Arc<MapModel>,
+        reach: &Arc<GridBits>,
+        uncovered: &GridBits,
+        targets: usize,
+    ) -> Arc<Fields> {
+        let hash = hash_words(uncovered.words());
+        let same = |b: &Built| {
+            b.hash == hash
+                && b.targets == targets
+                && Weak::as_ptr(&b.model) == Arc::as_ptr(model)
+                && Weak::as_ptr(&b.reach) == Arc::as_ptr(reach)
+                && b.fields.uncovered == *uncovered
+        };
+        RECENT.with_borrow_mut(|recent| {
+            if let Some(at) = recent.iter().position(same) {
+                recent[..=at].rotate_right(1);
+                return recent[0].fields.clone();
+            }
+            let fields = Fields::compute(model, reach, uncovered, targets);
+            let mut bytes = 0;
+            fields.parts(|_, n| bytes += n);
+            recent.retain(|b| b.model.strong_count() > 0 && b.reach.strong_count() > 0);
+            recent.insert(
+                0,
+                Built {
+                    model: Arc::downgrade(model),
+                    reach: Arc::downgrade(reach),
+                    targets,
+                    hash,
+                    bytes,
+                    fields: fields.clone(),
+                },
+            );
+            let mut total = 0;
+            let keep = recent
+                .iter()
+                .take(RECENT_BUILDS)
+                .take_while(|b| {
+                    total += b.bytes;
+                    total <= RECENT_BYTES
+                })
+                .count();
+            recent.truncate(keep);
+            fields
+        })
+    }
+
+    /// [`Fields::build`] without looking at earlier builds.
+    fn compute(
         model: &MapModel,
         reach: &GridBits,
         uncovered: &GridBits,
@@ -241,6 +317,14 @@ pub fn field_to_cell(open: &GridBits, cell: usize) -> Arc<[u16]> {
     seeds.set(cell / open.cols(), cell % open.cols());
     seeds.and_assign(open);
     Grid::new(open).distances(&seeds)
+}
+
+/// A 64-bit mix of `words` (the multiply-rotate step of FxHash), to tell
+/// uncovered sets apart before comparing them.
+fn hash_words(words: &[u64]) -> u64 {
+    words.iter().fold(0u64, |h, &w| {
+        (h.rotate_left(5) ^ w).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95)
+    })
 }
 
 /// True when row-major cell `i` is set in `bits`.
@@ -584,9 +668,9 @@ mod tests {
         }
     }
 
-    #[test]
-    fn fields_lead_around_walls_and_targets_are_shared_out() {
-        // 6 x 12 at 0.5 m, a wall at col 5 with a gap at the top row.
+    /// 6 x 12 at 0.5 m, a wall at col 5 with a gap at the top row, and
+    /// its free cells as the reachable ones.
+    fn walled() -> (Arc<MapModel>, Arc<GridBits>) {
         let (rows, cols) = (6, 12);
         let mut g = vec![FREE; rows * cols];
         for r in 0..rows - 1 {
@@ -597,8 +681,14 @@ mod tests {
             ..Config::default()
         };
         let model = MapModel::new(Map::new(rows, cols, g, 0.5, [0.0; 3]).unwrap(), &cfg).unwrap();
-        let mut reach = model.free.clone();
-        reach.and_assign(&model.free);
+        let reach = model.free.clone();
+        (model, Arc::new(reach))
+    }
+
+    #[test]
+    fn fields_lead_around_walls_and_targets_are_shared_out() {
+        let (model, reach) = walled();
+        let (rows, cols) = (model.map.rows(), model.map.cols());
         let mut uncovered = GridBits::new(rows, cols);
         uncovered.set(0, 10);
         uncovered.set(0, 1);
@@ -623,5 +713,57 @@ mod tests {
             fields.assign(&[3, 9], &alive),
             vec![Some(1 - k), Some(1 - k)]
         );
+    }
+
+    #[test]
+    fn builds_are_reused_for_the_same_inputs_only() {
+        let (model, reach) = walled();
+        let (rows, cols) = (model.map.rows(), model.map.cols());
+        let set = |cells: &[(usize, usize)]| {
+            let mut bits = GridBits::new(rows, cols);
+            cells.iter().for_each(|&(r, c)| bits.set(r, c));
+            bits
+        };
+        let first = set(&[(0, 1), (0, 10)]);
+        let built = Fields::build(&model, &reach, &first, 4);
+        assert!(Arc::ptr_eq(
+            &built,
+            &Fields::build(&model, &reach, &first, 4)
+        ));
+        // Another count of targets, another model with the same map, or
+        // another set: built anew, as a build without the memo would be.
+        let fewer = Fields::build(&model, &reach, &first, 1);
+        assert!(!Arc::ptr_eq(&built, &fewer) && fewer.len() == 1);
+        let (twin, twin_reach) = walled();
+        assert!(!Arc::ptr_eq(
+            &built,
+            &Fields::build(&twin, &reach, &first, 4)
+        ));
+        assert!(!Arc::ptr_eq(
+            &built,
+            &Fields::build(&model, &twin_reach, &first, 4)
+        ));
+        let second = set(&[(0, 1), (4, 10)]);
+        let other = Fields::build(&model, &reach, &second, 4);
+        let fresh = Fields::compute(&model, &reach, &second, 4);
+        assert!(other.exact(&second));
+        for k in 0..fresh.len() {
+            assert_eq!(
+                (other.cells(k), other.field(k)),
+                (fresh.cells(k), fresh.field(k))
+            );
+        }
+        // The most recent builds are kept, and no more of them.
+        assert!(Arc::ptr_eq(
+            &built,
+            &Fields::build(&model, &reach, &first, 4)
+        ));
+        for c in 0..RECENT_BUILDS {
+            Fields::build(&model, &reach, &set(&[(2, c % cols), (3, c / cols)]), 4);
+        }
+        assert!(!Arc::ptr_eq(
+            &built,
+            &Fields::build(&model, &reach, &first, 4)
+        ));
     }
 }
