@@ -2,6 +2,7 @@
 
 import contextlib
 import math
+import os
 import subprocess
 import sys
 import threading
@@ -87,6 +88,31 @@ def test_bad_map_files(tmp_path):
         robocover.load_map(tmp_path / "m.yaml")
     with pytest.raises(MapError, match="robocover.Map"):
         robocover.parallel_env(map=42)
+
+
+def test_bad_npy_files(tmp_path):
+    (tmp_path / "garbage.npy").write_bytes(b"garbage\n")
+    np.save(tmp_path / "objects.npy", np.array([[None, 1]], dtype=object), allow_pickle=True)
+    np.save(tmp_path / "whole.npy", np.zeros((40, 40), np.uint8))
+    data = (tmp_path / "whole.npy").read_bytes()
+    (tmp_path / "truncated.npy").write_bytes(data[: len(data) // 2])
+    # A well-formed header that claims 10^10 cells, over a few bytes of data.
+    with open(tmp_path / "huge.npy", "wb") as f:
+        header = {"descr": "|u1", "fortran_order": False, "shape": (100_000, 100_000)}
+        np.lib.format.write_array_header_1_0(f, header)
+        f.write(bytes(16))
+    for name in ("garbage", "objects", "truncated", "huge"):
+        with pytest.raises(MapError, match=f"{name}.npy: not a readable .npy grid"):
+            robocover.load_map(tmp_path / f"{name}.npy")
+    np.save(tmp_path / "big.npy", np.zeros((5000, 5000), np.uint8))
+    with pytest.raises(MapError, match="cell limit"):
+        robocover.load_map(tmp_path / "big.npy")
+    (tmp_path / "folder.npy").mkdir()
+    os.mkfifo(tmp_path / "fifo.npy")
+    with pytest.raises(MapError, match="fifo.npy: not a regular file"):
+        robocover.load_map(tmp_path / "fifo.npy")
+    with pytest.raises(MapError, match="folder.npy: not a regular file"):
+        robocover.load_map(tmp_path / "folder.npy")
 
 
 @pytest.mark.parametrize(

@@ -84,6 +84,9 @@ def load_map(
     ``origin``.
     """
     p = Path(path)
+    # A fifo or a device would block or never end; a folder is no map.
+    if p.exists() and not p.is_file():
+        raise MapError(f"{p}: not a regular file")
     suffix = p.suffix.lower()
     if suffix in (".yaml", ".yml"):
         m = _core.load_ros_yaml(p)
@@ -100,7 +103,7 @@ def load_map(
     if suffix == ".npy":
         if not p.exists():
             raise FileNotFoundError(f"{p}: no such file")
-        grid = grid_from_array(np.load(p, allow_pickle=False))
+        grid = grid_from_array(_read_npy(p))
         return Map(grid, 0.5 if resolution is None else resolution, origin)
     if suffix == ".map":
         if not p.exists():
@@ -109,6 +112,15 @@ def load_map(
     raise MapError(
         f"{p}: unknown map file type {suffix!r}; expected .yaml, .yml, .png, .pgm, .npy or .map"
     )
+
+
+def _read_npy(p: Path) -> np.ndarray:
+    """The array a .npy file holds, mapped rather than read, so that a
+    header claiming a huge shape is refused before any memory is spent."""
+    try:
+        return np.load(p, allow_pickle=False, mmap_mode="r")
+    except (ValueError, OSError, EOFError) as e:
+        raise MapError(f"{p}: not a readable .npy grid ({e})") from None
 
 
 def as_map(value: MapLike | None) -> Map | None:
