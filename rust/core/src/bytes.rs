@@ -1,12 +1,13 @@
 //! The byte format of snapshots: little-endian numbers and length-prefixed
-//! runs behind a magic, a version and a kind. Every read is checked, so
-//! truncated or foreign bytes give an [`Error::Snapshot`], never a panic.
+//! runs behind a magic, a version and a kind, and a checksum of it all at
+//! the end. Every read is checked, so truncated, altered or foreign bytes
+//! give an [`Error::Snapshot`], never a panic.
 
 use crate::error::{Error, Result};
 
 const MAGIC: &[u8; 8] = b"RCSNAP\0\0";
 /// Bumped whenever the layout of any snapshot changes.
-pub const VERSION: u16 = 2;
+pub const VERSION: u16 = 3;
 /// Longest run a snapshot may declare: far beyond any map's cells, short of
 /// an allocation that a corrupt length could make huge.
 const MAX_RUN: usize = 1 << 28;
@@ -27,7 +28,10 @@ impl Writer {
         w
     }
 
-    pub fn finish(self) -> Vec<u8> {
+    /// The bytes, with their checksum appended.
+    pub fn finish(mut self) -> Vec<u8> {
+        let sum = checksum(&self.bytes);
+        self.bytes.extend_from_slice(&sum.to_le_bytes());
         self.bytes
     }
 
@@ -94,6 +98,21 @@ impl Writer {
     }
 }
 
+/// A 64-bit checksum of `bytes`, eight at a time. Each step is a bijection
+/// of the running value for a given word, so bytes that differ in any one
+/// word always sum differently.
+fn checksum(bytes: &[u8]) -> u64 {
+    let step = |h: u64, w: u64| (h.rotate_left(5) ^ w).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+    let mut words = bytes.chunks_exact(8);
+    let mut h = (&mut words).fold(0, |h, w| {
+        step(h, u64::from_le_bytes(w.try_into().expect("eight bytes")))
+    });
+    let mut tail = [0u8; 8];
+    tail[..words.remainder().len()].copy_from_slice(words.remainder());
+    h = step(h, u64::from_le_bytes(tail));
+    step(h, bytes.len() as u64)
+}
+
 pub struct Reader<'a> {
     bytes: &'a [u8],
     at: usize,
@@ -116,6 +135,17 @@ impl<'a> Reader<'a> {
                 "snapshot format version {version}; this robocover reads version {VERSION}"
             )));
         }
+        let body = bytes.len().checked_sub(8).filter(|&n| n >= r.at);
+        let body = body.ok_or_else(|| bad("the bytes end early (truncated)"))?;
+        let (held, sum) = bytes.split_at(body);
+        if checksum(held) != u64::from_le_bytes(sum.try_into().expect("eight bytes")) {
+            return Err(Error::Snapshot(
+                "the snapshot is damaged: its bytes do not match their checksum (truncated or \
+                 altered)"
+                    .into(),
+            ));
+        }
+        r.bytes = held;
         if r.u8()? != kind {
             return Err(bad("it holds another kind of object"));
         }

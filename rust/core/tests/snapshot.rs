@@ -98,6 +98,14 @@ fn bad_snapshots_are_refused_and_change_nothing() {
         assert!(matches!(err, Error::Snapshot(_)), "cut at {cut}: {err:?}");
         assert_eq!(fingerprint(&target), fresh);
     }
+    // Any one altered byte past the version (whose own message is below).
+    for at in (10..snap.len()).step_by(13).chain([snap.len() - 1]) {
+        let mut altered = snap.clone();
+        altered[at] ^= 0x40;
+        let msg = target.restore(&altered).unwrap_err().to_string();
+        assert!(msg.contains("checksum"), "byte {at}: {msg}");
+        assert_eq!(fingerprint(&target), fresh);
+    }
     let mut longer = snap.clone();
     longer.push(0);
     assert!(matches!(target.restore(&longer), Err(Error::Snapshot(_))));

@@ -181,25 +181,19 @@ impl Coverage {
         }
     }
 
+    /// Only the counts and the coverable cells: the totals, bitmaps and
+    /// heatmap follow from them and are rebuilt on reading, so a snapshot
+    /// cannot hold totals that disagree with its counts.
     pub(crate) fn write(&self, w: &mut Writer) {
         w.u8(self.k);
         w.bytes(self.counts());
         self.coverable.write(w);
-        self.uncovered.write(w);
-        let levels: Vec<u64> = self.at_least.iter().flatten().copied().collect();
-        w.u64s(&levels);
-        w.u32(self.n_coverable);
-        w.u32(self.n_covered);
-        w.u32(self.n_seen);
-        w.u32s(&self.block_sum);
-        w.u32s(&self.block_cells);
-        w.f32s(&self.heat);
     }
 
     pub(crate) fn read(r: &mut Reader, model: &MapModel) -> Result<Coverage> {
         let (rows, cols) = (model.map.rows(), model.map.cols());
         let k = r.u8()?;
-        let mut counts = r.bytes()?;
+        let counts = r.bytes()?;
         if counts.len() != rows * cols {
             return Err(Error::Snapshot(format!(
                 "the snapshot counts {} cells; the map has {}",
@@ -207,40 +201,58 @@ impl Coverage {
                 rows * cols
             )));
         }
-        counts.resize(rows * cols + PAD, 0);
-        let coverable = Arc::new(GridBits::read(r, rows, cols)?);
-        let uncovered = GridBits::read(r, rows, cols)?;
-        let levels = r.u64s()?;
-        if levels.len() != coverable.words().len() * LEVELS {
+        let coverable = GridBits::read(r, rows, cols)?;
+        if coverable
+            .words()
+            .iter()
+            .zip(model.free.words())
+            .any(|(c, f)| c & !f != 0)
+        {
             return Err(Error::Snapshot(
-                "the count levels do not fit the map".into(),
+                "the snapshot's coverable cells include blocked ones".into(),
             ));
         }
-        let at_least = levels
-            .chunks(LEVELS)
-            .map(|c| std::array::from_fn(|i| c[i]))
-            .collect();
-        let (n_coverable, n_covered, n_seen) = (r.u32()?, r.u32()?, r.u32()?);
-        let blocks = HEATMAP * HEATMAP;
-        let block_sum = r.u32s()?;
-        let block_cells = r.u32s()?;
-        let heat = r.f32s()?;
-        if [block_sum.len(), block_cells.len(), heat.len()] != [blocks; 3] {
-            return Err(Error::Snapshot("the heatmap blocks do not fit".into()));
-        }
-        Ok(Coverage {
+        Ok(Coverage::from_counts(
+            model,
+            Arc::new(coverable),
             k,
-            counts,
-            coverable,
-            uncovered,
-            at_least,
-            n_coverable,
-            n_covered,
-            n_seen,
-            block_sum,
-            block_cells: Arc::new(block_cells),
-            heat,
-        })
+            &counts,
+        ))
+    }
+
+    /// The coverage whose counts are `counts` (one per cell), with the
+    /// totals, bitmaps and heatmap that adding them up would have left.
+    fn from_counts(model: &MapModel, coverable: Arc<GridBits>, k: u8, counts: &[u8]) -> Coverage {
+        let mut cov = Coverage::new(model, coverable, k);
+        let cols = model.map.cols();
+        let wpr = cov.coverable.words_per_row();
+        for (i, &n) in counts.iter().enumerate().filter(|&(_, &n)| n > 0) {
+            let (w, bit) = ((i / cols) * wpr + (i % cols) / 64, 1u64 << (i % cols % 64));
+            for level in &mut cov.at_least[w][..(n as usize).min(LEVELS)] {
+                *level |= bit;
+            }
+            if cov.coverable.words()[w] & bit == 0 {
+                continue;
+            }
+            cov.n_seen += 1;
+            cov.block_sum[model.block_of[i] as usize] += u32::from(n.min(HEAT_CLIP));
+            if n >= k {
+                cov.uncovered.words_mut()[w] &= !bit;
+                cov.n_covered += 1;
+            }
+        }
+        cov.counts[..counts.len()].copy_from_slice(counts);
+        for ((heat, &sum), &cells) in cov
+            .heat
+            .iter_mut()
+            .zip(&cov.block_sum)
+            .zip(cov.block_cells.iter())
+        {
+            if cells > 0 {
+                *heat = sum as f32 / (HEAT_CLIP as f32 * cells as f32);
+            }
+        }
+        cov
     }
 
     /// Adds one detection to every cell of `seen`.
@@ -436,6 +448,15 @@ mod tests {
                     }
                 });
                 assert_eq!(cov.uncovered(), &uncovered, "k = {k}");
+                // What a snapshot's reader rebuilds from the counts.
+                let again = Coverage::from_counts(&model, coverable.clone(), k, cov.counts());
+                assert_eq!(again.counts, cov.counts, "k = {k}");
+                assert_eq!(again.uncovered, cov.uncovered, "k = {k}");
+                assert_eq!(again.at_least, cov.at_least, "k = {k}");
+                assert_eq!((again.n_covered, again.n_seen), (cov.n_covered, cov.n_seen));
+                assert_eq!(again.block_sum, cov.block_sum, "k = {k}");
+                let bits = |c: &Coverage| c.heat.iter().map(|h| h.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&again), bits(&cov), "k = {k}");
             }
         }
     }

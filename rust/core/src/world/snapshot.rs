@@ -80,6 +80,23 @@ impl World {
                     "a robot's state is not 5 finite numbers".into(),
                 ));
             }
+            let (limits, slack) = (&cfg.robot, 1e-9);
+            let on_free_cell = model
+                .map
+                .cell_of(v[0], v[1])
+                .is_some_and(|(r, c)| !model.map.blocks(r, c));
+            if !on_free_cell {
+                return Err(Error::Snapshot(format!(
+                    "a robot at ({}, {}) is off the map or inside an obstacle",
+                    v[0], v[1]
+                )));
+            }
+            if v[3].abs() > limits.v_max + slack || v[4].abs() > limits.omega_max + slack {
+                return Err(Error::Snapshot(format!(
+                    "a robot moves at v = {} m/s, omega = {} rad/s, beyond its limits ({}, {})",
+                    v[3], v[4], limits.v_max, limits.omega_max
+                )));
+            }
             robots.push(State {
                 x: v[0],
                 y: v[1],
@@ -92,7 +109,18 @@ impl World {
         if coverage.k() != cfg.k {
             return Err(Error::Snapshot("the snapshot counts to another k".into()));
         }
-        let reach = Arc::new(GridBits::read(r, rows, cols)?);
+        let reach = GridBits::read(r, rows, cols)?;
+        if reach
+            .words()
+            .iter()
+            .zip(model.free.words())
+            .any(|(c, f)| c & !f != 0)
+        {
+            return Err(Error::Snapshot(
+                "the snapshot's reachable cells include blocked ones".into(),
+            ));
+        }
+        let reach = Arc::new(reach);
         let fields = match r.bool()? {
             true => Some(Fields::read(r, &model, &reach)?),
             false => None,
@@ -111,6 +139,7 @@ impl World {
                 || gains.len() != N_CANDIDATES
                 || n_feasible as usize > N_CANDIDATES
                 || order.iter().any(|&c| c as usize >= N_CANDIDATES)
+                || scores.iter().any(|s| !s.is_finite())
             {
                 return Err(Error::Snapshot("a ranking is malformed".into()));
             }
@@ -135,9 +164,11 @@ impl World {
         }
         let shared_sweeps = r.u32()?;
         let path_length = r.f64s()?;
-        if path_length.len() != n_robots {
+        if path_length.len() != n_robots
+            || path_length.iter().any(|l| !(l.is_finite() && *l >= 0.0))
+        {
             return Err(Error::Snapshot(
-                "the path lengths do not fit the team".into(),
+                "the path lengths do not fit the team or are not finite lengths".into(),
             ));
         }
         let (steps, contacts, masked_actions) = (r.u32()?, r.u32()?, r.u32()?);
@@ -165,5 +196,69 @@ impl World {
             steps_to_full: full.then_some(at),
             done,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grid::map::{Map, FREE, OCCUPIED};
+
+    /// Bytes that are well formed and checksummed but hold what no step
+    /// could have made are refused by what they break.
+    #[test]
+    fn crafted_states_are_refused() {
+        let (rows, cols) = (10, 10);
+        let mut grid = vec![FREE; rows * cols];
+        grid[5 * cols + 5] = OCCUPIED;
+        let cfg = Config::default();
+        let model =
+            MapModel::new(Map::new(rows, cols, grid, 0.5, [0.0; 3]).unwrap(), &cfg).unwrap();
+        let world = World::new(model.clone(), Arc::new(cfg.clone()), &[[1.25, 1.25, 0.0]]).unwrap();
+        let read = |w: &World| {
+            let mut out = Writer::new(0, 0);
+            w.write_state(&mut out);
+            let bytes = out.finish();
+            let mut r = Reader::new(&bytes, 0, 0)?;
+            World::read_state(&mut r, model.clone(), &cfg, w.motions().clone(), 1).map(|_| ())
+        };
+        read(&world).unwrap();
+        let refused = |change: &dyn Fn(&mut World), want: &str| {
+            let mut w = world.clone();
+            change(&mut w);
+            let msg = read(&w).unwrap_err().to_string();
+            assert!(msg.contains(want), "{want}: {msg}");
+        };
+        refused(
+            &|w| w.robots[0].x = 1e6,
+            "off the map or inside an obstacle",
+        );
+        refused(
+            &|w| (w.robots[0].x, w.robots[0].y) = (2.75, 2.75),
+            "inside an obstacle",
+        );
+        refused(&|w| w.robots[0].v = 3.0, "beyond its limits");
+        refused(&|w| w.robots[0].omega = -2.0, "beyond its limits");
+        refused(&|w| w.path_length[0] = f64::INFINITY, "not finite lengths");
+        refused(
+            &|w| w.rankings[0].scores[1] = f32::NAN,
+            "a ranking is malformed",
+        );
+        let with_blocked = |bits: &GridBits| {
+            let mut bits = bits.clone();
+            bits.set(5, 5);
+            bits
+        };
+        refused(
+            &|w| w.reach = Arc::new(with_blocked(&w.reach)),
+            "reachable cells include blocked",
+        );
+        refused(
+            &|w| {
+                let coverable = Arc::new(with_blocked(w.coverage.coverable()));
+                w.coverage = Coverage::new(&w.model, coverable, w.cfg.k);
+            },
+            "coverable cells include blocked",
+        );
     }
 }
