@@ -1,7 +1,9 @@
 """How soon Ctrl-C stops a long engine call: a search without a time limit,
 a batch step of 20,000 envs, and line-of-sight tables that take half a
-minute. Each case runs in a child process that SIGINT reaches mid-call;
-the time is from the signal to the child's ``except KeyboardInterrupt``.
+minute, the tables at three moments of their building (clearing the
+memory first, then the sight lines). Each case runs in a child process
+that SIGINT reaches mid-call; the time is from the signal to the child's
+``except KeyboardInterrupt``.
 
     python benchmarks/interrupts.py [--repeats 5]
 """
@@ -43,7 +45,7 @@ except KeyboardInterrupt:
 """
 
 
-def latency(case: str) -> float:
+def latency(case: str, after: float) -> float:
     # SIGINT's default action restored: started from a background shell the
     # child would inherit it ignored, and Python would install no handler.
     child = subprocess.Popen(
@@ -55,7 +57,7 @@ def latency(case: str) -> float:
     assert child.stdout is not None
     if child.stdout.readline().strip() != "ready":
         raise SystemExit(f"{case}: the child did not start")
-    time.sleep(1.0)
+    time.sleep(after)
     sent = time.perf_counter()
     child.send_signal(signal.SIGINT)
     line = child.stdout.readline().strip()
@@ -70,10 +72,10 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--repeats", type=int, default=5)
     args = p.parse_args()
-    print(f"{'call':>8}  {'median ms':>9}  {'worst ms':>8}")
-    for case in ("search", "step", "tables"):
-        runs = sorted(latency(case) * 1000 for _ in range(args.repeats))
-        print(f"{case:>8}  {runs[len(runs) // 2]:9.1f}  {runs[-1]:8.1f}")
+    print(f"{'call':>8}  {'signal at':>9}  {'median ms':>9}  {'worst ms':>8}")
+    for case, after in [("search", 1.0), ("step", 1.0)] + [("tables", t) for t in (0.05, 0.3, 1.0)]:
+        runs = sorted(latency(case, after) * 1000 for _ in range(args.repeats))
+        print(f"{case:>8}  {after:8.2f}s  {runs[len(runs) // 2]:9.1f}  {runs[-1]:8.1f}")
 
 
 if __name__ == "__main__":

@@ -92,7 +92,8 @@ def search_stops() -> None:
     env.reset(seed=0)
     before = env.unwrapped.get_state()
     policy = robocover.MCTSPolicy(iterations=10**9, time_limit=None, threads=2, seed=0)
-    assert interrupted(lambda: policy.act(env)) < MARGIN_S
+    took = interrupted(lambda: policy.act(env))
+    assert took < MARGIN_S, f"the search stopped {took:.2f} s after the signal"
     assert env.unwrapped.get_state() == before
     env.step(robocover.GreedyPolicy().act(env))
     assert env.unwrapped.metrics()["steps"] == 1
@@ -105,7 +106,10 @@ def table_building_stops() -> None:
     grid[::20, :] = 1
     grid[:, 10] = 0
     world = robocover.Map(grid, resolution=0.1)
-    assert interrupted(lambda: robocover.parallel_env(map=world, sensor_range=6.0)) < MARGIN_S
+    # Early, while the tables' memory is cleared, and later, in their rows.
+    for after in (0.05, 0.3):
+        took = interrupted(lambda: robocover.parallel_env(map=world, sensor_range=6.0), after)
+        assert took < MARGIN_S, f"signal {after} s in: stopped {took:.2f} s after it"
 
 
 def batch_step_stops() -> None:
@@ -118,7 +122,8 @@ def batch_step_stops() -> None:
         while True:
             core.step(actions)
 
-    assert interrupted(step_forever, after=0.5) < MARGIN_S
+    took = interrupted(step_forever, after=0.5)
+    assert took < MARGIN_S, f"the batch stopped {took:.2f} s after the signal"
     # Some envs stepped and others not: stepping on is refused until a reset.
     assert not core.started
     with pytest.raises(robocover.errors.ActionError, match="reset"):

@@ -34,8 +34,10 @@ pub struct Visibility {
 const NO_SLOT: u32 = u32::MAX;
 
 /// `len` zero words, or an error where the allocation fails (a job with a
-/// capped address space) instead of an abort.
+/// capped address space) instead of an abort. Zeroed a slice at a time, so
+/// that Ctrl-C is seen while a table of gigabytes is cleared.
 fn zeroed(len: usize) -> Result<Vec<u64>> {
+    const SLICE: usize = 1 << 20;
     let mut words = Vec::new();
     words.try_reserve_exact(len).map_err(|_| {
         Error::Map(format!(
@@ -44,7 +46,10 @@ fn zeroed(len: usize) -> Result<Vec<u64>> {
             (len * 8) >> 20
         ))
     })?;
-    words.resize(len, 0);
+    while words.len() < len {
+        threads::check_interrupt()?;
+        words.resize((words.len() + SLICE).min(len), 0);
+    }
     Ok(words)
 }
 
@@ -69,7 +74,7 @@ impl Visibility {
             }
         }
         let n = views[0].window_len();
-        let lines = Lines::of(views, cols);
+        let lines = Lines::of(views, cols)?;
         let blocked: Vec<bool> = (0..rows * cols)
             .map(|i| map.blocks(i / cols, i % cols))
             .collect();
@@ -196,7 +201,7 @@ struct Lines {
 }
 
 impl Lines {
-    fn of(views: &[Geometry], cols: usize) -> Lines {
+    fn of(views: &[Geometry], cols: usize) -> Result<Lines> {
         let geo = &views[0];
         let side = geo.side;
         let flat = |&(r, c): &(i16, i16)| r as isize * cols as isize + c as isize;
@@ -232,6 +237,7 @@ impl Lines {
         let targets = targets
             .into_iter()
             .map(|(mut t, own)| {
+                threads::check_interrupt()?;
                 let lines: Vec<Vec<isize>> = own
                     .iter()
                     .enumerate()
@@ -253,10 +259,10 @@ impl Lines {
                         t.own[s] = push(&mut cells, &lines.next().unwrap_or_default());
                     }
                 }
-                t
+                Ok(t)
             })
-            .collect();
-        Lines { targets, cells }
+            .collect::<Result<_>>()?;
+        Ok(Lines { targets, cells })
     }
 
     /// Writes into `windows` (one per sub-cell) what free cell (r, c) sees
