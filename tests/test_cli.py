@@ -46,7 +46,14 @@ def test_run_writes_metrics(tmp_path, capsys):
     [
         (["run", "--scenario", "moon"], "unknown scenario"),
         (["run", "--map", "/no/such/map.yaml"], "No such file"),
-        (["run", "--robots", "0"], "n_robots"),
+        (["run", "--robots", "0"], "argument --robots: must be at least 1, got 0"),
+        (["run", "--robots", "65"], "n_robots"),
+        (["run", "--robots", "abc"], "argument --robots: expected a whole number, got 'abc'"),
+        (["run", "--rate", "nan"], "argument --rate: must be a finite number above 0, got nan"),
+        (["run", "--start-time", "-1"], "argument --start-time: must be a finite number 0 or"),
+        (["run", "--time-limit", "0"], "argument --time-limit: must be a finite number above 0"),
+        (["run", "--seed", "-1"], "argument --seed: must be 0 or more, got -1"),
+        (["run", "--action-set", "all"], "argument --action-set: invalid choice: 'all'"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(argv, message, tmp_path):
@@ -72,3 +79,59 @@ def test_an_unknown_flag_before_the_command_is_named():
         [sys.executable, "-m", "robocover.cli", "--bogus"], capture_output=True, text=True
     )
     assert proc.returncode == 2 and "'--bogus'" in proc.stderr
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["--iterations", "0"],  # refused by the argument check
+        ["--robots", "65"],  # refused by the env, after the folder was made
+        ["--scenario", "maze", "--robots", "64"],  # no room to start
+    ],
+)
+def test_a_refused_run_leaves_no_folder_behind(argv, tmp_path):
+    out = tmp_path / "fresh"
+    with pytest.raises(SystemExit) as stop:
+        main(["run", "--policy", "greedy", "--out", str(out), *argv])
+    assert stop.value.code == 2 and not out.exists()
+
+
+def test_an_empty_out_is_refused(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as stop:
+        main(["run", "--policy", "greedy", "--out", ""])
+    assert stop.value.code == 2 and "--out is empty" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_mp4_without_its_writer_is_refused_before_the_run(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr("robocover.cli.mp4_available", lambda: False)
+    with pytest.raises(SystemExit) as stop:
+        main(["run", "--policy", "greedy", "--video", "mp4", "--out", str(tmp_path / "r")])
+    err = capsys.readouterr().err
+    assert stop.value.code == 2 and "robocover[mp4]" in err and "--video gif" in err
+    assert not (tmp_path / "r").exists()
+
+
+def test_one_robot_raw_actions_and_the_output_lines(tmp_path, capsys):
+    out = tmp_path / "run"
+    argv = ["run", "--robots", "1", "--action-set", "raw", "--sensor", "footprint"]
+    argv += ["--policy", "greedy", "--steps", "20", "--video", "none", "--out", str(out)]
+    assert main(argv) == 0
+    text = capsys.readouterr().out
+    assert "1 robot," in text and "1 robots" not in text
+    # With k = 1 the CPR at k = 1 is the CPR: one line, not two.
+    assert text.count("CPR at k = 1") == 1
+    assert f"{out / 'run.json'}" in text
+    assert json.loads((out / "run.json").read_text())["env"]["action_set"] == "raw"
+    # The recorded raw actions replay into a video at the path asked for.
+    video = tmp_path / "elsewhere.gif"
+    assert main(["render", str(out), "--out", str(video)]) == 0
+    assert video.stat().st_size > 0 and not (out / "coverage.gif").exists()
+
+
+def test_version():
+    proc = subprocess.run(
+        [sys.executable, "-m", "robocover.cli", "--version"], capture_output=True, text=True
+    )
+    assert proc.returncode == 0 and proc.stdout.startswith("robocover ")

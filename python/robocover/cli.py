@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import signal
 import sys
 import threading
@@ -14,7 +15,7 @@ from typing import Any
 
 from . import _core
 from .errors import RobocoverError
-from .files import output_folder
+from .files import new_output_folder
 from .parallel import CoverageEnv, parallel_env
 from .policies import POLICIES, make_policy, plan_line
 from .record import VIDEO_KINDS, Recorder, Run, mp4_available, replay, write_video
@@ -60,7 +61,8 @@ def episode(
             if not env.agents:
                 break
             continue
-        done = int(width * t / limit)
+        # The bar fills with coverage; the step count runs against the budget.
+        done = int(width * rec.cpr[-1])
         plan = f"  plan {latency[-1]:5.1f} ms" if latency else ""
         bar = "#" * done + "." * (width - done)
         line = f"  [{bar}] step {t:4d}/{limit}  CPR {100 * rec.cpr[-1]:5.1f} %{plan}"
@@ -89,7 +91,7 @@ def table(metrics: dict[str, Any], k: int) -> str:
     rows = [
         (f"steps to 100 % (k = {k})", "not reached" if full is None else str(full)),
         (f"CPR at k = {k}", f"{100 * metrics['cpr']:.1f} %"),
-        ("CPR at k = 1", f"{100 * metrics['coverage_k1']:.1f} %"),
+        *([("CPR at k = 1", f"{100 * metrics['coverage_k1']:.1f} %")] if k != 1 else []),
         ("overlap_max", f"{metrics['overlap_max']:.3f}"),
         ("path length per robot", ", ".join(f"{p:.1f} m" for p in metrics["path_length"])),
         ("contacts", str(metrics["contacts"])),
@@ -104,13 +106,20 @@ def table(metrics: dict[str, Any], k: int) -> str:
     return "\n".join(f"  {name:<{w}}  {value}" for name, value in rows)
 
 
-def video_path(out: Path, kind: str) -> Path | None:
-    if kind == "none":
-        return None
+def check_video(kind: str) -> None:
+    """Refuses a video kind that cannot be written here, before any work."""
     if kind == "mp4" and not mp4_available():
-        print("  (no MP4: install imageio-ffmpeg, pip install 'robocover[mp4]'; writing a GIF)")
-        kind = "gif"
-    return out / f"coverage.{kind}"
+        raise RobocoverError(
+            "--video mp4 needs imageio-ffmpeg: pip install 'robocover[mp4]', or use --video gif"
+        )
+
+
+def video_path(out: Path, kind: str) -> Path | None:
+    return None if kind == "none" else out / f"coverage.{kind}"
+
+
+def robots(n: int) -> str:
+    return f"{n} robot{'' if n == 1 else 's'}"
 
 
 def env_args_of(args: argparse.Namespace) -> dict[str, Any]:
@@ -124,6 +133,7 @@ def env_args_of(args: argparse.Namespace) -> dict[str, Any]:
         "max_cycles": args.steps,
         "sensor": args.sensor,
         "k": args.k,
+        "action_set": args.action_set,
     }
 
 
@@ -134,12 +144,17 @@ def policy_of(args: argparse.Namespace) -> Any:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    out = output_folder(args.out)
+    check_video(args.video)
+    with new_output_folder(args.out) as out:
+        return run_into(out, args)
+
+
+def run_into(out: Path, args: argparse.Namespace) -> int:
     env_args = env_args_of(args)
     env = parallel_env(**env_args)
     source = args.map if args.map else args.scenario
     print(
-        f"robocover: {args.policy} policy, {len(env.possible_agents)} robots, {source}, "
+        f"robocover: {args.policy} policy, {robots(len(env.possible_agents))}, {source}, "
         f"seed {args.seed}"
     )
     policy = policy_of(args)
@@ -165,7 +180,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     env_meta = {**env_args, "map": str(Path(args.map).resolve()) if args.map else None}
     rec.save(out, {"env": env_meta, "seed": args.seed, "policy": args.policy})
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
-    written = [out / "metrics.json", out / "episode.npz"]
+    written = [out / "metrics.json", out / "episode.npz", out / "run.json"]
     video = video_path(out, args.video)
     if video is not None:
         written.append(write_video(rec.frames, video, FPS))
@@ -175,7 +190,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             parallel_env(**env_args), make_policy("greedy"), args.seed, quiet=True, record=False
         )
         curves["greedy"] = greedy["cpr_curve"]
-    title = f"{source}: {len(env.possible_agents)} robots, {args.policy}, seed {args.seed}"
+    title = f"{source}: {robots(len(env.possible_agents))}, {args.policy}, seed {args.seed}"
     import numpy as np
 
     written.append(
@@ -282,18 +297,17 @@ def cmd_ros(args: argparse.Namespace) -> int:
 def cmd_render(args: argparse.Namespace) -> int:
     if args.run_dir.endswith(".mcap"):
         return render_bag(args)
+    check_video(args.video)
     run = Run(Path(args.run_dir), trust=args.trust)
     if args.style == "matplotlib":
         from .animation import animate
 
-        path = run.dir / f"animation.{args.video}"
+        path = Path(args.out) if args.out else run.dir / f"animation.{args.video}"
         animate(run.episode, path, args.fps, k=run.meta["env"].get("k", 2))
         print(f"robocover: drew {path}")
         return 0
     rec = replay(run)
-    video = video_path(run.dir, args.video)
-    if video is None:
-        raise RobocoverError("render needs --video gif or mp4")
+    video = Path(args.out) if args.out else run.dir / f"coverage.{args.video}"
     write_video(rec.frames, video, args.fps)
     print(f"robocover: replayed {len(rec.actions)} steps, wrote {video}")
     return 0
@@ -302,12 +316,9 @@ def cmd_render(args: argparse.Namespace) -> int:
 def render_bag(args: argparse.Namespace) -> int:
     from .ros.render import render_bag as draw
 
+    check_video(args.video)
     bag = Path(args.run_dir)
-    kind = args.video
-    if kind == "mp4" and not mp4_available():
-        print("  (no MP4: install imageio-ffmpeg, pip install 'robocover[mp4]'; writing a GIF)")
-        kind = "gif"
-    out = Path(args.out) if args.out else bag.with_suffix(f".{kind}")
+    out = Path(args.out) if args.out else bag.with_suffix(f".{args.video}")
     path, frames = draw(bag, out, args.fps)
     print(f"robocover: drew {frames} frames from {bag}'s messages, wrote {path}")
     return 0
@@ -374,6 +385,36 @@ def positive_int(text: str) -> int:
     return value
 
 
+def nonnegative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be 0 or more, got {value}")
+    return value
+
+
+def number(text: str, low: float, low_open: bool) -> float:
+    """A finite number of at least ``low`` (above it when ``low_open``)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(value) or value < low or (low_open and value == low):
+        bound = f"above {low:g}" if low_open else f"{low:g} or more"
+        raise argparse.ArgumentTypeError(f"must be a finite number {bound}, got {text}")
+    return value
+
+
+def positive_number(text: str) -> float:
+    return number(text, 0.0, low_open=True)
+
+
+def nonnegative_number(text: str) -> float:
+    return number(text, 0.0, low_open=False)
+
+
 def fps(text: str) -> float:
     """A frame rate in (0, 100]."""
     try:
@@ -385,12 +426,23 @@ def fps(text: str) -> float:
     return value
 
 
+class Parser(argparse.ArgumentParser):
+    """Bad arguments are one line on stderr and exit code 2, without the
+    usage block (``--help`` shows it)."""
+
+    def error(self, message: str) -> Any:
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
 def parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    from . import __version__
+
+    p = Parser(
         prog="robocover",
         description="Multi-robot area coverage: plan three robots over a warehouse, an office "
         "or your own ROS map.",
     )
+    p.add_argument("--version", action="version", version=f"robocover {__version__}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", required=True)
 
     def add_episode_options(sp: argparse.ArgumentParser) -> None:
@@ -402,7 +454,9 @@ def parser() -> argparse.ArgumentParser:
             default=None,
             help="a ROS map YAML, PNG/PGM image, .npy grid or MovingAI .map instead of a scenario",
         )
-        sp.add_argument("--robots", type=int, default=None, help="team size (scenario default: 3)")
+        sp.add_argument(
+            "--robots", type=positive_int, default=None, help="team size (scenario default: 3)"
+        )
         sp.add_argument(
             "--policy",
             choices=POLICIES,
@@ -411,12 +465,15 @@ def parser() -> argparse.ArgumentParser:
         )
         sp.add_argument(
             "--seed",
-            type=int,
+            type=nonnegative_int,
             default=0,
             help="episode seed: start poses, procedural maps, planner",
         )
         sp.add_argument(
-            "--steps", type=int, default=None, help="step budget (default: derived from the task)"
+            "--steps",
+            type=positive_int,
+            default=None,
+            help="step budget (default: derived from the task)",
         )
         sp.add_argument(
             "--sensor",
@@ -426,27 +483,33 @@ def parser() -> argparse.ArgumentParser:
         )
         sp.add_argument(
             "--k",
-            type=int,
+            type=positive_int,
             default=None,
             help="detections a cell needs to count as covered (default: 2 LiDAR, 1 footprint)",
         )
         sp.add_argument(
             "--iterations",
-            type=int,
+            type=positive_int,
             default=1200,
             help="MCTS simulations per decision (default 1200)",
         )
         sp.add_argument(
             "--time-limit",
-            type=float,
+            type=positive_number,
             default=0.75,
             help="MCTS seconds per decision at most (default 0.75)",
+        )
+        sp.add_argument(
+            "--action-set",
+            choices=("top3", "raw"),
+            default="top3",
+            help="a robot's actions: its three best feasible moves, or all 15 candidates",
         )
 
     def add_rate_option(sp: argparse.ArgumentParser) -> None:
         sp.add_argument(
             "--rate",
-            type=float,
+            type=positive_number,
             default=RATE_HZ,
             help=f"ROS samples per second of simulated time (default {RATE_HZ:g} Hz)",
         )
@@ -455,7 +518,7 @@ def parser() -> argparse.ArgumentParser:
         add_rate_option(sp)
         sp.add_argument(
             "--start-time",
-            type=float,
+            type=nonnegative_number,
             default=0.0,
             help="ROS stamp of the episode's start, seconds (default 0: a bag of the same "
             "run is the same file)",
@@ -466,13 +529,13 @@ def parser() -> argparse.ArgumentParser:
         add_rate_option(sp)
         sp.add_argument(
             "--speed",
-            type=float,
+            type=nonnegative_number,
             default=1.0,
             help="simulated seconds per wall-clock second (default 1: real time; 0: unpaced)",
         )
         sp.add_argument(
             "--episodes",
-            type=int,
+            type=nonnegative_int,
             default=0,
             help="episodes to play, seeds seed, seed+1, ... (default 0: until Ctrl-C)",
         )
@@ -530,7 +593,10 @@ def parser() -> argparse.ArgumentParser:
         "its video is drawn from the bag's messages",
     )
     render.add_argument(
-        "--out", default=None, help="video path for a bag (default: beside it, .gif or .mp4)"
+        "--out",
+        default=None,
+        help="video path (default: coverage.gif or animation.gif in the run folder, or beside "
+        "the bag)",
     )
     render.add_argument(
         "--video", choices=("gif", "mp4"), default="gif", help="video kind (default gif)"
@@ -601,7 +667,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     words = list(sys.argv[1:] if argv is None else argv)
     # A flag before any command would otherwise be reported as a missing
     # command; name it instead.
-    if words and words[0].startswith("-") and words[0] not in ("-h", "--help"):
+    if words and words[0].startswith("-") and words[0] not in ("-h", "--help", "--version"):
         p.error(f"unrecognized argument {words[0]!r} before the command")
     args = p.parse_args(words)
     terminated = False

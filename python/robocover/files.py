@@ -5,8 +5,10 @@ are checked before any work is done for them."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 
 from .errors import RobocoverError
@@ -26,6 +28,8 @@ FILE_MODE = _file_mode()
 def output_folder(path: str | os.PathLike, error: type[RobocoverError] = RobocoverError) -> Path:
     """The folder at ``path``, made or found writable before anything runs;
     raises ``error`` in one line otherwise."""
+    if not str(path):
+        raise error("--out is empty: name a folder (. for this one)")
     out = Path(path)
     if out.exists() and not out.is_dir():
         raise error(f"--out {out}: exists and is not a folder")
@@ -42,6 +46,22 @@ def output_folder(path: str | os.PathLike, error: type[RobocoverError] = Robocov
     except OSError as err:
         raise error(f"--out {out}: not writable ({err.strerror})") from None
     return out
+
+
+@contextlib.contextmanager
+def new_output_folder(path: str | os.PathLike) -> Iterator[Path]:
+    """:func:`output_folder` for one command's work: a folder the command
+    made is removed again if the work fails or is interrupted before
+    anything is written into it."""
+    made = not Path(path).exists()
+    out = output_folder(path)
+    try:
+        yield out
+    except BaseException:
+        if made:
+            with contextlib.suppress(OSError):
+                out.rmdir()  # only while empty
+        raise
 
 
 def temporary_beside(path: Path) -> tuple[int, Path]:
