@@ -413,3 +413,34 @@ def test_reading_an_env_while_another_thread_steps_it_says_so():
         with pytest.raises(robocover.ConcurrentUseError, match="two threads at once"):
             vec.metrics(0)
     assert vec.metrics(0)["steps"] == 5
+
+
+def test_policies_name_what_they_were_given():
+    for policy in (robocover.GreedyPolicy(), robocover.SweepPolicy(), robocover.MCTSPolicy()):
+        with pytest.raises(TypeError, match="got NoneType"):
+            policy.act(None)
+        with pytest.raises(TypeError, match="got VectorEnv"):
+            policy.act(robocover.VectorEnv(2))
+        with pytest.raises(ActionError, match=r"call env.reset\(\) before act\(\)"):
+            policy.act(robocover.parallel_env())
+    gym_env = pytest.importorskip("gymnasium").make("robocover/Coverage-v0")
+    with pytest.raises(TypeError, match="got CoverageGymEnv"):
+        robocover.GreedyPolicy().act(gym_env)
+    for name in ("reuse", "finish_check"):
+        with pytest.raises(ConfigError, match=f"{name} must be True or False, got 'yes'"):
+            robocover.MCTSPolicy(**{name: "yes"})
+
+
+def test_env_edges_say_what_is_wrong():
+    env = robocover.parallel_env()
+    with pytest.raises(ActionError, match=r"call reset\(\) before the first step\(\)"):
+        env.step({a: 0 for a in env.possible_agents})
+    env.reset(seed=0)
+    with pytest.raises(ActionError, match=r"unknown agents \[0, 1, 2\]"):
+        env.step({0: 0, 1: 0, 2: 0})
+    vec = robocover.RobotVecEnv(2)
+    vec.reset()
+    with pytest.raises(ActionError, match=r"shape \(6,\), got shape \(5,\)"):
+        vec.step_async(np.zeros(5, np.int64))
+    with pytest.raises(MapError, match=r"origin must be three numbers \(x, y, yaw\), got \(0, 0\)"):
+        robocover.Map(np.zeros((4, 4), np.uint8), resolution=0.5, origin=(0, 0))

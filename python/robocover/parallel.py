@@ -235,6 +235,8 @@ class CoverageEnv(EnvBase, ParallelEnv):
 
     def step(self, actions: dict[str, Any]):
         if not self.agents:
+            if self._core.episodes == 0:
+                raise ActionError("call reset() before the first step()")
             raise ActionError("the episode is over (every agent is done); call reset()")
         step = self._core.step(self._joint_action(actions))
         masks = self._masks = step.masks
@@ -264,8 +266,10 @@ class CoverageEnv(EnvBase, ParallelEnv):
             joint = [actions[a] for a in self.agents]
         except KeyError:
             missing = [a for a in self.agents if a not in actions]
+            unknown = [a for a in actions if a not in self._index]
+            named = f" (unknown agents {unknown})" if unknown else ""
             raise ActionError(
-                f"no action for {missing}; expected one per agent in env.agents"
+                f"no action for {missing}{named}; expected one per agent in env.agents"
             ) from None
         if len(actions) != len(joint):
             unknown = [a for a in actions if a not in self._index]

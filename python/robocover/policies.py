@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from . import _core, convert
-from .errors import ConfigError
+from .errors import ActionError, ConfigError
 from .plan import Plan, make_plan
 
 POLICIES = ("mcts", "greedy", "random", "sweep")
@@ -32,6 +32,22 @@ def make_policy(name: str, seed: int | None = None, **options: Any) -> Any:
     raise ConfigError(f"policy must be one of {', '.join(POLICIES)}, got {name!r}")
 
 
+def _base(env: Any) -> Any:
+    """The robocover parallel env under ``env`` (itself, the AEC env or a
+    PettingZoo wrapper of either), reset at least once."""
+    from .parallel import CoverageEnv
+
+    base = getattr(env, "unwrapped", None)
+    if not isinstance(base, CoverageEnv):
+        raise TypeError(
+            "act() takes a robocover PettingZoo env (robocover.parallel_env(), "
+            f"robocover.env() or a wrapper of one), got {type(base or env).__name__}"
+        )
+    if base._core.episodes == 0:
+        raise ActionError("call env.reset() before act()")
+    return base
+
+
 def _per_agent(base: Any, actions: list[int]) -> dict[str, int]:
     """A joint action (robot 0 first) as the dict ``step`` takes."""
     return {a: actions[base.possible_agents.index(a)] for a in base.agents}
@@ -42,7 +58,7 @@ class GreedyPolicy:
     that candidate's own index with ``action_set="raw"``."""
 
     def act(self, env: Any) -> dict[str, int]:
-        base = env.unwrapped
+        base = _base(env)
         return _per_agent(base, base._core.best_actions())
 
 
@@ -77,7 +93,7 @@ class SweepPolicy:
         self._episode: tuple[Any, int] | None = None
 
     def act(self, env: Any) -> dict[str, int]:
-        base = env.unwrapped
+        base = _base(env)
         core = base._core
         # A new env or a reset starts a new plan; the core itself is kept
         # (not its id, which a new object could reuse).
@@ -221,7 +237,7 @@ class RandomPolicy:
         self._rng = np.random.default_rng(convert.policy_seed(seed))
 
     def act(self, env: Any) -> dict[str, int]:
-        base = env.unwrapped
+        base = _base(env)
         masks = base.action_masks()
         out = {}
         for agent in base.agents:
@@ -302,10 +318,10 @@ class MCTSPolicy:
             depth=depth,
             mode=mode,
             overlap_weight=convert.number("overlap_weight", overlap_weight),
-            reuse=bool(reuse),
+            reuse=convert.flag("reuse", reuse),
             replan_components=replan_components,
             cleanup_cpr=convert.optional_number("cleanup_cpr", cleanup_cpr),
-            finish_check=bool(finish_check),
+            finish_check=convert.flag("finish_check", finish_check),
             memory_mb=convert.optional_number("memory_mb", memory_mb),
         )
         self._rng = np.random.default_rng(convert.policy_seed(seed))
@@ -321,14 +337,14 @@ class MCTSPolicy:
         self._rng, self.last_stats = saved["rng"], saved["last_stats"]
 
     def act(self, env: Any) -> dict[str, int]:
-        base = env.unwrapped
+        base = _base(env)
         return _per_agent(base, self._decide(base))
 
     def plan(self, env: Any, start_time: float | None = None) -> Plan:
         """Decides like :meth:`act` and returns the timestamped, smoothed plan
         of the line the search expects to follow; ``plan.actions[0]`` is the
         decision. ``start_time`` defaults to the env's clock (steps x dt)."""
-        base = env.unwrapped
+        base = _base(env)
         self._decide(base)
         stats = self.last_stats or {}
         line = stats.get("line") or [stats["actions"]]

@@ -34,6 +34,7 @@ from gymnasium.vector import AutoresetMode
 
 from . import _core, convert
 from .env_base import ACTION_FEATURES
+from .errors import ActionError
 from .maps import MapLike, as_map
 
 
@@ -231,8 +232,13 @@ class RobotVecEnv(_Batch):
         return self._masks.reshape(self.num_envs, -1).astype(bool)
 
     def step_async(self, actions: np.ndarray) -> None:
-        shape = (self.envs, self.n_robots)
-        self._actions = convert.int_array(np.asarray(actions).reshape(shape), shape)
+        a, shape = np.asarray(actions), (self.envs, self.n_robots)
+        if a.size != self.num_envs:
+            raise ActionError(
+                f"actions must hold one index per row, shape ({self.num_envs},), "
+                f"got shape {a.shape}"
+            )
+        self._actions = convert.int_array(a.reshape(shape), shape)
 
     def step_wait(self):
         obs, self._masks, rewards, terminated, truncated = self._core.step(self._actions)

@@ -24,7 +24,7 @@ pub struct PyMap {
 #[pymethods]
 impl PyMap {
     #[new]
-    #[pyo3(signature = (grid, resolution=0.5, origin=(0.0, 0.0, 0.0)))]
+    #[pyo3(signature = (grid, resolution=0.5, origin=None))]
     // Spelled out because pyo3 shows only literal defaults, and the stub
     // check compares them.
     #[pyo3(text_signature = "(grid, resolution=0.5, origin=(0.0, 0.0, 0.0))")]
@@ -32,8 +32,22 @@ impl PyMap {
         py: Python<'_>,
         grid: &Bound<'_, PyAny>,
         resolution: f64,
-        origin: (f64, f64, f64),
+        origin: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
+        let origin: [f64; 3] = match origin {
+            None => [0.0; 3],
+            Some(o) => o
+                .extract::<Vec<f64>>()
+                .ok()
+                .and_then(|v| v.try_into().ok())
+                .ok_or_else(|| {
+                    let got = o.repr().map_or_else(|_| "?".into(), |r| r.to_string());
+                    Error::Map(format!(
+                        "origin must be three numbers (x, y, yaw), got {got}"
+                    ))
+                })
+                .or_raise(py)?,
+        };
         // Anything but a uint8 grid goes through the Python checks, which
         // name what is wrong with it (dtype, NaN, shape, values).
         let grid: PyReadonlyArray2<'_, u8> = match grid.extract() {
@@ -48,14 +62,7 @@ impl PyMap {
         // Refused before the cells are copied.
         Map::check_size(rows, cols).or_raise(py)?;
         let cells: Vec<u8> = view.iter().copied().collect();
-        let inner = Map::new(
-            rows,
-            cols,
-            cells,
-            resolution,
-            [origin.0, origin.1, origin.2],
-        )
-        .or_raise(py)?;
+        let inner = Map::new(rows, cols, cells, resolution, origin).or_raise(py)?;
         Ok(PyMap { inner })
     }
 
