@@ -12,7 +12,8 @@ import pytest
 import robocover
 from pettingzoo.test import render_test
 from robocover.cli import main
-from robocover.render_colours import ROBOT_COLOURS
+from robocover.record import CAPTION_PX
+from robocover.render_colours import CELL_COLOURS, ROBOT_COLOURS
 
 
 def test_render_test_over_every_mode():
@@ -33,6 +34,17 @@ def test_frames_show_the_robots_where_they_are():
         theta = env.poses()[i, 2]
         bx, by = int(px - 2 * np.cos(theta)), int(py + 2 * np.sin(theta))
         assert tuple(frame[by, bx]) == ROBOT_COLOURS[i], (i, frame[by, bx])
+
+
+def test_the_cell_legend_names_the_frame_colours():
+    env = robocover.parallel_env(scenario="office", render_mode="rgb_array")
+    env.reset(seed=0)
+    frame = env.render().reshape(-1, 3)
+    legend = {rgb for _, rgb in CELL_COLOURS}
+    named = np.array([tuple(p) in legend for p in frame[::7]])
+    # All but the robots, their swept cells and the outlines of what is left.
+    assert named.mean() > 0.8
+    assert len(legend) == len(CELL_COLOURS), "one colour per meaning"
 
 
 def test_bad_render_scale():
@@ -59,6 +71,11 @@ def test_run_writes_a_video_that_render_reproduces(tmp_path, capsys):
         assert (out / name).exists(), name
     frames = iio.imread(out / "coverage.gif", index=None)
     assert frames.shape[0] == 13, "the first scan and 12 steps"
+    # Each frame: the map (40 x 40 cells at 8 px), and its caption below.
+    assert frames.shape[1:3] == (320 + CAPTION_PX, 320)
+    captions = frames[:, 320:]
+    assert (captions.min(axis=(1, 2, 3)) < 128).all(), "every caption has text"
+    assert not np.array_equal(captions[0], captions[-1]), "the caption follows the run"
     original = frames.copy()
     (out / "coverage.gif").unlink()
     assert main(["render", str(out)]) == 0

@@ -24,12 +24,14 @@ __all__ = [
     "__version__",
     "MAX_MAP_CELLS",
     "ROBOT_COLOURS",
+    "CELL_COLOURS",
     "MIN_COMPONENT_AREA",
 ]
 
 __version__: str
 MAX_MAP_CELLS: int
 ROBOT_COLOURS: list[tuple[int, int, int]]
+CELL_COLOURS: list[tuple[str, tuple[int, int, int]]]
 MIN_COMPONENT_AREA: float
 
 @final

@@ -18,7 +18,7 @@ from .errors import RobocoverError
 from .files import new_output_folder
 from .parallel import CoverageEnv, parallel_env
 from .policies import POLICIES, make_policy, plan_line
-from .record import VIDEO_KINDS, Recorder, Run, mp4_available, replay, write_video
+from .record import VIDEO_KINDS, Recorder, Run, captions, mp4_available, replay, write_video
 from .summary import extent_of, summary_figure
 
 FPS = 5
@@ -183,7 +183,7 @@ def run_into(out: Path, args: argparse.Namespace) -> int:
     written = [out / "metrics.json", out / "episode.npz", out / "run.json"]
     video = video_path(out, args.video)
     if video is not None:
-        written.append(write_video(rec.frames, video, FPS))
+        written.append(write_video(rec.frames, video, FPS, captions(rec.cpr, args.k)))
     curves = {args.policy: rec.cpr}
     if args.compare and args.policy != "greedy":
         greedy, _ = episode(
@@ -308,7 +308,8 @@ def cmd_render(args: argparse.Namespace) -> int:
         return 0
     rec = replay(run)
     video = Path(args.out) if args.out else run.dir / f"coverage.{args.video}"
-    write_video(rec.frames, video, args.fps)
+    k = run.meta["env"].get("k", 2)
+    write_video(rec.frames, video, args.fps, captions(rec.cpr, k))
     print(f"robocover: replayed {len(rec.actions)} steps, wrote {video}")
     return 0
 

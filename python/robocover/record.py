@@ -117,10 +117,37 @@ def unpad_line(padded: np.ndarray) -> list[list[int]]:
     return [list(map(int, joint)) for joint in padded if joint[0] >= 0]
 
 
-def write_video(frames: Sequence[np.ndarray], path: Path, fps: float) -> Path:
-    """Writes frames as a GIF, or as an MP4 where imageio-ffmpeg is installed."""
+#: Pixels of the caption strip under each video frame (even, as MP4 needs).
+CAPTION_PX = 14
+
+
+def captions(cpr: Sequence[float], k: int) -> list[str]:
+    """A video frame's caption for each recorded step: the step and the CPR."""
+    return [f"step {t}    CPR {100 * c:.1f} %    (k = {k})" for t, c in enumerate(cpr)]
+
+
+def captioned(frame: np.ndarray, text: str) -> np.ndarray:
+    """``frame`` with ``text`` on a white strip below it."""
+    from PIL import Image, ImageDraw, ImageFont
+
+    h, w, _ = frame.shape
+    out = np.full((h + CAPTION_PX, w, 3), 255, np.uint8)
+    out[:h] = frame
+    image = Image.fromarray(out)
+    font = ImageFont.load_default(size=CAPTION_PX - 3)
+    ImageDraw.Draw(image).text((4, h + 1), text, fill=(40, 40, 40), font=font)
+    return np.asarray(image)
+
+
+def write_video(
+    frames: Sequence[np.ndarray], path: Path, fps: float, labels: Sequence[str] | None = None
+) -> Path:
+    """Writes frames as a GIF, or as an MP4 where imageio-ffmpeg is installed,
+    each with its label (see :func:`captions`) below it."""
     import imageio.v3 as iio
 
+    if labels is not None:
+        frames = [captioned(f, text) for f, text in zip(frames, labels, strict=True)]
     if path.suffix == ".mp4":
         iio.imwrite(path, np.stack(frames), fps=fps, codec="libx264", plugin="FFMPEG")
     else:

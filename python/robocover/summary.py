@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from .render_colours import HEX
+from .render_colours import CELL_COLOURS, HEX
 
 
 def summary_figure(
@@ -27,8 +27,9 @@ def summary_figure(
     # nothing left open after many runs.
     from matplotlib import rcParams
     from matplotlib.figure import Figure
+    from matplotlib.patches import Patch
 
-    fig = Figure(figsize=(12, 5.6))
+    fig = Figure(figsize=(12, 6.4))
     ax_map, ax_cpr = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1, 1.15]})
     ax_map.imshow(frame, extent=extent, interpolation="nearest")
     colours = rcParams["axes.prop_cycle"].by_key()["color"]
@@ -39,8 +40,22 @@ def summary_figure(
     ax_map.set_xlabel("x (m)")
     ax_map.set_ylabel("y (m)")
     ax_map.set_title("final coverage and paths (o = start)")
+    # Two legends on one axes: the robots' kept as an artist, then the cells'.
     if poses.shape[1] <= 9:
-        ax_map.legend(loc="upper right", fontsize=8, framealpha=0.85)
+        ax_map.add_artist(ax_map.legend(loc="upper right", fontsize=8, framealpha=0.85))
+    cells = [
+        Patch(facecolor=np.asarray(rgb) / 255, edgecolor="0.7", label=name)
+        for name, rgb in CELL_COLOURS
+        if not (k == 1 and name.startswith("seen, fewer"))
+    ]
+    ax_map.legend(
+        handles=cells,
+        loc="upper center",
+        bbox_to_anchor=(0.5, -0.11),
+        ncol=3,
+        fontsize=7.5,
+        frameon=False,
+    )
     for j, (name, curve) in enumerate(curves.items()):
         ax_cpr.plot(
             np.arange(len(curve)),
@@ -58,7 +73,8 @@ def summary_figure(
     ax_cpr.set_title("coverage progress ratio over time")
     fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    # "tight" keeps the cell legend below the map inside the picture.
+    fig.savefig(path, dpi=110, bbox_inches="tight")
     return path
 
 

@@ -84,6 +84,19 @@ const COMPONENT_RGB: [u8; 3] = [200, 30, 45];
 /// Radius of the drawn sensor wedge, metres (the sensor reaches farther).
 const WEDGE_M: f64 = 1.5;
 
+/// What each cell colour of a frame means, for figure legends.
+pub const CELL_KEY: [(&str, [u8; 3]); 9] = [
+    ("obstacle", OCCUPIED_RGB),
+    ("unknown", UNKNOWN_RGB),
+    ("not coverable", OUTSIDE_RGB),
+    ("not seen", SHORT_RGB[0]),
+    ("seen, fewer than k times", SHORT_RGB[1]),
+    ("covered: k", COVERED_RGB[0]),
+    ("k + 1", COVERED_RGB[1]),
+    ("k + 2", COVERED_RGB[2]),
+    ("k + 3 or more", COVERED_RGB[3]),
+];
+
 /// The colour of robot `i`.
 pub fn robot_colour(i: usize) -> [u8; 3] {
     ROBOT_COLOURS[i % ROBOT_COLOURS.len()]

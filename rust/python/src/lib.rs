@@ -66,6 +66,11 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
         })
         .collect();
     m.add("ROBOT_COLOURS", colours)?;
+    let key: Vec<(&str, (u8, u8, u8))> = robocover_core::render::CELL_KEY
+        .iter()
+        .map(|&(name, c)| (name, (c[0], c[1], c[2])))
+        .collect();
+    m.add("CELL_COLOURS", key)?;
     m.add(
         "MIN_COMPONENT_AREA",
         robocover_core::world::components::MIN_COMPONENT_AREA,
