@@ -330,6 +330,7 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
         f"  {'name':<10} {'size':>13} {'robots':>6} {'coverable':>10} {'max steps':>9}  description"
     )
     print(header)
+    notes = "  (coverable area and step budget for the default team; the random hall's at seed 0)"
     for name in _core.scenario_names():
         info = _core.scenario_info(name)
         core = _core.CoreEnv(scenario=name, seed=0)
@@ -339,6 +340,7 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
             f"  {name:<10} {m.width:>5.1f} x {m.height:<5.1f}m {info['default_robots']:>6} "
             f"{area:>8.1f} m2 {core.max_cycles:>9}  {info['description']}"
         )
+    print(notes)
     return 0
 
 
