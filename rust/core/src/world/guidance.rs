@@ -15,10 +15,10 @@
 //! have been computed for cells covered since) has its own component's
 //! field computed anew from the cells still uncovered.
 //!
-//! Each thread keeps its last few builds: a planner's playouts and the
-//! replays of dropped worlds reach the same uncovered sets again and again
+//! Each thread keeps the fields it made last: a planner's playouts and the
+//! replays of dropped worlds ask again and again for the same ones
 //! (warehouse, 3 robots, the first 5 decisions: 2,508 builds of 52
-//! distinct sets).
+//! distinct uncovered sets; a whole episode: 8,166 refreshes of 1,529).
 
 use std::cell::RefCell;
 use std::sync::{Arc, Weak};
@@ -34,25 +34,121 @@ use crate::world::model::MapModel;
 const SEED_CELLS: usize = 48;
 /// Field value of cells from which no target can be reached.
 pub const FAR: u16 = u16::MAX;
-/// Builds each thread keeps, at most, and the bytes they may hold.
-const RECENT_BUILDS: usize = 8;
+/// Fields each thread keeps, at most, and the bytes they may hold.
+const RECENT_FIELDS: usize = 8;
 const RECENT_BYTES: usize = 256 << 10;
 
 thread_local! {
-    /// This thread's last builds, most recent first.
-    static RECENT: RefCell<Vec<Built>> = const { RefCell::new(Vec::new()) };
+    /// This thread's last fields, most recent first.
+    static RECENT: RefCell<Vec<Made>> = const { RefCell::new(Vec::new()) };
 }
 
-/// Fields built for one uncovered set. The weak references keep the
-/// model's and the reachable set's addresses from being reused while the
-/// entry lives, so equal addresses mean the same inputs.
-struct Built {
-    model: Weak<MapModel>,
-    reach: Weak<GridBits>,
-    targets: usize,
+/// What fields were made from, besides the uncovered set they hold. The
+/// weak references keep their targets' addresses from being reused while
+/// an entry lives, so equal addresses mean the same inputs.
+enum Source {
+    Build {
+        model: Weak<MapModel>,
+        reach: Weak<GridBits>,
+        targets: usize,
+    },
+    Refresh {
+        model: Weak<MapModel>,
+        from: Weak<Fields>,
+        k: usize,
+        avoid: usize,
+    },
+}
+
+impl Source {
+    fn same(&self, other: &Source) -> bool {
+        match (self, other) {
+            (
+                Source::Build {
+                    model,
+                    reach,
+                    targets,
+                },
+                Source::Build {
+                    model: m,
+                    reach: r,
+                    targets: t,
+                },
+            ) => model.ptr_eq(m) && reach.ptr_eq(r) && targets == t,
+            (
+                Source::Refresh {
+                    model,
+                    from,
+                    k,
+                    avoid,
+                },
+                Source::Refresh {
+                    model: m,
+                    from: f,
+                    k: kk,
+                    avoid: a,
+                },
+            ) => model.ptr_eq(m) && from.ptr_eq(f) && k == kk && avoid == a,
+            _ => false,
+        }
+    }
+
+    /// False once what it names is gone: no caller can ask for it again.
+    fn live(&self) -> bool {
+        match self {
+            Source::Build { model, reach, .. } => {
+                model.strong_count() > 0 && reach.strong_count() > 0
+            }
+            Source::Refresh { model, from, .. } => {
+                model.strong_count() > 0 && from.strong_count() > 0
+            }
+        }
+    }
+}
+
+struct Made {
+    source: Source,
     hash: u64,
     bytes: usize,
     fields: Arc<Fields>,
+}
+
+/// The fields this thread last made from `source` for `uncovered`, or
+/// `make`'s, which are kept for the next time.
+fn recent(source: Source, uncovered: &GridBits, make: impl FnOnce() -> Arc<Fields>) -> Arc<Fields> {
+    let hash = hash_words(uncovered.words());
+    RECENT.with_borrow_mut(|recent| {
+        let same =
+            |m: &Made| m.hash == hash && m.source.same(&source) && m.fields.uncovered == *uncovered;
+        if let Some(at) = recent.iter().position(same) {
+            recent[..=at].rotate_right(1);
+            return recent[0].fields.clone();
+        }
+        let fields = make();
+        let mut bytes = 0;
+        fields.parts(|_, n| bytes += n);
+        recent.retain(|m| m.source.live());
+        recent.insert(
+            0,
+            Made {
+                source,
+                hash,
+                bytes,
+                fields: fields.clone(),
+            },
+        );
+        let mut total = 0;
+        let keep = recent
+            .iter()
+            .take(RECENT_FIELDS)
+            .take_while(|m| {
+                total += m.bytes;
+                total <= RECENT_BYTES
+            })
+            .count();
+        recent.truncate(keep);
+        fields
+    })
 }
 
 /// Distance fields of the largest uncovered components.
@@ -162,53 +258,21 @@ impl Fields {
         }))
     }
 
-    /// Fields for the `targets` largest components of `uncovered`: this
-    /// thread's last build for the same inputs, or a new one.
+    /// Fields for the `targets` largest components of `uncovered` (this
+    /// thread's last ones for the same inputs, if it has them).
     pub fn build(
         model: &Arc<MapModel>,
         reach: &Arc<GridBits>,
         uncovered: &GridBits,
         targets: usize,
     ) -> Arc<Fields> {
-        let hash = hash_words(uncovered.words());
-        let same = |b: &Built| {
-            b.hash == hash
-                && b.targets == targets
-                && Weak::as_ptr(&b.model) == Arc::as_ptr(model)
-                && Weak::as_ptr(&b.reach) == Arc::as_ptr(reach)
-                && b.fields.uncovered == *uncovered
+        let source = Source::Build {
+            model: Arc::downgrade(model),
+            reach: Arc::downgrade(reach),
+            targets,
         };
-        RECENT.with_borrow_mut(|recent| {
-            if let Some(at) = recent.iter().position(same) {
-                recent[..=at].rotate_right(1);
-                return recent[0].fields.clone();
-            }
-            let fields = Fields::compute(model, reach, uncovered, targets);
-            let mut bytes = 0;
-            fields.parts(|_, n| bytes += n);
-            recent.retain(|b| b.model.strong_count() > 0 && b.reach.strong_count() > 0);
-            recent.insert(
-                0,
-                Built {
-                    model: Arc::downgrade(model),
-                    reach: Arc::downgrade(reach),
-                    targets,
-                    hash,
-                    bytes,
-                    fields: fields.clone(),
-                },
-            );
-            let mut total = 0;
-            let keep = recent
-                .iter()
-                .take(RECENT_BUILDS)
-                .take_while(|b| {
-                    total += b.bytes;
-                    total <= RECENT_BYTES
-                })
-                .count();
-            recent.truncate(keep);
-            fields
+        recent(source, uncovered, || {
+            Fields::compute(model, reach, uncovered, targets)
         })
     }
 
@@ -238,8 +302,27 @@ impl Fields {
     /// These fields with component `k` cut down to its cells still
     /// uncovered and its field computed anew, leading away from `avoid` (a
     /// robot arrived where the old one ended and saw nothing there that
-    /// would count).
+    /// would count); this thread's last such fields, if it has them.
     pub fn refresh(
+        this: &Arc<Fields>,
+        k: usize,
+        model: &Arc<MapModel>,
+        uncovered: &GridBits,
+        avoid: usize,
+    ) -> Arc<Fields> {
+        let source = Source::Refresh {
+            model: Arc::downgrade(model),
+            from: Arc::downgrade(this),
+            k,
+            avoid,
+        };
+        recent(source, uncovered, || {
+            this.refreshed(k, model, uncovered, avoid)
+        })
+    }
+
+    /// [`Fields::refresh`] without looking at earlier ones.
+    fn refreshed(
         &self,
         k: usize,
         model: &MapModel,
@@ -716,7 +799,7 @@ mod tests {
     }
 
     #[test]
-    fn builds_are_reused_for_the_same_inputs_only() {
+    fn fields_are_reused_for_the_same_inputs_only() {
         let (model, reach) = walled();
         let (rows, cols) = (model.map.rows(), model.map.cols());
         let set = |cells: &[(usize, usize)]| {
@@ -753,12 +836,27 @@ mod tests {
                 (fresh.cells(k), fresh.field(k))
             );
         }
-        // The most recent builds are kept, and no more of them.
+        // Refreshes likewise: the same fields, component, set and cell.
+        let k = (0..built.len()).find(|&k| built.cells(k) == [1]).unwrap();
+        let left = set(&[(0, 10)]);
+        let again = Fields::refresh(&built, k, &model, &left, 3);
+        assert!(Arc::ptr_eq(
+            &again,
+            &Fields::refresh(&built, k, &model, &left, 3)
+        ));
+        let elsewhere = Fields::refresh(&built, k, &model, &left, 4);
+        assert!(!Arc::ptr_eq(&again, &elsewhere));
+        let fresh = built.refreshed(k, &model, &left, 4);
+        assert_eq!(
+            (elsewhere.cells(k), elsewhere.field(k)),
+            (fresh.cells(k), fresh.field(k))
+        );
+        // The most recent fields are kept, and no more of them.
         assert!(Arc::ptr_eq(
             &built,
             &Fields::build(&model, &reach, &first, 4)
         ));
-        for c in 0..RECENT_BUILDS {
+        for c in 0..RECENT_FIELDS {
             Fields::build(&model, &reach, &set(&[(2, c % cols), (3, c / cols)]), 4);
         }
         assert!(!Arc::ptr_eq(

@@ -667,7 +667,7 @@ impl World {
         for &i in idle {
             if let Some(k) = assigned[i] {
                 if fields.steps_from(k, cells[i], map.cols()) == 0 && !sees_some(i) {
-                    fields = fields.refresh(k, model, uncovered, cells[i]);
+                    fields = Fields::refresh(&fields, k, model, uncovered, cells[i]);
                 }
             }
         }
