@@ -52,7 +52,7 @@ def test_run_writes_metrics(tmp_path, capsys):
         (["run", "--rate", "nan"], "argument --rate: must be a finite number above 0, got nan"),
         (["run", "--start-time", "-1"], "argument --start-time: must be a finite number 0 or"),
         (["run", "--time-limit", "0"], "argument --time-limit: must be a finite number above 0"),
-        (["run", "--seed", "-1"], "argument --seed: must be 0 or more, got -1"),
+        (["run", "--seed", "-1"], "argument --seed: must be at least 0, got -1"),
         (["run", "--action-set", "all"], "argument --action-set: invalid choice: 'all'"),
     ],
 )

@@ -131,6 +131,14 @@ impl GridBits {
             .sum()
     }
 
+    /// True when every cell set here is set in `other` too.
+    pub fn within(&self, other: &GridBits) -> bool {
+        self.words
+            .iter()
+            .zip(&other.words)
+            .all(|(a, b)| a & !b == 0)
+    }
+
     pub fn or_assign(&mut self, other: &GridBits) {
         for (a, b) in self.words.iter_mut().zip(&other.words) {
             *a |= b;

@@ -202,12 +202,7 @@ impl Coverage {
             )));
         }
         let coverable = GridBits::read(r, rows, cols)?;
-        if coverable
-            .words()
-            .iter()
-            .zip(model.free.words())
-            .any(|(c, f)| c & !f != 0)
-        {
+        if !coverable.within(&model.free) {
             return Err(Error::Snapshot(
                 "the snapshot's coverable cells include blocked ones".into(),
             ));

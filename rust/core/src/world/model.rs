@@ -195,9 +195,17 @@ impl MapModel {
             return Ok(model);
         }
         let model = MapModel::new(map, cfg)?;
-        LIVE.lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .push(Arc::downgrade(&model));
+        let mut live = LIVE.lock().unwrap_or_else(|e| e.into_inner());
+        // Another thread may have built the same model meanwhile: every
+        // env then shares the first one.
+        if let Some(first) = live
+            .iter()
+            .filter_map(Weak::upgrade)
+            .find(|m| m.map == model.map && m.fits(cfg))
+        {
+            return Ok(first);
+        }
+        live.push(Arc::downgrade(&model));
         Ok(model)
     }
 

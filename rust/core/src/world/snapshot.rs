@@ -110,12 +110,7 @@ impl World {
             return Err(Error::Snapshot("the snapshot counts to another k".into()));
         }
         let reach = GridBits::read(r, rows, cols)?;
-        if reach
-            .words()
-            .iter()
-            .zip(model.free.words())
-            .any(|(c, f)| c & !f != 0)
-        {
+        if !reach.within(&model.free) {
             return Err(Error::Snapshot(
                 "the snapshot's reachable cells include blocked ones".into(),
             ));
