@@ -28,6 +28,7 @@ def summary_figure(
     from matplotlib import rcParams
     from matplotlib.figure import Figure
     from matplotlib.patches import Patch
+    from matplotlib.patheffects import withStroke
 
     fig = Figure(figsize=(12, 6.4))
     ax_map, ax_cpr = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1, 1.15]})
@@ -37,11 +38,22 @@ def summary_figure(
         c = HEX[i % len(HEX)]
         ax_map.plot(poses[:, i, 0], poses[:, i, 1], color=c, lw=1.6, label=f"robot {i}")
         ax_map.plot(poses[0, i, 0], poses[0, i, 1], "o", color=c, ms=6, mec="white")
+        if poses.shape[1] > len(HEX):
+            # Colours repeat past the palette: each start names its robot.
+            ax_map.annotate(
+                str(i),
+                poses[0, i, :2],
+                xytext=(3, 3),
+                textcoords="offset points",
+                fontsize=8,
+                color=c,
+                path_effects=[withStroke(linewidth=2.5, foreground="white")],
+            )
     ax_map.set_xlabel("x (m)")
     ax_map.set_ylabel("y (m)")
     ax_map.set_title("final coverage and paths (o = start)")
     # Two legends on one axes: the robots' kept as an artist, then the cells'.
-    if poses.shape[1] <= 9:
+    if poses.shape[1] <= len(HEX):
         ax_map.add_artist(ax_map.legend(loc="upper right", fontsize=8, framealpha=0.85))
     cells = [
         Patch(facecolor=np.asarray(rgb) / 255, edgecolor="0.7", label=name)
