@@ -202,3 +202,26 @@ def test_vector_envs_give_action_features_when_asked():
     assert len(infos) == 6 and infos[4]["action_features"].shape == (3, 5)
     with pytest.raises(robocover.ConfigError, match="action_features must be True or False"):
         robocover.VectorEnv(2, action_features=1)
+
+
+def test_one_seed_per_env_starts_each_as_a_lone_env():
+    seeds = [5, 9, 2]
+    vec = robocover.VectorEnv(3)
+    obs, info = vec.reset(seed=np.array(seeds))
+    for i, s in enumerate(seeds):
+        lone = robocover.parallel_env()
+        o, infos = lone.reset(seed=s)
+        assert np.array_equal(obs[i], np.stack([o[a] for a in lone.agents]))
+        want = np.stack([infos[a]["action_mask"] for a in lone.agents])
+        assert np.array_equal(info["action_mask"][i], want)
+    with pytest.raises(robocover.ConfigError, match=r"one per env \(3\), got 2 seeds"):
+        vec.reset(seed=[1, 2])
+    with pytest.raises(robocover.ConfigError, match="seed must be in"):
+        vec.reset(seed=[1, 2, -3])
+    gym_vec = gymnasium.make_vec(
+        "robocover/Coverage-v0", num_envs=3, vectorization_mode="vector_entry_point"
+    )
+    states, _ = gym_vec.reset(seed=seeds)
+    for i, s in enumerate(seeds):
+        state, _ = gymnasium.make("robocover/Coverage-v0").reset(seed=s)
+        assert np.array_equal(states[i], state)

@@ -1,5 +1,6 @@
 """Type stubs of the compiled engine, ``robocover._core``."""
 
+from collections.abc import Sequence
 from os import PathLike
 from typing import Any, final
 
@@ -254,7 +255,7 @@ class CoreVectorEnv:
         **config: Any,
     ) -> Self: ...
     def reset(
-        self, seed: int | None = None
+        self, seed: int | Sequence[int] | None = None
     ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.int8]]: ...
     def step(
         self, actions: npt.NDArray[np.int64]

@@ -148,7 +148,10 @@ class VectorEnv(_Batch):
         """The seed env i was last reset with (derived from the vector's seed)."""
         return self._core.seeds
 
-    def reset(self, seed: int | None = None, options: dict | None = None):
+    def reset(self, seed: int | Sequence[int] | None = None, options: dict | None = None):
+        """Resets every env: with seeds derived from ``seed``, with one seed
+        per env (env i then starts as a lone env reset with ``seed[i]``), or,
+        with None, each continuing its own stream."""
         obs, masks = self._core.reset(seed)
         self._masks = masks
         return obs, self._with_features({"action_mask": masks})
@@ -187,7 +190,7 @@ class CoverageVectorEnv(_Batch, gymnasium.vector.VectorEnv):
         )
         self.action_space = gymnasium.vector.utils.batch_space(self.single_action_space, e)
 
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
+    def reset(self, *, seed: int | Sequence[int] | None = None, options: dict | None = None):
         obs, masks = self._core.reset(seed)
         # Robot 0's observation is the state: its pose block leads either way.
         return obs[:, 0, :], self._with_features({"action_mask": masks})

@@ -8,7 +8,7 @@
 
 use pyo3::exceptions::PyOverflowError;
 use pyo3::prelude::*;
-use pyo3::types::PyBool;
+use pyo3::types::{PyBool, PyString};
 use robocover_core::episode::vector::MAX_ENVS;
 use robocover_core::world::MAX_ROBOTS;
 use robocover_core::Error;
@@ -167,6 +167,29 @@ pub fn seed(v: &Bound<'_, PyAny>) -> PyResult<u64> {
 
 pub fn optional_seed(v: &Bound<'_, PyAny>) -> PyResult<Option<u64>> {
     optional_integer("seed", v, 0, u64::MAX).map_err(raise(v.py(), Error::Config))
+}
+
+/// A batch's reset seeds: none, one to derive every env's from, or one per
+/// env (a list, tuple or integer array, as gymnasium's vector envs take).
+pub enum Seeds {
+    Keep,
+    Derive(u64),
+    Each(Vec<u64>),
+}
+
+pub fn seeds(v: &Bound<'_, PyAny>) -> PyResult<Seeds> {
+    if v.is_none() {
+        return Ok(Seeds::Keep);
+    }
+    if matches!(int::<u64>(v), Int::NotAnInteger) && !v.is_instance_of::<PyString>() {
+        if let Ok(items) = v.try_iter() {
+            let each = items
+                .map(|item| seed(&item?))
+                .collect::<PyResult<Vec<u64>>>()?;
+            return Ok(Seeds::Each(each));
+        }
+    }
+    seed(v).map(Seeds::Derive)
 }
 
 pub fn n_robots(v: &Bound<'_, PyAny>) -> PyResult<Option<usize>> {

@@ -170,13 +170,15 @@ impl CoreVectorEnv {
         })
     }
 
-    /// Resets every env; returns (observations, masks), the env's buffers.
+    /// Resets every env, with seeds derived from `seed` or one per env
+    /// (a sequence); returns (observations, masks), the env's buffers.
     #[pyo3(signature = (seed=None))]
     fn reset<'py>(
         slf: &Bound<'_, Self>,
         py: Python<'py>,
-        #[pyo3(from_py_with = args::optional_seed)] seed: Option<u64>,
+        seed: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Observed<'py>> {
+        let seed = seed.map_or(Ok(args::Seeds::Keep), args::seeds)?;
         let mut this = exclusive(slf)?;
         let this = &mut *this;
         let (obs, masks) = (
@@ -187,7 +189,11 @@ impl CoreVectorEnv {
             let (mut o, mut m) = (writable(py, &obs)?, writable(py, &masks)?);
             let (os, ms) = (o.as_slice_mut()?, m.as_slice_mut()?);
             let (inner, pool, direct) = (&mut this.inner, &this.pool, this.direct);
-            let done = run(py, pool, direct, || inner.reset(seed, os, ms));
+            let done = run(py, pool, direct, || match &seed {
+                args::Seeds::Keep => inner.reset(None, os, ms),
+                args::Seeds::Derive(s) => inner.reset(Some(*s), os, ms),
+                args::Seeds::Each(each) => inner.reset_each(each, os, ms),
+            });
             this.settle(py, done)?;
         }
         this.reset_once = true;

@@ -215,8 +215,24 @@ impl VectorEnv {
                 .map(|i| Rng::derive(s, i))
                 .collect();
         }
+        self.reset_all(seed.is_some(), obs, masks)
+    }
+
+    /// Resets env i with `seeds[i]`, as a lone env reset with that seed.
+    pub fn reset_each(&mut self, seeds: &[u64], obs: &mut [f32], masks: &mut [i8]) -> Result<()> {
+        if seeds.len() != self.envs.len() {
+            return Err(Error::Config(format!(
+                "seed must be an integer or one per env ({}), got {} seeds",
+                self.envs.len(),
+                seeds.len()
+            )));
+        }
+        self.seeds = seeds.to_vec();
+        self.reset_all(true, obs, masks)
+    }
+
+    fn reset_all(&mut self, reseed: bool, obs: &mut [f32], masks: &mut [i8]) -> Result<()> {
         let (ol, ml) = self.sizes();
-        let reseed = seed.is_some();
         let items = self
             .envs
             .iter_mut()
