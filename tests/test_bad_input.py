@@ -104,8 +104,12 @@ def test_bad_npy_files(tmp_path):
     for name in ("garbage", "objects", "truncated", "huge"):
         with pytest.raises(MapError, match=f"{name}.npy: not a readable .npy grid"):
             robocover.load_map(tmp_path / f"{name}.npy")
+    np.savez(tmp_path / "archive.npz", grid=np.zeros((4, 4), np.uint8))
+    (tmp_path / "archive.npz").rename(tmp_path / "archive.npy")
+    with pytest.raises(MapError, match=r"archive.npy: not a readable .npy grid \(an .npz"):
+        robocover.load_map(tmp_path / "archive.npy")
     np.save(tmp_path / "big.npy", np.zeros((5000, 5000), np.uint8))
-    with pytest.raises(MapError, match="cell limit"):
+    with pytest.raises(MapError, match="big.npy: map grid of 5000 x 5000 cells is larger"):
         robocover.load_map(tmp_path / "big.npy")
     (tmp_path / "folder.npy").mkdir()
     os.mkfifo(tmp_path / "fifo.npy")

@@ -90,10 +90,10 @@ def test_an_unknown_flag_before_the_command_is_named():
     ],
 )
 def test_a_refused_run_leaves_no_folder_behind(argv, tmp_path):
-    out = tmp_path / "fresh"
+    out = tmp_path / "fresh" / "er" / "run"
     with pytest.raises(SystemExit) as stop:
         main(["run", "--policy", "greedy", "--out", str(out), *argv])
-    assert stop.value.code == 2 and not out.exists()
+    assert stop.value.code == 2 and list(tmp_path.iterdir()) == []
 
 
 def test_an_empty_out_is_refused(tmp_path, capsys, monkeypatch):

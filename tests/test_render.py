@@ -77,6 +77,13 @@ def test_run_writes_a_video_that_render_reproduces(tmp_path, capsys):
     assert (captions.min(axis=(1, 2, 3)) < 128).all(), "every caption has text"
     assert not np.array_equal(captions[0], captions[-1]), "the caption follows the run"
     original = frames.copy()
+    for argv, message in [
+        (["--out", str(tmp_path / "v.png")], "ends in .gif or .mp4"),
+        (["--out", str(tmp_path / "v.gif"), "--video", "mp4"], "does not end in .mp4"),
+    ]:
+        with pytest.raises(SystemExit) as stop:
+            main(["render", str(out), *argv])
+        assert stop.value.code == 2 and message in capsys.readouterr().err
     (out / "coverage.gif").unlink()
     assert main(["render", str(out)]) == 0
     assert np.array_equal(iio.imread(out / "coverage.gif", index=None), original)

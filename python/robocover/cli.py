@@ -294,32 +294,55 @@ def cmd_ros(args: argparse.Namespace) -> int:
     return 0
 
 
+def render_kind(args: argparse.Namespace) -> str:
+    """The video kind ``render`` writes: --out's suffix, or --video (gif
+    by default); refused where they disagree or it cannot be written."""
+    kind = args.video
+    if args.out is not None:
+        suffix = Path(args.out).suffix.lower().lstrip(".")
+        if suffix not in ("gif", "mp4"):
+            raise RobocoverError(f"--out {args.out}: a video path ends in .gif or .mp4")
+        if kind not in (None, suffix):
+            raise RobocoverError(
+                f"--out {args.out} does not end in .{kind}; drop --video or rename it"
+            )
+        kind = suffix
+    kind = kind or "gif"
+    if kind == "mp4" and args.style == "matplotlib" and not args.run_dir.endswith(".mcap"):
+        from matplotlib import animation
+
+        if not animation.writers.is_available("ffmpeg"):
+            raise RobocoverError("an MP4 animation needs the ffmpeg program; use --video gif")
+    else:
+        check_video(kind)
+    return kind
+
+
 def cmd_render(args: argparse.Namespace) -> int:
+    kind = render_kind(args)
     if args.run_dir.endswith(".mcap"):
-        return render_bag(args)
-    check_video(args.video)
+        return render_bag(args, kind)
     run = Run(Path(args.run_dir), trust=args.trust)
+    k = run.meta["env"].get("k", 2)
     if args.style == "matplotlib":
         from .animation import animate
 
-        path = Path(args.out) if args.out else run.dir / f"animation.{args.video}"
-        animate(run.episode, path, args.fps, k=run.meta["env"].get("k", 2))
+        path = Path(args.out) if args.out else run.dir / f"animation.{kind}"
+        animate(run.episode, path, args.fps, k=k)
         print(f"robocover: drew {path}")
         return 0
     rec = replay(run)
-    video = Path(args.out) if args.out else run.dir / f"coverage.{args.video}"
-    k = run.meta["env"].get("k", 2)
+    video = Path(args.out) if args.out else run.dir / f"coverage.{kind}"
     write_video(rec.frames, video, args.fps, captions(rec.cpr, k))
     print(f"robocover: replayed {len(rec.actions)} steps, wrote {video}")
     return 0
 
 
-def render_bag(args: argparse.Namespace) -> int:
+def render_bag(args: argparse.Namespace, kind: str) -> int:
     from .ros.render import render_bag as draw
 
-    check_video(args.video)
     bag = Path(args.run_dir)
-    out = Path(args.out) if args.out else bag.with_suffix(f".{args.video}")
+    out = Path(args.out) if args.out else bag.with_suffix(f".{kind}")
     path, frames = draw(bag, out, args.fps)
     print(f"robocover: drew {frames} frames from {bag}'s messages, wrote {path}")
     return 0
@@ -601,7 +624,10 @@ def parser() -> argparse.ArgumentParser:
         "the bag)",
     )
     render.add_argument(
-        "--video", choices=("gif", "mp4"), default="gif", help="video kind (default gif)"
+        "--video",
+        choices=("gif", "mp4"),
+        default=None,
+        help="video kind (default: --out's, else gif)",
     )
     render.add_argument(
         "--fps", type=fps, default=FPS, help=f"frames per second, (0, 100] (default {FPS})"

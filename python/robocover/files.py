@@ -50,17 +50,19 @@ def output_folder(path: str | os.PathLike, error: type[RobocoverError] = Robocov
 
 @contextlib.contextmanager
 def new_output_folder(path: str | os.PathLike) -> Iterator[Path]:
-    """:func:`output_folder` for one command's work: a folder the command
-    made is removed again if the work fails or is interrupted before
-    anything is written into it."""
-    made = not Path(path).exists()
+    """:func:`output_folder` for one command's work: the folders the command
+    made (the output folder and any missing parents) are removed again if
+    the work fails or is interrupted before anything is written into them."""
+    target = Path(path)
+    made = [p for p in (target, *target.parents) if not p.exists()]
     out = output_folder(path)
     try:
         yield out
     except BaseException:
-        if made:
-            with contextlib.suppress(OSError):
-                out.rmdir()  # only while empty
+        # Deepest first; rmdir refuses a folder that is not empty.
+        with contextlib.suppress(OSError):
+            for folder in made:
+                folder.rmdir()
         raise
 
 

@@ -103,7 +103,10 @@ def load_map(
     if suffix == ".npy":
         if not p.exists():
             raise FileNotFoundError(f"{p}: no such file")
-        grid = grid_from_array(_read_npy(p))
+        try:
+            grid = grid_from_array(_read_npy(p))
+        except MapError as err:
+            raise MapError(f"{p}: {err}") from None
         return Map(grid, 0.5 if resolution is None else resolution, origin)
     if suffix == ".map":
         if not p.exists():
@@ -118,9 +121,13 @@ def _read_npy(p: Path) -> np.ndarray:
     """The array a .npy file holds, mapped rather than read, so that a
     header claiming a huge shape is refused before any memory is spent."""
     try:
-        return np.load(p, allow_pickle=False, mmap_mode="r")
+        loaded = np.load(p, allow_pickle=False, mmap_mode="r")
     except (ValueError, OSError, EOFError) as e:
         raise MapError(f"{p}: not a readable .npy grid ({e})") from None
+    if not isinstance(loaded, np.ndarray):
+        loaded.close()  # an .npz archive under another name
+        raise MapError(f"{p}: not a readable .npy grid (an .npz archive)")
+    return loaded
 
 
 def as_map(value: MapLike | None) -> Map | None:

@@ -98,19 +98,23 @@ impl Writer {
     }
 }
 
-/// A 64-bit checksum of `bytes`, eight at a time. Each step is a bijection
-/// of the running value for a given word, so bytes that differ in any one
-/// word always sum differently.
+/// One step of a 64-bit hash over words (FxHash's multiply-rotate). For a
+/// given word it is a bijection of the running value, so sequences that
+/// differ in any one word always hash differently.
+pub fn mix(h: u64, w: u64) -> u64 {
+    (h.rotate_left(5) ^ w).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95)
+}
+
+/// A 64-bit checksum of `bytes`, eight at a time (see [`mix`]).
 fn checksum(bytes: &[u8]) -> u64 {
-    let step = |h: u64, w: u64| (h.rotate_left(5) ^ w).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
     let mut words = bytes.chunks_exact(8);
     let mut h = (&mut words).fold(0, |h, w| {
-        step(h, u64::from_le_bytes(w.try_into().expect("eight bytes")))
+        mix(h, u64::from_le_bytes(w.try_into().expect("eight bytes")))
     });
     let mut tail = [0u8; 8];
     tail[..words.remainder().len()].copy_from_slice(words.remainder());
-    h = step(h, u64::from_le_bytes(tail));
-    step(h, bytes.len() as u64)
+    h = mix(h, u64::from_le_bytes(tail));
+    mix(h, bytes.len() as u64)
 }
 
 pub struct Reader<'a> {

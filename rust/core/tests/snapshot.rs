@@ -179,3 +179,36 @@ fn a_restored_vector_env_continues_step_for_step() {
     assert_eq!(b.seeds(), a.seeds());
     assert_eq!(run(&mut a, 50, 2), run(&mut b, 50, 2));
 }
+
+/// Every state a step reaches passes the checks a snapshot's reader makes
+/// (robots clear of obstacles and within their limits, and so on), on every
+/// scenario and both sensors, with teams crowded enough to touch.
+#[test]
+fn every_reached_state_restores() {
+    for scenario in ["warehouse", "open", "maze", "office", "random"] {
+        for sensor in [SensorKind::Lidar, SensorKind::Footprint] {
+            let spec = EnvSpec {
+                scenario: Some(scenario.into()),
+                n_robots: Some(8),
+                ..EnvSpec::default()
+            };
+            let cfg = Config {
+                sensor,
+                ..Config::default()
+            };
+            let mut e = Env::new(spec.clone(), cfg.clone(), 3).unwrap();
+            let mut copy = Env::new(spec, cfg, 4).unwrap();
+            let (mut rng, mut acts) = (Rng::new(5), vec![]);
+            for step in 0..150 {
+                if e.world().done() {
+                    e.reset(None).unwrap();
+                }
+                e.world().random_actions(&mut rng, &mut acts);
+                e.world_mut().step(&acts).unwrap();
+                if let Err(err) = copy.restore(&e.snapshot()) {
+                    panic!("{scenario} {sensor:?} step {step}: {err}");
+                }
+            }
+        }
+    }
+}

@@ -36,11 +36,10 @@ impl PyMap {
     ) -> PyResult<Self> {
         let origin: [f64; 3] = match origin {
             None => [0.0; 3],
+            // An array extracts only a sequence of its length, checked first.
             Some(o) => o
-                .extract::<Vec<f64>>()
-                .ok()
-                .and_then(|v| v.try_into().ok())
-                .ok_or_else(|| {
+                .extract::<[f64; 3]>()
+                .map_err(|_| {
                     let got = o.repr().map_or_else(|_| "?".into(), |r| r.to_string());
                     Error::Map(format!(
                         "origin must be three numbers (x, y, yaw), got {got}"

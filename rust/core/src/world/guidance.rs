@@ -23,7 +23,7 @@
 use std::cell::RefCell;
 use std::sync::{Arc, Weak};
 
-use crate::bytes::{Reader, Writer};
+use crate::bytes::{mix, Reader, Writer};
 use crate::error::{Error, Result};
 use crate::grid::bits::GridBits;
 use crate::grid::map::Map;
@@ -116,7 +116,7 @@ struct Made {
 /// The fields this thread last made from `source` for `uncovered`, or
 /// `make`'s, which are kept for the next time.
 fn recent(source: Source, uncovered: &GridBits, make: impl FnOnce() -> Arc<Fields>) -> Arc<Fields> {
-    let hash = hash_words(uncovered.words());
+    let hash = uncovered.words().iter().fold(0, |h, &w| mix(h, w));
     RECENT.with_borrow_mut(|recent| {
         let same =
             |m: &Made| m.hash == hash && m.source.same(&source) && m.fields.uncovered == *uncovered;
@@ -127,6 +127,10 @@ fn recent(source: Source, uncovered: &GridBits, make: impl FnOnce() -> Arc<Field
         let fields = make();
         let mut bytes = 0;
         fields.parts(|_, n| bytes += n);
+        if bytes > RECENT_BYTES {
+            // Too large to keep: the others stay.
+            return fields;
+        }
         recent.retain(|m| m.source.live());
         recent.insert(
             0,
@@ -400,14 +404,6 @@ pub fn field_to_cell(open: &GridBits, cell: usize) -> Arc<[u16]> {
     seeds.set(cell / open.cols(), cell % open.cols());
     seeds.and_assign(open);
     Grid::new(open).distances(&seeds)
-}
-
-/// A 64-bit mix of `words` (the multiply-rotate step of FxHash), to tell
-/// uncovered sets apart before comparing them.
-fn hash_words(words: &[u64]) -> u64 {
-    words.iter().fold(0u64, |h, &w| {
-        (h.rotate_left(5) ^ w).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95)
-    })
 }
 
 /// True when row-major cell `i` is set in `bits`.
@@ -863,5 +859,47 @@ mod tests {
             &built,
             &Fields::build(&model, &reach, &first, 4)
         ));
+    }
+
+    #[test]
+    fn the_memo_keeps_to_its_bounds() {
+        let kept = || RECENT.with_borrow(|r| r.len());
+        let (model, reach) = walled();
+        let mut small = GridBits::new(model.map.rows(), model.map.cols());
+        small.set(0, 1);
+        let built = Fields::build(&model, &reach, &small, 4);
+        assert_eq!(kept(), 1);
+        // Fields larger than the whole budget are handed out, not kept, and
+        // the others stay.
+        let cfg = Config {
+            sensor_range: 1.0,
+            ..Config::default()
+        };
+        let n = 200;
+        let open = MapModel::new(
+            Map::new(n, n, vec![FREE; n * n], 0.5, [0.0; 3]).unwrap(),
+            &cfg,
+        );
+        let open = open.unwrap();
+        let everywhere = Arc::new(open.free.clone());
+        let mut corners = GridBits::new(n, n);
+        for (r, c) in [(0, 0), (0, n - 1), (n - 1, 0), (n - 1, n - 1)] {
+            corners.set(r, c);
+        }
+        let large = Fields::build(&open, &everywhere, &corners, 4);
+        assert!(
+            large.len() == 4
+                && !Arc::ptr_eq(&large, &Fields::build(&open, &everywhere, &corners, 4))
+        );
+        assert!(Arc::ptr_eq(
+            &built,
+            &Fields::build(&model, &reach, &small, 4)
+        ));
+        assert_eq!(kept(), 1);
+        // Fields of a model that is gone are dropped at the next build.
+        drop((built, model, reach));
+        let (other, other_reach) = walled();
+        Fields::build(&other, &other_reach, &small, 4);
+        assert_eq!(kept(), 1);
     }
 }

@@ -81,17 +81,18 @@ impl World {
                 ));
             }
             let (limits, slack) = (&cfg.robot, 1e-9);
-            let on_free_cell = model
-                .map
-                .cell_of(v[0], v[1])
-                .is_some_and(|(r, c)| !model.map.blocks(r, c));
-            if !on_free_cell {
+            // What every move is checked against: the robot's whole disc
+            // clear of obstacles and inside the map.
+            if !model.map.contains(v[0], v[1]) || model.collides(v[0], v[1]) {
                 return Err(Error::Snapshot(format!(
                     "a robot at ({}, {}) is off the map or inside an obstacle",
                     v[0], v[1]
                 )));
             }
-            if v[3].abs() > limits.v_max + slack || v[4].abs() > limits.omega_max + slack {
+            // Robots never reverse: every candidate's speed is 0..v_max.
+            if !(-slack..=limits.v_max + slack).contains(&v[3])
+                || v[4].abs() > limits.omega_max + slack
+            {
                 return Err(Error::Snapshot(format!(
                     "a robot moves at v = {} m/s, omega = {} rad/s, beyond its limits ({}, {})",
                     v[3], v[4], limits.v_max, limits.omega_max
@@ -234,6 +235,16 @@ mod tests {
         );
         refused(&|w| w.robots[0].v = 3.0, "beyond its limits");
         refused(&|w| w.robots[0].omega = -2.0, "beyond its limits");
+        refused(&|w| w.robots[0].v = -0.1, "beyond its limits");
+        // Its centre in a free cell, its disc across the obstacle's edge.
+        refused(
+            &|w| (w.robots[0].x, w.robots[0].y) = (2.4, 2.75),
+            "inside an obstacle",
+        );
+        refused(
+            &|w| w.robots[0].x = 0.1,
+            "off the map or inside an obstacle",
+        );
         refused(&|w| w.path_length[0] = f64::INFINITY, "not finite lengths");
         refused(
             &|w| w.rankings[0].scores[1] = f32::NAN,
