@@ -117,20 +117,25 @@ struct Made {
 /// `make`'s, which are kept for the next time.
 fn recent(source: Source, uncovered: &GridBits, make: impl FnOnce() -> Arc<Fields>) -> Arc<Fields> {
     let hash = uncovered.words().iter().fold(0, |h, &w| mix(h, w));
+    let same =
+        |m: &Made| m.hash == hash && m.source.same(&source) && m.fields.uncovered == *uncovered;
+    let hit = RECENT.with_borrow_mut(|recent| {
+        let at = recent.iter().position(same)?;
+        recent[..=at].rotate_right(1);
+        Some(recent[0].fields.clone())
+    });
+    if let Some(fields) = hit {
+        return fields;
+    }
+    // Made outside the borrow, so that making may itself use the memo.
+    let fields = make();
+    let mut bytes = 0;
+    fields.parts(|_, n| bytes += n);
+    if bytes > RECENT_BYTES {
+        // Too large to keep: the others stay.
+        return fields;
+    }
     RECENT.with_borrow_mut(|recent| {
-        let same =
-            |m: &Made| m.hash == hash && m.source.same(&source) && m.fields.uncovered == *uncovered;
-        if let Some(at) = recent.iter().position(same) {
-            recent[..=at].rotate_right(1);
-            return recent[0].fields.clone();
-        }
-        let fields = make();
-        let mut bytes = 0;
-        fields.parts(|_, n| bytes += n);
-        if bytes > RECENT_BYTES {
-            // Too large to keep: the others stay.
-            return fields;
-        }
         recent.retain(|m| m.source.live());
         recent.insert(
             0,
@@ -151,8 +156,8 @@ fn recent(source: Source, uncovered: &GridBits, make: impl FnOnce() -> Arc<Field
             })
             .count();
         recent.truncate(keep);
-        fields
-    })
+    });
+    fields
 }
 
 /// Distance fields of the largest uncovered components.
