@@ -122,10 +122,17 @@ def batch_step_stops() -> None:
         while True:
             core.step(actions)
 
-    took = interrupted(step_forever, after=0.5)
-    assert took < MARGIN_S, f"the batch stopped {took:.2f} s after the signal"
+    for _ in range(3):
+        took = interrupted(step_forever, after=0.5)
+        assert took < MARGIN_S, f"the batch stopped {took:.2f} s after the signal"
+        if not core.started:
+            break
+        # The signal was handled between two steps, in Python, rather than
+        # inside one: every env had stepped, and the batch may go on.
+        core.step(actions)
+    else:
+        pytest.fail("in three tries no signal landed in the middle of a batch step")
     # Some envs stepped and others not: stepping on is refused until a reset.
-    assert not core.started
     with pytest.raises(robocover.errors.ActionError, match="reset"):
         vec.step(actions)
     vec.reset(seed=0)
