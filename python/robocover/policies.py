@@ -12,6 +12,7 @@ import numpy as np
 
 from . import _core, convert
 from .errors import ActionError, ConfigError
+from .parallel import CoverageEnv
 from .plan import Plan, make_plan
 
 POLICIES = ("mcts", "greedy", "random", "sweep")
@@ -35,8 +36,6 @@ def make_policy(name: str, seed: int | None = None, **options: Any) -> Any:
 def _base(env: Any) -> Any:
     """The robocover parallel env under ``env`` (itself, the AEC env or a
     PettingZoo wrapper of either), reset at least once."""
-    from .parallel import CoverageEnv
-
     base = getattr(env, "unwrapped", None)
     if not isinstance(base, CoverageEnv):
         raise TypeError(

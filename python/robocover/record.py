@@ -126,15 +126,14 @@ def captions(cpr: Sequence[float], k: int) -> list[str]:
     return [f"step {t}    CPR {100 * c:.1f} %    (k = {k})" for t, c in enumerate(cpr)]
 
 
-def captioned(frame: np.ndarray, text: str) -> np.ndarray:
+def captioned(frame: np.ndarray, text: str, font: Any) -> np.ndarray:
     """``frame`` with ``text`` on a white strip below it."""
-    from PIL import Image, ImageDraw, ImageFont
+    from PIL import Image, ImageDraw
 
     h, w, _ = frame.shape
     out = np.full((h + CAPTION_PX, w, 3), 255, np.uint8)
     out[:h] = frame
     image = Image.fromarray(out)
-    font = ImageFont.load_default(size=CAPTION_PX - 3)
     ImageDraw.Draw(image).text((4, h + 1), text, fill=(40, 40, 40), font=font)
     return np.asarray(image)
 
@@ -145,9 +144,11 @@ def write_video(
     """Writes frames as a GIF, or as an MP4 where imageio-ffmpeg is installed,
     each with its label (see :func:`captions`) below it."""
     import imageio.v3 as iio
+    from PIL import ImageFont
 
     if labels is not None:
-        frames = [captioned(f, text) for f, text in zip(frames, labels, strict=True)]
+        font = ImageFont.load_default(size=CAPTION_PX - 3)
+        frames = [captioned(f, text, font) for f, text in zip(frames, labels, strict=True)]
     if path.suffix == ".mp4":
         iio.imwrite(path, np.stack(frames), fps=fps, codec="libx264", plugin="FFMPEG")
     else:

@@ -61,35 +61,27 @@ enum Source {
 }
 
 impl Source {
-    fn same(&self, other: &Source) -> bool {
-        match (self, other) {
-            (
-                Source::Build {
-                    model,
-                    reach,
-                    targets,
-                },
-                Source::Build {
-                    model: m,
-                    reach: r,
-                    targets: t,
-                },
-            ) => model.ptr_eq(m) && reach.ptr_eq(r) && targets == t,
-            (
-                Source::Refresh {
-                    model,
-                    from,
-                    k,
-                    avoid,
-                },
-                Source::Refresh {
-                    model: m,
-                    from: f,
-                    k: kk,
-                    avoid: a,
-                },
-            ) => model.ptr_eq(m) && from.ptr_eq(f) && k == kk && avoid == a,
-            _ => false,
+    /// The inputs as addresses and numbers: equal keys, equal inputs (a
+    /// build's reachable set and a refresh's fields are never one
+    /// allocation, so the two kinds cannot meet).
+    fn key(&self) -> (usize, usize, usize, usize) {
+        match self {
+            Source::Build {
+                model,
+                reach,
+                targets,
+            } => (
+                model.as_ptr() as usize,
+                reach.as_ptr() as usize,
+                *targets,
+                usize::MAX,
+            ),
+            Source::Refresh {
+                model,
+                from,
+                k,
+                avoid,
+            } => (model.as_ptr() as usize, from.as_ptr() as usize, *k, *avoid),
         }
     }
 
@@ -117,8 +109,9 @@ struct Made {
 /// `make`'s, which are kept for the next time.
 fn recent(source: Source, uncovered: &GridBits, make: impl FnOnce() -> Arc<Fields>) -> Arc<Fields> {
     let hash = uncovered.words().iter().fold(0, |h, &w| mix(h, w));
-    let same =
-        |m: &Made| m.hash == hash && m.source.same(&source) && m.fields.uncovered == *uncovered;
+    let same = |m: &Made| {
+        m.hash == hash && m.source.key() == source.key() && m.fields.uncovered == *uncovered
+    };
     let hit = RECENT.with_borrow_mut(|recent| {
         let at = recent.iter().position(same)?;
         recent[..=at].rotate_right(1);

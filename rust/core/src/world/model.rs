@@ -184,25 +184,25 @@ impl MapModel {
     /// (pickling, deep copies, vector envs) would each pay it again.
     pub fn shared(map: Map, cfg: &Config) -> Result<Arc<MapModel>> {
         static LIVE: Mutex<Vec<Weak<MapModel>>> = Mutex::new(Vec::new());
-        let found = {
-            let mut live = LIVE.lock().unwrap_or_else(|e| e.into_inner());
-            live.retain(|w| w.strong_count() > 0);
+        let live = || LIVE.lock().unwrap_or_else(|e| e.into_inner());
+        let fitting = |live: &[Weak<MapModel>], map: &Map| {
             live.iter()
                 .filter_map(Weak::upgrade)
-                .find(|m| m.map == map && m.fits(cfg))
+                .find(|m| m.map == *map && m.fits(cfg))
+        };
+        let found = {
+            let mut live = live();
+            live.retain(|w| w.strong_count() > 0);
+            fitting(&live, &map)
         };
         if let Some(model) = found {
             return Ok(model);
         }
         let model = MapModel::new(map, cfg)?;
-        let mut live = LIVE.lock().unwrap_or_else(|e| e.into_inner());
+        let mut live = live();
         // Another thread may have built the same model meanwhile: every
         // env then shares the first one.
-        if let Some(first) = live
-            .iter()
-            .filter_map(Weak::upgrade)
-            .find(|m| m.map == model.map && m.fits(cfg))
-        {
+        if let Some(first) = fitting(&live, &model.map) {
             return Ok(first);
         }
         live.push(Arc::downgrade(&model));

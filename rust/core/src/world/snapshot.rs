@@ -74,37 +74,7 @@ impl World {
         r.len_of(8, n_robots, "the team")?;
         let mut robots = Vec::with_capacity(n_robots);
         for _ in 0..n_robots {
-            let v = r.f64s()?;
-            if v.len() != 5 || v.iter().any(|x| !x.is_finite()) {
-                return Err(Error::Snapshot(
-                    "a robot's state is not 5 finite numbers".into(),
-                ));
-            }
-            let (limits, slack) = (&cfg.robot, 1e-9);
-            // What every move is checked against: the robot's whole disc
-            // clear of obstacles and inside the map.
-            if !model.map.contains(v[0], v[1]) || model.collides(v[0], v[1]) {
-                return Err(Error::Snapshot(format!(
-                    "a robot at ({}, {}) is off the map or inside an obstacle",
-                    v[0], v[1]
-                )));
-            }
-            // Robots never reverse: every candidate's speed is 0..v_max.
-            if !(-slack..=limits.v_max + slack).contains(&v[3])
-                || v[4].abs() > limits.omega_max + slack
-            {
-                return Err(Error::Snapshot(format!(
-                    "a robot moves at v = {} m/s, omega = {} rad/s, beyond its limits ({}, {})",
-                    v[3], v[4], limits.v_max, limits.omega_max
-                )));
-            }
-            robots.push(State {
-                x: v[0],
-                y: v[1],
-                theta: v[2],
-                v: v[3],
-                omega: v[4],
-            });
+            robots.push(robot_state(&r.f64s()?, &model, &cfg)?);
         }
         let coverage = Coverage::read(r, &model)?;
         if coverage.k() != cfg.k {
@@ -193,6 +163,41 @@ impl World {
             done,
         })
     }
+}
+
+/// A robot's state as a snapshot holds it (x, y, theta, v, omega), if a
+/// robot could be in it: finite, its whole disc clear of obstacles and
+/// inside the map (what every move is checked against), and moving within
+/// its limits (no candidate reverses).
+fn robot_state(held: &[f64], model: &MapModel, cfg: &Config) -> Result<State> {
+    let s = match *held {
+        [x, y, theta, v, omega] if held.iter().all(|a| a.is_finite()) => State {
+            x,
+            y,
+            theta,
+            v,
+            omega,
+        },
+        _ => {
+            return Err(Error::Snapshot(
+                "a robot's state is not 5 finite numbers".into(),
+            ))
+        }
+    };
+    if model.collides(s.x, s.y) {
+        return Err(Error::Snapshot(format!(
+            "a robot at ({}, {}) is off the map or inside an obstacle",
+            s.x, s.y
+        )));
+    }
+    let (limits, slack) = (&cfg.robot, 1e-9);
+    if !(-slack..=limits.v_max + slack).contains(&s.v) || s.omega.abs() > limits.omega_max + slack {
+        return Err(Error::Snapshot(format!(
+            "a robot moves at v = {} m/s, omega = {} rad/s, beyond its limits ({}, {})",
+            s.v, s.omega, limits.v_max, limits.omega_max
+        )));
+    }
+    Ok(s)
 }
 
 #[cfg(test)]
