@@ -433,6 +433,13 @@ def test_policies_name_what_they_were_given():
     for name in ("reuse", "finish_check"):
         with pytest.raises(ConfigError, match=f"{name} must be True or False, got 'yes'"):
             robocover.MCTSPolicy(**{name: "yes"})
+        with pytest.raises(ConfigError, match=f"{name} must be True or False, got 1"):
+            robocover.MCTSPolicy(**{name: 1})
+    # numpy's booleans are booleans (a config read from an array, say).
+    policy = robocover.MCTSPolicy(iterations=10, reuse=np.True_, finish_check=np.False_)
+    env = robocover.parallel_env()
+    env.reset(seed=0)
+    assert set(policy.act(env)) == set(env.agents)
 
 
 def test_env_edges_say_what_is_wrong():

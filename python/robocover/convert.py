@@ -30,10 +30,11 @@ def number(name: str, value: Any) -> float:
 
 
 def flag(name: str, value: Any) -> bool:
-    """A Python-side switch: True or False, nothing that merely converts."""
-    if not isinstance(value, bool):
+    """A Python-side switch: True or False (numpy's too), nothing that merely
+    converts."""
+    if not isinstance(value, (bool, np.bool_)):
         raise ConfigError(f"{name} must be True or False, got {value!r}")
-    return value
+    return bool(value)
 
 
 def optional_number(name: str, value: Any) -> float | None:
