@@ -23,6 +23,27 @@ const SUB: usize = 4;
 /// Largest map a world is built on, cells (1024 x 1024).
 pub const MAX_MODEL_CELLS: usize = 1 << 20;
 
+/// The sensor's geometry from each sub-cell viewpoint, shared by every
+/// live model with the same range (in cells) and field of view: it depends
+/// on no map, takes about a tenth of a model's build, and a batch of envs on
+/// procedural maps would otherwise hold a copy of it (about 1 MB) per layout.
+fn shared_views(range_cells: f64, fov_deg: f64) -> Arc<[Geometry]> {
+    type Live = Vec<((u64, u64), Weak<[Geometry]>)>;
+    static LIVE: Mutex<Live> = Mutex::new(Vec::new());
+    let key = (range_cells.to_bits(), fov_deg.to_bits());
+    let mut live = LIVE.lock().unwrap_or_else(|e| e.into_inner());
+    live.retain(|(_, views)| views.strong_count() > 0);
+    let found = live.iter().find(|(k, _)| *k == key);
+    if let Some(views) = found.and_then(|(_, views)| views.upgrade()) {
+        return views;
+    }
+    let views: Arc<[Geometry]> = (0..SUBS * SUBS)
+        .map(|sub| Geometry::viewed_from(range_cells, fov_deg, sub))
+        .collect();
+    live.push((key, Arc::downgrade(&views)));
+    views
+}
+
 /// How far clearances are measured: a little beyond one step's travel.
 fn clearance_cap(cfg: &Config, res: f64) -> f64 {
     cfg.robot.radius + (2.0 * res).max(cfg.robot.v_max * cfg.dt + res)
@@ -53,7 +74,7 @@ pub struct MapModel {
     cap: f64,
     /// The sensor geometry from each sub-cell viewpoint (see
     /// [`crate::sensing::geometry::SUBS`]), in sub-cell order.
-    pub views: Vec<Geometry>,
+    pub views: Arc<[Geometry]>,
     /// Line of sight per free cell (empty for the footprint sensor).
     pub visibility: Option<Visibility>,
     /// Heatmap block (row-major from the lower-left) of each cell.
@@ -127,9 +148,7 @@ impl MapModel {
                 cfg.sensor_range
             )));
         }
-        let views: Vec<Geometry> = (0..SUBS * SUBS)
-            .map(|sub| Geometry::viewed_from(cfg.sensor_range / res, cfg.fov_deg, sub))
-            .collect();
+        let views = shared_views(cfg.sensor_range / res, cfg.fov_deg);
         let visibility = match cfg.sensor {
             SensorKind::Footprint => None,
             SensorKind::Lidar => {
@@ -147,8 +166,7 @@ impl MapModel {
             }
         };
         let cap = clearance_cap(cfg, res);
-        let clearance = clearance_map(&map, cap);
-        let centre_clearance = centre_clearance(&map, cap);
+        let (clearance, centre_clearance) = clearances(&map, cap);
         let block_of = (0..rows * cols)
             .map(|i| {
                 let (r, c) = (i / cols, i % cols);
@@ -356,55 +374,66 @@ fn disc_hits(m: &Map, x: f64, y: f64, radius: f64) -> bool {
     hit
 }
 
-/// Clearance of each sub-cell centre, capped at `cap`.
-fn clearance_map(m: &Map, cap: f64) -> Vec<f32> {
+/// Clearances from the centre of each of SUB x SUB sub-cells per cell
+/// (row-major over the sub-cell grid) and from each cell's centre, capped
+/// at `cap`; 0 in blocked cells. A cell's points share the blocked cells
+/// near them, gathered once.
+fn clearances(m: &Map, cap: f64) -> (Vec<f32>, Vec<f32>) {
     let (rows, cols, res) = (m.rows(), m.cols(), m.resolution());
     let (ox, oy) = (m.origin()[0], m.origin()[1]);
     let step = res / SUB as f64;
-    let mut out = vec![0f32; rows * cols * SUB * SUB];
-    for fr in 0..rows * SUB {
-        for fc in 0..cols * SUB {
-            let (x, y) = (ox + (fc as f64 + 0.5) * step, oy + (fr as f64 + 0.5) * step);
-            out[fr * cols * SUB + fc] = clearance_at(m, fr / SUB, fc / SUB, x, y, cap) as f32;
+    let mut subs = vec![0f32; rows * cols * SUB * SUB];
+    let mut centres = vec![0f32; rows * cols];
+    let mut near = Vec::new();
+    for r in 0..rows {
+        for c in 0..cols {
+            if m.blocks(r, c) {
+                continue;
+            }
+            blocked_near(m, r, c, cap, &mut near);
+            let at = |x: f64, y: f64| clearance_among(m, &near, x, y, cap) as f32;
+            let (x, y) = m.centre(r, c);
+            centres[r * cols + c] = at(x, y);
+            for fr in r * SUB..(r + 1) * SUB {
+                for fc in c * SUB..(c + 1) * SUB {
+                    let (x, y) = (ox + (fc as f64 + 0.5) * step, oy + (fr as f64 + 0.5) * step);
+                    subs[fr * cols * SUB + fc] = at(x, y);
+                }
+            }
         }
     }
-    out
+    (subs, centres)
 }
 
-/// Clearance of each cell centre, capped at `cap`.
-fn centre_clearance(m: &Map, cap: f64) -> Vec<f32> {
-    let (rows, cols) = (m.rows(), m.cols());
-    (0..rows * cols)
-        .map(|i| {
-            let (r, c) = (i / cols, i % cols);
-            let (x, y) = m.centre(r, c);
-            clearance_at(m, r, c, x, y, cap) as f32
-        })
-        .collect()
-}
-
-/// Distance from (x, y), a point of cell (r, c), to the nearest blocked
-/// cell or map edge, capped at `cap`; 0 inside a blocked cell.
-fn clearance_at(m: &Map, r: usize, c: usize, x: f64, y: f64, cap: f64) -> f64 {
-    if m.blocks(r, c) {
-        return 0.0;
-    }
+/// The lower-left corners of the blocked cells that a point of cell (r, c)
+/// could be within `cap` of, into `out`.
+fn blocked_near(m: &Map, r: usize, c: usize, cap: f64, out: &mut Vec<(f64, f64)>) {
     let (rows, cols, res) = (m.rows() as isize, m.cols() as isize, m.resolution());
     let (ox, oy) = (m.origin()[0], m.origin()[1]);
     let reach = (cap / res).ceil() as isize + 1;
-    let edge = [x - ox, y - oy, ox + m.width() - x, oy + m.height() - y];
-    let mut best = edge.iter().copied().fold(cap, f64::min);
+    out.clear();
     for dr in -reach..=reach {
         for dc in -reach..=reach {
             let (rr, cc) = (r as isize + dr, c as isize + dc);
             if rr < 0 || cc < 0 || rr >= rows || cc >= cols || !m.blocks(rr as usize, cc as usize) {
                 continue;
             }
-            let (x0, y0) = (ox + cc as f64 * res, oy + rr as f64 * res);
-            let gx = (x0 - x).max(0.0).max(x - (x0 + res));
-            let gy = (y0 - y).max(0.0).max(y - (y0 + res));
-            best = best.min(gx.hypot(gy));
+            out.push((ox + cc as f64 * res, oy + rr as f64 * res));
         }
+    }
+}
+
+/// Distance from (x, y) to the nearest of the blocked cells `near` (their
+/// lower-left corners) or the map's edge, capped at `cap`.
+fn clearance_among(m: &Map, near: &[(f64, f64)], x: f64, y: f64, cap: f64) -> f64 {
+    let res = m.resolution();
+    let (ox, oy) = (m.origin()[0], m.origin()[1]);
+    let edge = [x - ox, y - oy, ox + m.width() - x, oy + m.height() - y];
+    let mut best = edge.iter().copied().fold(cap, f64::min);
+    for &(x0, y0) in near {
+        let gx = (x0 - x).max(0.0).max(x - (x0 + res));
+        let gy = (y0 - y).max(0.0).max(y - (y0 + res));
+        best = best.min(gx.hypot(gy));
     }
     best
 }
@@ -446,6 +475,63 @@ mod tests {
             let exact = disc_hits(&m.map, x, 1.25, m.radius);
             assert_eq!(m.collides(x, 1.25), exact, "x = {x}");
         }
+    }
+
+    #[test]
+    fn clearances_are_the_distance_to_the_nearest_blocked_cell_or_edge() {
+        // Every point against every blocked cell: gathering only the
+        // blocked cells near each cell must give the same values, bit for bit.
+        let (rows, cols, res) = (16, 18, 0.5);
+        let mut rng = crate::rng::Rng::new(7);
+        let g: Vec<u8> = (0..rows * cols)
+            .map(|_| if rng.below(14) == 0 { OCCUPIED } else { FREE })
+            .collect();
+        let map = Map::new(rows, cols, g, res, [-1.0, 2.0, 0.0]).unwrap();
+        let cap = clearance_cap(&Config::default(), res);
+        let (subs, centres) = clearances(&map, cap);
+        let all: Vec<(f64, f64)> = (0..rows * cols)
+            .filter(|&i| map.blocks(i / cols, i % cols))
+            .map(|i| {
+                (
+                    -1.0 + (i % cols) as f64 * res,
+                    2.0 + (i / cols) as f64 * res,
+                )
+            })
+            .collect();
+        let exact = |r: usize, c: usize, x: f64, y: f64| {
+            if map.blocks(r, c) {
+                0.0
+            } else {
+                clearance_among(&map, &all, x, y, cap) as f32
+            }
+        };
+        let step = res / SUB as f64;
+        for fr in 0..rows * SUB {
+            for fc in 0..cols * SUB {
+                let (x, y) = (
+                    -1.0 + (fc as f64 + 0.5) * step,
+                    2.0 + (fr as f64 + 0.5) * step,
+                );
+                let want = exact(fr / SUB, fc / SUB, x, y);
+                assert_eq!(
+                    subs[fr * cols * SUB + fc].to_bits(),
+                    want.to_bits(),
+                    "({fr}, {fc})"
+                );
+            }
+        }
+        for r in 0..rows {
+            for c in 0..cols {
+                let (x, y) = map.centre(r, c);
+                assert_eq!(centres[r * cols + c].to_bits(), exact(r, c, x, y).to_bits());
+            }
+        }
+        // Points whose nearest wall is more than two cells away, short of
+        // the cap: the farthest cells gathered decide those.
+        let far = subs
+            .iter()
+            .filter(|&&d| d as f64 > 2.0 * res && (d as f64) < cap);
+        assert!(far.count() > 10);
     }
 
     #[test]
