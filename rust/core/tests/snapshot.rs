@@ -9,9 +9,14 @@ use robocover_core::rng::Rng;
 use robocover_core::Error;
 
 fn env(scenario: &str, sensor: SensorKind, seed: u64) -> Env {
+    team_env(scenario, sensor, 3, seed)
+}
+
+/// An env of `robots` robots, k = 2 for the LiDAR and 1 for the footprint.
+fn team_env(scenario: &str, sensor: SensorKind, robots: usize, seed: u64) -> Env {
     let spec = EnvSpec {
         scenario: Some(scenario.into()),
-        n_robots: Some(3),
+        n_robots: Some(robots),
         ..EnvSpec::default()
     };
     let cfg = Config {
@@ -187,17 +192,8 @@ fn a_restored_vector_env_continues_step_for_step() {
 fn every_reached_state_restores() {
     for scenario in ["warehouse", "open", "maze", "office", "random"] {
         for sensor in [SensorKind::Lidar, SensorKind::Footprint] {
-            let spec = EnvSpec {
-                scenario: Some(scenario.into()),
-                n_robots: Some(8),
-                ..EnvSpec::default()
-            };
-            let cfg = Config {
-                sensor,
-                ..Config::default()
-            };
-            let mut e = Env::new(spec.clone(), cfg.clone(), 3).unwrap();
-            let mut copy = Env::new(spec, cfg, 4).unwrap();
+            let mut e = team_env(scenario, sensor, 8, 3);
+            let mut copy = team_env(scenario, sensor, 8, 4);
             let (mut rng, mut acts) = (Rng::new(5), vec![]);
             for step in 0..150 {
                 if e.world().done() {
