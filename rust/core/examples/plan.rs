@@ -1,6 +1,6 @@
 //! Plans an episode with MCTS and prints decision latency and the memory
 //! the trees hold.
-//! `cargo run --release --example plan -- [iterations] [threads] [steps] [robots] [reuse] [memory_mb] [scenario] [sensor] [action_set]`
+//! `cargo run --release --example plan -- [iterations] [threads] [steps] [robots] [reuse] [memory_mb] [scenario] [sensor] [action_set] [finish_check]`
 //! (`memory_mb` `-` for the default budget; scenario warehouse, sensor
 //! lidar and action set top3 unless given, footprint with k = 1); also a
 //! profiling target.
@@ -85,6 +85,7 @@ fn main() {
         time_limit: None,
         reuse,
         memory_mb,
+        finish_check: arg(10, 1) == 1,
         ..MctsConfig::default()
     })
     .expect("valid config");

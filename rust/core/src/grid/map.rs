@@ -164,8 +164,16 @@ impl Map {
     pub fn in_cells(&self, metres: f64) -> f64 {
         match self.exact_inverse {
             Some(inv) => metres * inv,
-            None => metres / self.resolution,
+            None => self.divided(metres),
         }
+    }
+
+    /// Kept out of line: inlined, the division is computed beside the
+    /// product and one of them picked, so every call paid for it.
+    #[cold]
+    #[inline(never)]
+    fn divided(&self, metres: f64) -> f64 {
+        metres / self.resolution
     }
 
     /// The cell holding world point (x, y), if it lies on the map.
