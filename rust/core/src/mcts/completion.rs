@@ -69,29 +69,83 @@ impl Finish {
     }
 }
 
-/// Plays `first` from `world`, then every robot's best-ranked action until
-/// the episode ends.
-fn play_out(world: &World, first: &[usize]) -> Result<Finish> {
-    let mut world = world.clone();
-    let mut info = world.step(first)?;
-    let mut cpr_sum = world.cpr();
-    while !world.done() {
-        crate::threads::check_interrupt()?;
-        info = world.step(&world.best_actions())?;
-        cpr_sum += world.cpr();
-    }
-    Ok(Finish {
-        steps: info.terminated.then_some(world.steps()),
-        overlapping: overlap_max(&world) > OVERLAP_LIMIT,
-        cpr: world.cpr(),
-        cpr_sum,
-    })
+/// A played line: how it finishes and the CPR after each of its steps.
+#[derive(Clone, Debug)]
+pub struct Line {
+    pub finish: Finish,
+    cprs: Vec<f64>,
 }
 
-/// The guidance's move and how it finishes, and the time its playout took.
+impl Line {
+    fn new(steps: Option<u32>, overlapping: bool, cprs: Vec<f64>) -> Line {
+        Line {
+            finish: Finish {
+                steps,
+                overlapping,
+                cpr: cprs.last().copied().unwrap_or(0.0),
+                cpr_sum: cprs.iter().sum(),
+            },
+            cprs,
+        }
+    }
+
+    /// The line the guidance plays from the world after this line's first
+    /// step: this line without that step, as steps are deterministic.
+    /// None when the first step ended the episode.
+    fn one_step_on(&self) -> Option<Line> {
+        (self.cprs.len() > 1).then(|| {
+            Line::new(
+                self.finish.steps,
+                self.finish.overlapping,
+                self.cprs[1..].to_vec(),
+            )
+        })
+    }
+}
+
+/// Plays `first` from `world`, then every robot's best-ranked action until
+/// the episode ends. With a `cutoff` step, a line still running when it
+/// reaches that step is given up (None): it has lost to the line the
+/// cutoff was taken from (see [`cutoff`]).
+fn play_out(world: &World, first: &[usize], cutoff: Option<u32>) -> Result<Option<Line>> {
+    let mut world = world.clone();
+    let mut info = world.step(first)?;
+    let mut cprs = vec![world.cpr()];
+    while !world.done() {
+        if cutoff.is_some_and(|c| world.steps() >= c) {
+            return Ok(None);
+        }
+        crate::threads::check_interrupt()?;
+        info = world.step(&world.best_actions())?;
+        cprs.push(world.cpr());
+    }
+    let overlapping = overlap_max(&world) > OVERLAP_LIMIT;
+    Ok(Some(Line::new(
+        info.terminated.then_some(world.steps()),
+        overlapping,
+        cprs,
+    )))
+}
+
+/// The step from which a line that has not finished is worse than
+/// `incumbent` for a decision bounded by `bound` (see
+/// [`Finish::cmp_better`]): the incumbent's own finish when its paths stay
+/// apart, else the bound itself. None when the incumbent does not finish
+/// within the bound, as then every line is compared by its CPR.
+fn cutoff(incumbent: &Finish, bound: u32) -> Option<u32> {
+    match incumbent.steps {
+        Some(s) if s <= bound && !incumbent.overlapping => Some(s),
+        Some(s) if s <= bound => Some(bound),
+        _ => None,
+    }
+}
+
+/// The guidance's move and how its line finishes, and the time its playout
+/// took.
+#[derive(Clone, Debug)]
 pub struct Guided {
     actions: Vec<usize>,
-    finish: Finish,
+    line: Line,
     pub time: Duration,
 }
 
@@ -99,66 +153,91 @@ impl Guided {
     pub fn play(world: &World) -> Result<Guided> {
         let start = Instant::now();
         let actions = world.best_actions();
-        let finish = play_out(world, &actions)?;
+        let line = play_out(world, &actions, None)?.expect("no cutoff");
         Ok(Guided {
             actions,
-            finish,
+            line,
             time: start.elapsed(),
         })
     }
 }
 
+/// The guidance's line from the world a decision leads to, known without
+/// a playout: the decided line one step on. The planner keeps it with
+/// that world and uses it when the next decision is asked for the same
+/// state.
+pub struct Next {
+    pub world: World,
+    pub guided: Guided,
+}
+
 /// Checks the search's decision against the guidance's move and refines
 /// it robot by robot, as time allows: with a `deadline` a playout is
-/// started only when one like the guidance's would end before it.
+/// started only when one like the guidance's would end before it. Returns
+/// what the guidance will play from the world the decision leads to.
 pub fn check(
     world: &World,
     decision: &mut Decision,
     guided: Guided,
     deadline: Option<Instant>,
-) -> Result<()> {
+) -> Result<Option<Next>> {
     let fits =
         |playouts: u32| deadline.is_none_or(|d| Instant::now() + guided.time * playouts <= d);
-    let bound = guided.finish.steps_or_never();
-    let mut finish = guided.finish;
+    let bound = guided.line.finish.steps_or_never();
+    let mut line = guided.line.clone();
     if decision.actions != guided.actions {
-        let searched = fits(1)
-            .then(|| play_out(world, &decision.actions))
-            .transpose()?;
+        let searched = if fits(1) {
+            play_out(world, &decision.actions, cutoff(&line.finish, bound))?
+        } else {
+            None
+        };
         match searched {
-            Some(f) if f.cmp_better(&guided.finish, bound).is_le() => finish = f,
+            Some(l) if l.finish.cmp_better(&line.finish, bound).is_le() => line = l,
             _ => {
-                decision.actions = guided.actions;
+                decision.actions = guided.actions.clone();
                 decision.line = vec![decision.actions.clone()];
                 decision.choice = "guidance";
             }
         }
     }
-    let (actions, refined) = refine(world, decision.actions.clone(), finish, bound, fits)?;
+    let (actions, line) = refine(world, decision.actions.clone(), line, bound, fits)?;
     if actions != decision.actions {
         decision.actions = actions;
         decision.line = vec![decision.actions.clone()];
         decision.choice = "rollout";
     }
-    decision.finish = refined.steps;
-    Ok(())
+    decision.finish = line.finish.steps;
+    let Some(rest) = line.one_step_on() else {
+        return Ok(None);
+    };
+    let mut next = world.clone();
+    next.step(&decision.actions)?;
+    Ok(Some(Next {
+        guided: Guided {
+            actions: next.best_actions(),
+            line: rest,
+            time: guided.time,
+        },
+        world: next,
+    }))
 }
 
-/// Improves the joint action `best` (which finishes at `finish`) robot by
-/// robot, each with its teammates' actions fixed: robot i's other ranked
-/// actions are played out, and the soonest finish replaces the incumbent
-/// when it is sooner (the multiagent rollout of Bertsekas 2020,
-/// "Multiagent Rollout Algorithms and Reinforcement Learning", whose cost
-/// grows with the team size instead of exponentially). A robot's
-/// alternatives are played out in parallel, and robots are refined in
-/// turn while `fits` says the next robot's rounds of playouts fit.
+/// Improves the joint action `best` (whose line is `line`) robot by robot,
+/// each with its teammates' actions fixed: robot i's other ranked actions
+/// are played out, and the soonest finish replaces the incumbent when it
+/// is sooner (the multiagent rollout of Bertsekas 2020, "Multiagent
+/// Rollout Algorithms and Reinforcement Learning", whose cost grows with
+/// the team size instead of exponentially). A robot's alternatives are
+/// played out in parallel, each given up once it has lost to the
+/// incumbent, and robots are refined in turn while `fits` says the next
+/// robot's rounds of playouts fit.
 fn refine(
     world: &World,
     mut best: Vec<usize>,
-    mut finish: Finish,
+    mut line: Line,
     bound: u32,
     fits: impl Fn(u32) -> bool,
-) -> Result<(Vec<usize>, Finish)> {
+) -> Result<(Vec<usize>, Line)> {
     let set = world.config().action_set;
     let threads = rayon::current_num_threads().max(1) as u32;
     for (robot, ranking) in world.rankings().iter().enumerate() {
@@ -174,24 +253,101 @@ fn refine(
         if !fits((tries.len() as u32).div_ceil(threads)) {
             break;
         }
-        let finishes: Vec<Finish> = crate::threads::install(|| {
+        let stop = cutoff(&line.finish, bound);
+        let lines: Vec<Option<Line>> = crate::threads::install(|| {
             tries
                 .par_iter()
-                .map(|joint| play_out(world, joint))
+                .map(|joint| play_out(world, joint, stop))
                 .collect::<Result<_>>()
         })??;
-        for (joint, f) in tries.into_iter().zip(finishes) {
-            if f.cmp_better(&finish, bound).is_lt() {
-                (best, finish) = (joint, f);
+        for (joint, l) in tries.into_iter().zip(lines) {
+            if let Some(l) = l.filter(|l| l.finish.cmp_better(&line.finish, bound).is_lt()) {
+                (best, line) = (joint, l);
             }
         }
     }
-    Ok((best, finish))
+    Ok((best, line))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::config::Config;
+    use crate::episode::env::{Env, EnvSpec};
+
+    fn warehouse() -> Env {
+        let spec = EnvSpec {
+            scenario: Some("warehouse".into()),
+            ..EnvSpec::default()
+        };
+        Env::new(spec, Config::default(), 2).unwrap()
+    }
+
+    fn same_line(a: &Line, b: &Line) -> bool {
+        let bits = |l: &Line| l.cprs.iter().map(|c| c.to_bits()).collect::<Vec<_>>();
+        a.finish.steps == b.finish.steps
+            && a.finish.overlapping == b.finish.overlapping
+            && a.finish.cpr.to_bits() == b.finish.cpr.to_bits()
+            && a.finish.cpr_sum.to_bits() == b.finish.cpr_sum.to_bits()
+            && bits(a) == bits(b)
+    }
+
+    #[test]
+    fn the_next_guidance_line_is_the_decided_line_one_step_on() {
+        let mut env = warehouse();
+        for _ in 0..3 {
+            let world = env.world().clone();
+            let mut decision = super::super::decision::cleanup(&world, Instant::now());
+            // A move other than the guidance's, so that the check plays it.
+            decision.actions[0] = world.rankings()[0].action_at(world.config().action_set, 1);
+            let next = check(&world, &mut decision, Guided::play(&world).unwrap(), None)
+                .unwrap()
+                .expect("the episode goes on");
+            env.world_mut().step(&decision.actions).unwrap();
+            assert!(next.world.same_state(env.world()));
+            let fresh = Guided::play(env.world()).unwrap();
+            assert_eq!(next.guided.actions, fresh.actions);
+            assert!(same_line(&next.guided.line, &fresh.line));
+        }
+    }
+
+    #[test]
+    fn a_line_is_cut_off_only_when_it_would_have_lost() {
+        let env = warehouse();
+        let world = env.world();
+        let set = world.config().action_set;
+        let joints: Vec<Vec<usize>> = (0..world.n_robots())
+            .flat_map(|robot| {
+                let ranking = &world.rankings()[robot];
+                (0..ranking.n_ranked(set).min(3)).map(move |k| (robot, ranking.action_at(set, k)))
+            })
+            .map(|(robot, a)| {
+                let mut joint = world.best_actions();
+                joint[robot] = a;
+                joint
+            })
+            .collect();
+        let full: Vec<Line> = joints
+            .iter()
+            .map(|j| play_out(world, j, None).unwrap().unwrap())
+            .collect();
+        let mut cut = 0;
+        for incumbent in &full {
+            for bound in [incumbent.finish.steps_or_never(), u32::MAX] {
+                let stop = cutoff(&incumbent.finish, bound);
+                for (joint, line) in joints.iter().zip(&full) {
+                    match play_out(world, joint, stop).unwrap() {
+                        None => {
+                            cut += 1;
+                            assert!(line.finish.cmp_better(&incumbent.finish, bound).is_gt());
+                        }
+                        Some(l) => assert!(same_line(&l, line)),
+                    }
+                }
+            }
+        }
+        assert!(cut > 0, "no line was cut off: the test shows nothing");
+    }
 
     fn line(steps: Option<u32>, overlapping: bool, cpr: f64) -> Finish {
         Finish {

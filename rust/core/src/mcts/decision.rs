@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 
 use rayon::prelude::*;
 
-use super::completion::{check, Guided};
+use super::completion::{check, Guided, Next};
 use super::config::{Decision, MctsConfig};
 use super::rollout::RootValue;
 use super::selection::NONE;
@@ -23,6 +23,9 @@ pub struct Planner {
     pub(super) last: Option<Vec<usize>>,
     /// The episode's best CPR so far and the step it was reached at.
     pub(super) best: Option<(f64, u32)>,
+    /// The world the last decision leads to and the guidance's line from
+    /// it, which the completion check has already played.
+    pub(super) next: Option<Next>,
 }
 
 /// Steps without a CPR gain after which the planner hands the decision to
@@ -38,6 +41,7 @@ impl Planner {
             trees: Vec::new(),
             last: None,
             best: None,
+            next: None,
         })
     }
 
@@ -55,6 +59,17 @@ impl Planner {
         self.trees.clear();
         self.last = None;
         self.best = None;
+        self.next = None;
+    }
+
+    /// The guidance's line from `world`: the one the last decision's check
+    /// played when `world` is the state that decision led to, else played
+    /// now.
+    fn guided(&mut self, world: &World) -> Result<Guided> {
+        match self.next.take() {
+            Some(next) if next.world.same_state(world) => Ok(next.guided),
+            _ => Guided::play(world),
+        }
     }
 
     /// True when coverage has not grown for `STALL_STEPS` steps of this
@@ -92,7 +107,8 @@ impl Planner {
             // Playouts near the end are short: the check still refines the
             // guidance's move where a robot's other move finishes sooner.
             if cfg.finish_check {
-                check(world, &mut decision, Guided::play(world)?, deadline)?;
+                let guided = self.guided(world)?;
+                self.next = check(world, &mut decision, guided, deadline)?;
                 decision.seconds = start.elapsed().as_secs_f64();
             }
             return Ok(decision);
@@ -116,7 +132,10 @@ impl Planner {
         // The guidance's finish is played out first, so that the search
         // leaves time for the check's second playout, which takes about as
         // long.
-        let guided = cfg.finish_check.then(|| Guided::play(world)).transpose()?;
+        let guided = match cfg.finish_check {
+            true => Some(self.guided(world)?),
+            false => None,
+        };
         let search_deadline = match (&guided, deadline) {
             (Some(g), Some(d)) => Some(d.checked_sub(g.time).unwrap_or(start)),
             _ => deadline,
@@ -124,7 +143,7 @@ impl Planner {
         let iterations = grow(&mut trees, &cfg, &root, search_deadline)?;
         let mut decision = decide(&trees, world, iterations, reused, start);
         if let Some(guided) = guided {
-            check(world, &mut decision, guided, deadline)?;
+            self.next = check(world, &mut decision, guided, deadline)?;
         }
         decision.seconds = start.elapsed().as_secs_f64();
         self.last = Some(decision.actions.clone());

@@ -44,7 +44,11 @@
 //! finishes sooner. So a planned episode never takes more steps than the
 //! guidance alone would. Among the lines that finish no later than the
 //! guidance's, one whose robots' paths overlap by at most 15 % is preferred
-//! to a sooner one that overlaps more.
+//! to a sooner one that overlaps more. Steps are deterministic, so the
+//! guidance's line from the world a decision leads to is the decided line
+//! one step on: the planner keeps it, and the next decision, asked about
+//! that world, starts without a playout. An alternative's playout stops
+//! at the step from which it can no longer win.
 
 mod completion;
 mod config;
