@@ -28,7 +28,7 @@ use crate::robot::kinematics::{reachable, simulate, MotionTable, State};
 use crate::sensing::InSight;
 use crate::world::coverage::Coverage;
 use crate::world::model::MapModel;
-use crate::world::swept::SweptWords;
+use crate::world::swept::{any_in_box, SweptWords};
 
 /// One robot's candidates after scoring and feasibility.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -658,6 +658,16 @@ pub fn gains(ctx: &Context, moves: &Moves, traj: &mut Vec<State>) -> [u32; N_CAN
     let vis = match (ctx.cfg.sensor, &model.visibility) {
         (SensorKind::Lidar, Some(vis)) => vis,
         _ => {
+            // No sub-step gets further from the start than its path is
+            // long: with nothing uncovered that far out (and a cell more,
+            // for rounding), every gain is 0, as it is for most moves
+            // across covered ground.
+            let travel = moves.iter().map(|c| moves.lengths[c]).fold(0.0, f64::max);
+            let start = &ctx.robots[i];
+            let reach = travel + model.radius + map.resolution();
+            if !any_in_box(map, uncovered, start.x, start.y, reach) {
+                return gains;
+            }
             let mut disc = None;
             for cand in moves.iter() {
                 let end = &moves.ends[cand];
@@ -882,6 +892,45 @@ mod tests {
             swept_gain(&map, 0.4, &off_map, &uncovered, None, &mut None),
             0
         );
+    }
+
+    #[test]
+    fn nothing_uncovered_within_reach_means_no_swept_gain() {
+        use crate::grid::map::FREE;
+        use crate::sensing::footprint_box;
+        let (rows, cols) = (40, 150);
+        let mut rng = Rng::new(11);
+        // Sparse, so that many boxes hold nothing.
+        let uncovered = random_bits(rows, cols, 0.003, &mut rng);
+        for res in [0.5, 0.3] {
+            let origin = [-1.0, 2.0, 0.0];
+            let map = Map::new(rows, cols, vec![FREE; rows * cols], res, origin).unwrap();
+            let (mut empty, mut near) = (0, 0);
+            for k in 0..3000 {
+                let (x, y) = (
+                    origin[0] + rng.next_f64() * cols as f64 * res,
+                    origin[1] + rng.next_f64() * rows as f64 * res,
+                );
+                let (reach, radius) = ([0.0, 0.7, 3.0][k % 3], [0.25, 0.9][k / 3 % 2]);
+                let path = straight(x, y, rng.next_f64() * 6.3, reach);
+                let box_reach = reach + radius + res;
+                let in_box =
+                    footprint_box(&map, x, y, box_reach).is_some_and(|(r0, r1, c0, c1)| {
+                        (r0..=r1).any(|r| (c0..=c1).any(|c| uncovered.get(r, c)))
+                    });
+                assert_eq!(any_in_box(&map, &uncovered, x, y, box_reach), in_box);
+                if in_box {
+                    near += 1;
+                } else {
+                    empty += 1;
+                    assert_eq!(swept_on_grid(&map, radius, &path, &uncovered, None), 0);
+                }
+            }
+            assert!(
+                empty > 300 && near > 300,
+                "res {res}: {empty} empty, {near} near"
+            );
+        }
     }
 
     #[test]

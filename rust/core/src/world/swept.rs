@@ -1,6 +1,7 @@
 //! The cells a robot disc sweeps along a step's poses, as bitmap words:
 //! what the step marks as swept and what footprint candidates score.
 
+use crate::grid::bits::GridBits;
 use crate::grid::map::Map;
 use crate::robot::kinematics::State;
 use crate::sensing::{footprint_box, footprint_rows_in};
@@ -14,6 +15,21 @@ fn run_words(wpr: usize, r: usize, c0: usize, c1: usize, mut f: impl FnMut(usize
         f(r * wpr + c / 64, (u64::MAX >> (63 - (end - c))) << (c % 64));
         c = end + 1;
     }
+}
+
+/// True when `bits` holds a cell of the box of half-width `reach` around
+/// (x, y): a disc that never leaves that box sweeps nothing of `bits`
+/// when this is false.
+pub fn any_in_box(map: &Map, bits: &GridBits, x: f64, y: f64, reach: f64) -> bool {
+    let Some((r0, r1, c0, c1)) = footprint_box(map, x, y, reach) else {
+        return false;
+    };
+    let (wpr, words) = (bits.words_per_row(), bits.words());
+    let mut any = false;
+    for r in r0..=r1 {
+        run_words(wpr, r, c0, c1, |w, mask| any |= words[w] & mask != 0);
+    }
+    any
 }
 
 /// True when `words` (word index, bits) hold every cell of rows r0..=r1,
