@@ -297,7 +297,7 @@ mod tests {
         let mut env = warehouse();
         for _ in 0..3 {
             let world = env.world().clone();
-            let mut decision = super::super::decision::cleanup(&world, Instant::now());
+            let mut decision = Decision::cleanup(&world, Instant::now());
             // A move other than the guidance's, so that the check plays it.
             decision.actions[0] = world.rankings()[0].action_at(world.config().action_set, 1);
             let next = check(&world, &mut decision, Guided::play(&world).unwrap(), None)

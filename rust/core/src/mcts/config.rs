@@ -1,8 +1,11 @@
 //! Settings of the PUCT tree search (Silver et al. 2017, "Mastering the
 //! game of Go without human knowledge") and what a decision reports.
 
+use std::time::Instant;
+
 use crate::config::ActionSet;
 use crate::error::{Error, Result};
+use crate::world::World;
 
 /// Most children a joint node may have; larger joint spaces are searched
 /// decoupled whatever the mode asks.
@@ -199,6 +202,28 @@ pub struct Decision {
     /// (the guidance's: the tree's finished later, or no search ran) or
     /// "rollout" (a robot-by-robot playout found one that finishes sooner).
     pub choice: &'static str,
+}
+
+impl Decision {
+    /// Each robot's best-ranked action, unsearched (the clean-up phase's
+    /// decision).
+    pub fn cleanup(world: &World, start: Instant) -> Decision {
+        Decision {
+            actions: world.best_actions(),
+            iterations: 0,
+            nodes: 0,
+            max_depth: 0,
+            root_visits: vec![],
+            expected_gain: 0.0,
+            seconds: start.elapsed().as_secs_f64(),
+            phase: "cleanup",
+            reused: 0,
+            tree_bytes: 0,
+            line: vec![],
+            finish: None,
+            choice: "guidance",
+        }
+    }
 }
 
 #[cfg(test)]

@@ -98,12 +98,12 @@ impl Planner {
             self.last = None;
             return Ok(Decision {
                 phase: "unstick",
-                ..cleanup(world, start)
+                ..Decision::cleanup(world, start)
             });
         }
         if cfg.cleanup_cpr.is_some_and(|c| world.cpr() >= c) {
             self.clear();
-            let mut decision = cleanup(world, start);
+            let mut decision = Decision::cleanup(world, start);
             // Playouts near the end are short: the check still refines the
             // guidance's move where a robot's other move finishes sooner.
             if cfg.finish_check {
@@ -214,25 +214,6 @@ fn grow(
     }
     trees.extend(slots.into_iter().map(|t| t.expect("every tree comes back")));
     runs.into_iter().sum()
-}
-
-/// Each robot's best-ranked action, unsearched.
-pub(super) fn cleanup(world: &World, start: Instant) -> Decision {
-    Decision {
-        actions: world.best_actions(),
-        iterations: 0,
-        nodes: 0,
-        max_depth: 0,
-        root_visits: vec![],
-        expected_gain: 0.0,
-        seconds: start.elapsed().as_secs_f64(),
-        phase: "cleanup",
-        reused: 0,
-        tree_bytes: 0,
-        line: vec![],
-        finish: None,
-        choice: "guidance",
-    }
 }
 
 /// How much higher (as a fraction) the search must value a move over the
