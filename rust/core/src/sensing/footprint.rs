@@ -53,6 +53,19 @@ pub fn footprint_box(
     Some((r0, r1, c0, c1))
 }
 
+/// How far `p` lies outside cell `i` of an axis whose cells start at
+/// `origin` and are `res` wide (0 inside it). A disc of radius r at (x, y)
+/// overlaps cell (row, col) when gap(y)² + gap(x)² < r²: the test of
+/// [`footprint_rows_in`], shared so that every use agrees bit for bit.
+#[inline(always)]
+pub fn gap(origin: f64, res: f64, p: f64, i: usize) -> f64 {
+    // Indices go to f64 through u32, one instruction where usize takes
+    // several; positions are finite, so a plain maximum is f64::max.
+    let max = |a: f64, b: f64| if a > b { a } else { b };
+    let lo = origin + i as u32 as f64 * res;
+    max(max(lo - p, 0.0), p - (lo + res))
+}
+
 /// [`footprint_rows`] of the disc whose [`footprint_box`] is `cells`.
 pub fn footprint_rows_in(
     map: &Map,
@@ -64,16 +77,11 @@ pub fn footprint_rows_in(
 ) {
     let (ox, oy, res) = (map.origin()[0], map.origin()[1], map.resolution());
     let r2 = radius * radius;
-    // Indices go to f64 through u32, one instruction where usize takes
-    // several; positions are finite, so a plain maximum is f64::max.
-    let max = |a: f64, b: f64| if a > b { a } else { b };
     for r in r0..r1 + 1 {
-        let cy0 = oy + r as u32 as f64 * res;
-        let dy = max(max(cy0 - y, 0.0), y - (cy0 + res));
+        let dy = gap(oy, res, y, r);
         let (mut first, mut last) = (usize::MAX, 0);
         for c in c0..c1 + 1 {
-            let cx0 = ox + c as u32 as f64 * res;
-            let dx = max(max(cx0 - x, 0.0), x - (cx0 + res));
+            let dx = gap(ox, res, x, c);
             if dx * dx + dy * dy < r2 {
                 first = first.min(c);
                 last = c;

@@ -28,7 +28,7 @@ use crate::robot::kinematics::{reachable, simulate, MotionTable, State};
 use crate::sensing::InSight;
 use crate::world::coverage::Coverage;
 use crate::world::model::MapModel;
-use crate::world::swept::{any_in_box, SweptWords};
+use crate::world::swept::{Near, SweptWords};
 
 /// One robot's candidates after scoring and feasibility.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -659,13 +659,15 @@ pub fn gains(ctx: &Context, moves: &Moves, traj: &mut Vec<State>) -> [u32; N_CAN
         (SensorKind::Lidar, Some(vis)) => vis,
         _ => {
             // No sub-step gets further from the start than its path is
-            // long: with nothing uncovered that far out (and a cell more,
-            // for rounding), every gain is 0, as it is for most moves
-            // across covered ground.
+            // long, so every disc lies in the box that far out (and a cell
+            // more, for rounding): its uncovered cells are all a move can
+            // gain, and with none, as on most moves across covered ground,
+            // every gain is 0.
             let travel = moves.iter().map(|c| moves.lengths[c]).fold(0.0, f64::max);
             let start = &ctx.robots[i];
             let reach = travel + model.radius + map.resolution();
-            if !any_in_box(map, uncovered, start.x, start.y, reach) {
+            let near = Near::gather(map, uncovered, &ctx.looked[i], (start.x, start.y), reach);
+            if near.as_ref().is_some_and(|n| !n.any()) {
                 return gains;
             }
             let mut disc = None;
@@ -676,7 +678,12 @@ pub fn gains(ctx: &Context, moves: &Moves, traj: &mut Vec<State>) -> [u32; N_CAN
                 };
                 trajectory(ctx.motions, ctx.cfg, &moves.start, cand, traj);
                 let seen = seen_from(r * cols + c);
-                gains[cand] = swept_gain(map, model.radius, traj, uncovered, seen, &mut disc);
+                let swept = near
+                    .as_ref()
+                    .and_then(|n| n.swept(map, model.radius, traj, seen.is_some()));
+                gains[cand] = swept.unwrap_or_else(|| {
+                    swept_gain(map, model.radius, traj, uncovered, seen, &mut disc)
+                });
             }
             return gains;
         }
@@ -895,41 +902,45 @@ mod tests {
     }
 
     #[test]
-    fn nothing_uncovered_within_reach_means_no_swept_gain() {
+    fn near_boxes_count_what_the_whole_grid_counts() {
         use crate::grid::map::FREE;
-        use crate::sensing::footprint_box;
+        use crate::world::swept::Near;
         let (rows, cols) = (40, 150);
         let mut rng = Rng::new(11);
-        // Sparse, so that many boxes hold nothing.
-        let uncovered = random_bits(rows, cols, 0.003, &mut rng);
-        for res in [0.5, 0.3] {
-            let origin = [-1.0, 2.0, 0.0];
-            let map = Map::new(rows, cols, vec![FREE; rows * cols], res, origin).unwrap();
-            let (mut empty, mut near) = (0, 0);
-            for k in 0..3000 {
-                let (x, y) = (
-                    origin[0] + rng.next_f64() * cols as f64 * res,
-                    origin[1] + rng.next_f64() * rows as f64 * res,
-                );
-                let (reach, radius) = ([0.0, 0.7, 3.0][k % 3], [0.25, 0.9][k / 3 % 2]);
-                let path = straight(x, y, rng.next_f64() * 6.3, reach);
-                let box_reach = reach + radius + res;
-                let in_box =
-                    footprint_box(&map, x, y, box_reach).is_some_and(|(r0, r1, c0, c1)| {
-                        (r0..=r1).any(|r| (c0..=c1).any(|c| uncovered.get(r, c)))
-                    });
-                assert_eq!(any_in_box(&map, &uncovered, x, y, box_reach), in_box);
-                if in_box {
-                    near += 1;
-                } else {
-                    empty += 1;
-                    assert_eq!(swept_on_grid(&map, radius, &path, &uncovered, None), 0);
+        let looked = random_bits(rows, cols, 0.3, &mut rng);
+        // Sparse, so that many boxes hold nothing, and dense.
+        for density in [0.003, 0.5] {
+            let uncovered = random_bits(rows, cols, density, &mut rng);
+            for res in [0.5, 0.3, 0.1] {
+                let origin = [-1.0, 2.0, 0.0];
+                let map = Map::new(rows, cols, vec![FREE; rows * cols], res, origin).unwrap();
+                let (mut empty, mut counted) = (0, 0);
+                for k in 0..2000 {
+                    // Starts on and off the map's edges.
+                    let (x, y) = (
+                        origin[0] + (rng.next_f64() * 1.1 - 0.05) * cols as f64 * res,
+                        origin[1] + (rng.next_f64() * 1.1 - 0.05) * rows as f64 * res,
+                    );
+                    let (reach, radius) = ([0.0, 0.7, 1.5][k % 3], [0.25, 0.9][k / 3 % 2]);
+                    let path = straight(x, y, rng.next_f64() * 6.3, reach);
+                    let Some(near) =
+                        Near::gather(&map, &uncovered, &looked, (x, y), reach + radius + res)
+                    else {
+                        continue;
+                    };
+                    let whole = swept_on_grid(&map, radius, &path, &uncovered, None);
+                    let less = swept_on_grid(&map, radius, &path, &uncovered, Some(&looked));
+                    if !near.any() {
+                        empty += 1;
+                        assert_eq!(whole, 0);
+                    }
+                    assert_eq!(near.swept(&map, radius, &path, false), Some(whole), "{k}");
+                    assert_eq!(near.swept(&map, radius, &path, true), Some(less), "{k}");
+                    counted += 1;
                 }
+                assert!(counted > 1500, "res {res}: {counted} counted");
+                assert!(density > 0.1 || empty > 300, "res {res}: {empty} empty");
             }
-            assert!(
-                empty > 300 && near > 300,
-                "res {res}: {empty} empty, {near} near"
-            );
         }
     }
 

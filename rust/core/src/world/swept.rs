@@ -4,7 +4,7 @@
 use crate::grid::bits::GridBits;
 use crate::grid::map::Map;
 use crate::robot::kinematics::State;
-use crate::sensing::{footprint_box, footprint_rows_in};
+use crate::sensing::{footprint_box, footprint_rows_in, gap};
 
 /// Calls `f(word, bits)` for the bitmap words (`wpr` a row) that hold the
 /// cells c0..=c1 of row `r`, a word at a time.
@@ -17,19 +17,121 @@ fn run_words(wpr: usize, r: usize, c0: usize, c1: usize, mut f: impl FnMut(usize
     }
 }
 
-/// True when `bits` holds a cell of the box of half-width `reach` around
-/// (x, y): a disc that never leaves that box sweeps nothing of `bits`
-/// when this is false.
-pub fn any_in_box(map: &Map, bits: &GridBits, x: f64, y: f64, reach: f64) -> bool {
-    let Some((r0, r1, c0, c1)) = footprint_box(map, x, y, reach) else {
-        return false;
-    };
-    let (wpr, words) = (bits.words_per_row(), bits.words());
-    let mut any = false;
-    for r in r0..=r1 {
-        run_words(wpr, r, c0, c1, |w, mask| any |= words[w] & mask != 0);
+/// Rows and columns a [`Near`] box may span: one bitmap word a row.
+const NEAR: usize = 64;
+
+/// The uncovered cells near a robot, and those it has looked at, a word
+/// per row of the box its moves stay in (bit j: column `c0 + j`), so that
+/// a move's swept gain visits only the uncovered cells its discs may
+/// touch, each until one does, instead of every cell of every disc.
+pub struct Near {
+    r0: usize,
+    r1: usize,
+    c0: usize,
+    c1: usize,
+    uncovered: [u64; NEAR],
+    looked: [u64; NEAR],
+}
+
+impl Near {
+    /// The box of half-width `reach` around (x, y), or None when it is off
+    /// the map or wider or taller than [`NEAR`] cells.
+    pub fn gather(
+        map: &Map,
+        uncovered: &GridBits,
+        looked: &GridBits,
+        (x, y): (f64, f64),
+        reach: f64,
+    ) -> Option<Near> {
+        let (r0, r1, c0, c1) = footprint_box(map, x, y, reach)?;
+        if r1 - r0 >= NEAR || c1 - c0 >= NEAR {
+            return None;
+        }
+        let mut near = Near {
+            r0,
+            r1,
+            c0,
+            c1,
+            uncovered: [0; NEAR],
+            looked: [0; NEAR],
+        };
+        for r in r0..=r1 {
+            near.uncovered[r - r0] = row_span(uncovered, r, c0, c1);
+            near.looked[r - r0] = row_span(looked, r, c0, c1);
+        }
+        Some(near)
     }
-    any
+
+    /// Whether any cell of the box is uncovered.
+    pub fn any(&self) -> bool {
+        self.uncovered.iter().any(|&w| w != 0)
+    }
+
+    /// The uncovered cells (less those looked at, with `less_looked`) that
+    /// the disc of `radius` overlaps at some pose of `path`: what
+    /// [`SweptWords::gather`] would gather, counted. None when a pose's
+    /// disc box leaves this box (then count it on the whole grid).
+    pub fn swept(&self, map: &Map, radius: f64, path: &[State], less_looked: bool) -> Option<u32> {
+        let (ox, oy, res) = (map.origin()[0], map.origin()[1], map.resolution());
+        let r2 = radius * radius;
+        let mut hit = [0u64; NEAR];
+        let mut last = None;
+        for p in path {
+            if last == Some((p.x, p.y)) {
+                continue;
+            }
+            last = Some((p.x, p.y));
+            let Some((r0, r1, c0, c1)) = footprint_box(map, p.x, p.y, radius) else {
+                continue;
+            };
+            if r0 < self.r0 || r1 > self.r1 || c0 < self.c0 || c1 > self.c1 {
+                return None;
+            }
+            let cols = span_mask(c0 - self.c0, c1 - self.c0);
+            for r in r0..=r1 {
+                let k = r - self.r0;
+                let mut todo = self.uncovered[k] & !hit[k] & cols;
+                if todo == 0 {
+                    continue;
+                }
+                let dy = gap(oy, res, p.y, r);
+                while todo != 0 {
+                    let j = todo.trailing_zeros() as usize;
+                    todo &= todo - 1;
+                    let dx = gap(ox, res, p.x, self.c0 + j);
+                    if dx * dx + dy * dy < r2 {
+                        hit[k] |= 1 << j;
+                    }
+                }
+            }
+        }
+        let rows = self.r1 - self.r0 + 1;
+        let counted = hit[..rows].iter().zip(&self.looked);
+        Some(match less_looked {
+            true => counted.map(|(&h, &l)| (h & !l).count_ones()).sum(),
+            false => counted.map(|(&h, _)| h.count_ones()).sum(),
+        })
+    }
+}
+
+/// Bits j..=k set.
+fn span_mask(j: usize, k: usize) -> u64 {
+    (u64::MAX >> (63 - (k - j))) << j
+}
+
+/// Columns c0..=c1 (at most 64) of row `r` of `bits`, column c0 at bit 0.
+fn row_span(bits: &GridBits, r: usize, c0: usize, c1: usize) -> u64 {
+    let mut out = 0;
+    run_words(bits.words_per_row(), r, c0, c1, |w, mask| {
+        let shift = (w % bits.words_per_row()) * 64;
+        let got = bits.words()[w] & mask;
+        // The word's bit b is column shift + b, wanted at bit shift + b - c0.
+        out |= match shift >= c0 {
+            true => got << (shift - c0),
+            false => got >> (c0 - shift),
+        };
+    });
+    out
 }
 
 /// True when `words` (word index, bits) hold every cell of rows r0..=r1,
