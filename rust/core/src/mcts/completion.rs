@@ -130,8 +130,9 @@ fn play_out(world: &World, first: &[usize], cutoff: Option<u32>) -> Result<Optio
 /// The step from which a line that has not finished is worse than
 /// `incumbent` for a decision bounded by `bound` (see
 /// [`Finish::cmp_better`]): the incumbent's own finish when its paths stay
-/// apart, else the bound itself. None when the incumbent does not finish
-/// within the bound, as then every line is compared by its CPR.
+/// apart, else the bound itself (a line that finishes later but with its
+/// paths apart would still win). None when the incumbent does not finish
+/// within the bound: then any line that finishes at all beats it.
 fn cutoff(incumbent: &Finish, bound: u32) -> Option<u32> {
     match incumbent.steps {
         Some(s) if s <= bound && !incumbent.overlapping => Some(s),
@@ -212,11 +213,16 @@ pub fn check(
     };
     let mut next = world.clone();
     next.step(&decision.actions)?;
+    // What its playout would take, as deadlines reckon: this decision's
+    // guidance playout, per step, times the steps left.
+    let time = guided
+        .time
+        .mul_f64(rest.cprs.len() as f64 / guided.line.cprs.len() as f64);
     Ok(Some(Next {
         guided: Guided {
             actions: next.best_actions(),
             line: rest,
-            time: guided.time,
+            time,
         },
         world: next,
     }))
@@ -309,6 +315,17 @@ mod tests {
             assert_eq!(next.guided.actions, fresh.actions);
             assert!(same_line(&next.guided.line, &fresh.line));
         }
+    }
+
+    #[test]
+    fn cutoffs_follow_the_order_of_lines() {
+        // Apart: nothing still running at the incumbent's finish can beat it.
+        assert_eq!(cutoff(&line(Some(35), false, 1.0), 40), Some(35));
+        // Overlapping: a later line with its paths apart wins up to the bound.
+        assert_eq!(cutoff(&line(Some(35), true, 1.0), 40), Some(40));
+        // Late or unfinished: any line that finishes wins, however late.
+        assert_eq!(cutoff(&line(Some(45), false, 1.0), 40), None);
+        assert_eq!(cutoff(&line(None, false, 0.9), u32::MAX), None);
     }
 
     #[test]

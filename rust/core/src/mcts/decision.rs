@@ -24,7 +24,8 @@ pub struct Planner {
     /// The episode's best CPR so far and the step it was reached at.
     pub(super) best: Option<(f64, u32)>,
     /// The world the last decision leads to and the guidance's line from
-    /// it, which the completion check has already played.
+    /// it, which the completion check has already played (a world's worth
+    /// of memory besides the trees, outside `memory_mb`).
     pub(super) next: Option<Next>,
 }
 
@@ -102,7 +103,10 @@ impl Planner {
             });
         }
         if cfg.cleanup_cpr.is_some_and(|c| world.cpr() >= c) {
+            // The trees go; the guidance's line from this world stays.
+            let next = self.next.take();
             self.clear();
+            self.next = next;
             let mut decision = Decision::cleanup(world, start);
             // Playouts near the end are short: the check still refines the
             // guidance's move where a robot's other move finishes sooner.
@@ -129,13 +133,11 @@ impl Planner {
         trees.resize_with(cfg.trees, || Tree::new(world, &cfg));
         let reused = trees.iter().map(|t| t.nodes.len() - 1).sum();
         let root = RootValue::of(world);
-        // The guidance's finish is played out first, so that the search
-        // leaves time for the check's second playout, which takes about as
-        // long.
-        let guided = match cfg.finish_check {
-            true => Some(self.guided(world)?),
-            false => None,
-        };
+        // The guidance's line is known before the search (taken over from
+        // the last decision, or played out now), so that the search leaves
+        // time for the check's playout of its own move, which takes about
+        // as long.
+        let guided = cfg.finish_check.then(|| self.guided(world)).transpose()?;
         let search_deadline = match (&guided, deadline) {
             (Some(g), Some(d)) => Some(d.checked_sub(g.time).unwrap_or(start)),
             _ => deadline,

@@ -248,16 +248,17 @@ impl World {
         }
     }
 
-    /// True when `other` is in the same state: the same robots, rankings,
-    /// counts, sweeps, step and episode length (what a planner checks before
-    /// reusing a subtree).
+    /// True when `other` is in the same state: the same map model and
+    /// configuration, robots, rankings, counts, sweeps and step (what a
+    /// planner checks before reusing a subtree or a playout).
     pub fn same_state(&self, other: &World) -> bool {
         self.steps == other.steps
             && self.robots == other.robots
             && self.rankings == other.rankings
             && self.shared_sweeps == other.shared_sweeps
-            && self.cfg.max_cycles == other.cfg.max_cycles
+            && (Arc::ptr_eq(&self.cfg, &other.cfg) || self.cfg == other.cfg)
             && self.coverage.counts() == other.coverage.counts()
+            && self.swept == other.swept
             && self.viewpoint == other.viewpoint
             && self.counted == other.counted
             && self.looked == other.looked

@@ -666,7 +666,8 @@ pub fn gains(ctx: &Context, moves: &Moves, traj: &mut Vec<State>) -> [u32; N_CAN
             let travel = moves.iter().map(|c| moves.lengths[c]).fold(0.0, f64::max);
             let start = &ctx.robots[i];
             let reach = travel + model.radius + map.resolution();
-            let near = Near::gather(map, uncovered, &ctx.looked[i], (start.x, start.y), reach);
+            let looked = fresh_rule.then(|| &ctx.looked[i]);
+            let near = Near::gather(map, uncovered, looked, (start.x, start.y), reach);
             if near.as_ref().is_some_and(|n| !n.any()) {
                 return gains;
             }
@@ -923,9 +924,13 @@ mod tests {
                     );
                     let (reach, radius) = ([0.0, 0.7, 1.5][k % 3], [0.25, 0.9][k / 3 % 2]);
                     let path = straight(x, y, rng.next_f64() * 6.3, reach);
-                    let Some(near) =
-                        Near::gather(&map, &uncovered, &looked, (x, y), reach + radius + res)
-                    else {
+                    let Some(near) = Near::gather(
+                        &map,
+                        &uncovered,
+                        Some(&looked),
+                        (x, y),
+                        reach + radius + res,
+                    ) else {
                         continue;
                     };
                     let whole = swept_on_grid(&map, radius, &path, &uncovered, None);

@@ -35,11 +35,12 @@ pub struct Near {
 
 impl Near {
     /// The box of half-width `reach` around (x, y), or None when it is off
-    /// the map or wider or taller than [`NEAR`] cells.
+    /// the map or wider or taller than [`NEAR`] cells. Without `looked`,
+    /// [`Near::swept`] must not be asked to leave out what was looked at.
     pub fn gather(
         map: &Map,
         uncovered: &GridBits,
-        looked: &GridBits,
+        looked: Option<&GridBits>,
         (x, y): (f64, f64),
         reach: f64,
     ) -> Option<Near> {
@@ -57,7 +58,9 @@ impl Near {
         };
         for r in r0..=r1 {
             near.uncovered[r - r0] = row_span(uncovered, r, c0, c1);
-            near.looked[r - r0] = row_span(looked, r, c0, c1);
+            if let Some(looked) = looked {
+                near.looked[r - r0] = row_span(looked, r, c0, c1);
+            }
         }
         Some(near)
     }
