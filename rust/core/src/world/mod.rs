@@ -163,7 +163,7 @@ impl World {
             seen.clear_all();
             world.sense(&[s], &mut seen, &mut window);
             world.count(i, &s, &mut seen, &mut window);
-            world.sweep(i, None, &[s]);
+            world.sweep(i, None, &[s], None);
         }
         world.finish_step();
         world.rank_all();

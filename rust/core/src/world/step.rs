@@ -258,10 +258,20 @@ impl World {
             seen.clear_all();
             let stay = [end];
             let poses: &[State] = if path.is_empty() { &stay } else { path };
-            self.sense(poses, seen, window);
+            let footprint = !self.senses_by_sight();
+            if footprint {
+                // What the footprint sensor sees is what the disc sweeps:
+                // one gather marks both. From no pose: the start's disc,
+                // swept when the robot got there, adds no sweep but is seen.
+                self.sweep(i, None, poses, Some(seen));
+            } else {
+                self.sense(poses, seen, window);
+            }
             self.moved_to(i, &end);
             self.count(i, &end, seen, window);
-            self.sweep(i, Some((start.x, start.y)), poses);
+            if !footprint {
+                self.sweep(i, Some((start.x, start.y)), poses, None);
+            }
             self.path_length[i] += candidates::path_length(&start, poses);
             self.robots[i] = end;
         }
@@ -398,6 +408,12 @@ impl World {
     }
 
     /// ORs into `seen` what a robot sees from `poses`.
+    /// Whether robots see by line of sight (the LiDAR with its visibility
+    /// tables) rather than by their footprint.
+    fn senses_by_sight(&self) -> bool {
+        self.model.visibility.is_some() && self.cfg.sensor == SensorKind::Lidar
+    }
+
     pub(super) fn sense(&self, poses: &[State], seen: &mut GridBits, window: &mut [u64]) {
         let model = &self.model;
         let map = &model.map;
@@ -444,15 +460,29 @@ impl World {
         }
     }
 
-    /// Marks the cells robot i's disc covers at `poses`; a pose at `from`
-    /// (where the robot stood, already swept) adds nothing.
-    pub(super) fn sweep(&mut self, i: usize, from: Option<(f64, f64)>, poses: &[State]) {
+    /// Marks the cells robot i's disc covers at `poses`, and adds them to
+    /// `seen` if given; a pose at `from` (where the robot stood, already
+    /// swept) adds nothing.
+    pub(super) fn sweep(
+        &mut self,
+        i: usize,
+        from: Option<(f64, f64)>,
+        poses: &[State],
+        mut seen: Option<&mut GridBits>,
+    ) {
         let (map, radius) = (&self.model.map, self.model.radius);
         let wpr = self.swept[i].words_per_row();
         let (mut words, mut shared) = (SweptWords::new(), 0);
+        let mut or_seen = |w: &[(usize, u64)]| {
+            if let Some(seen) = seen.as_deref_mut() {
+                w.iter().for_each(|&(k, bits)| seen.words_mut()[k] |= bits);
+            }
+        };
         words.gather(map, radius, wpr, from, poses, |w| {
+            or_seen(w);
             shared += mark_swept(&mut self.swept, i, w)
         });
+        or_seen(words.words());
         shared += mark_swept(&mut self.swept, i, words.words());
         self.shared_sweeps += shared;
     }
