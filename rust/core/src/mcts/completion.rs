@@ -182,11 +182,14 @@ pub fn check(
     guided: Guided,
     deadline: Option<Instant>,
 ) -> Result<Option<Next>> {
-    let fits =
-        |playouts: u32| deadline.is_none_or(|d| Instant::now() + guided.time * playouts <= d);
-    let bound = guided.line.finish.steps_or_never();
-    let mut line = guided.line.clone();
-    if decision.actions != guided.actions {
+    let Guided {
+        actions: guided_actions,
+        mut line,
+        time,
+    } = guided;
+    let fits = |playouts: u32| deadline.is_none_or(|d| Instant::now() + time * playouts <= d);
+    let (bound, guided_steps) = (line.finish.steps_or_never(), line.cprs.len());
+    if decision.actions != guided_actions {
         let searched = if fits(1) {
             play_out(world, &decision.actions, cutoff(&line.finish, bound))?
         } else {
@@ -195,7 +198,7 @@ pub fn check(
         match searched {
             Some(l) if l.finish.cmp_better(&line.finish, bound).is_le() => line = l,
             _ => {
-                decision.actions = guided.actions.clone();
+                decision.actions = guided_actions;
                 decision.line = vec![decision.actions.clone()];
                 decision.choice = "guidance";
             }
@@ -215,9 +218,7 @@ pub fn check(
     next.step(&decision.actions)?;
     // What its playout would take, as deadlines reckon: this decision's
     // guidance playout, per step, times the steps left.
-    let time = guided
-        .time
-        .mul_f64(rest.cprs.len() as f64 / guided.line.cprs.len() as f64);
+    let time = time.mul_f64(rest.cprs.len() as f64 / guided_steps as f64);
     Ok(Some(Next {
         guided: Guided {
             actions: next.best_actions(),

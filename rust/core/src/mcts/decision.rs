@@ -103,15 +103,13 @@ impl Planner {
             });
         }
         if cfg.cleanup_cpr.is_some_and(|c| world.cpr() >= c) {
-            // The trees go; the guidance's line from this world stays.
-            let next = self.next.take();
+            // Taken before the trees go, as clearing forgets it too.
+            let guided = cfg.finish_check.then(|| self.guided(world)).transpose()?;
             self.clear();
-            self.next = next;
             let mut decision = Decision::cleanup(world, start);
             // Playouts near the end are short: the check still refines the
             // guidance's move where a robot's other move finishes sooner.
-            if cfg.finish_check {
-                let guided = self.guided(world)?;
+            if let Some(guided) = guided {
                 self.next = check(world, &mut decision, guided, deadline)?;
                 decision.seconds = start.elapsed().as_secs_f64();
             }

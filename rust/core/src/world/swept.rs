@@ -1,7 +1,7 @@
 //! The cells a robot disc sweeps along a step's poses, as bitmap words:
 //! what the step marks as swept and what footprint candidates score.
 
-use crate::grid::bits::GridBits;
+use crate::grid::bits::{read64, GridBits};
 use crate::grid::map::Map;
 use crate::robot::kinematics::State;
 use crate::sensing::{footprint_box, footprint_rows_in, gap};
@@ -12,7 +12,7 @@ fn run_words(wpr: usize, r: usize, c0: usize, c1: usize, mut f: impl FnMut(usize
     let mut c = c0;
     while c <= c1 {
         let end = c1.min(c | 63);
-        f(r * wpr + c / 64, (u64::MAX >> (63 - (end - c))) << (c % 64));
+        f(r * wpr + c / 64, span_mask(c % 64, end % 64));
         c = end + 1;
     }
 }
@@ -124,17 +124,7 @@ fn span_mask(j: usize, k: usize) -> u64 {
 
 /// Columns c0..=c1 (at most 64) of row `r` of `bits`, column c0 at bit 0.
 fn row_span(bits: &GridBits, r: usize, c0: usize, c1: usize) -> u64 {
-    let mut out = 0;
-    run_words(bits.words_per_row(), r, c0, c1, |w, mask| {
-        let shift = (w % bits.words_per_row()) * 64;
-        let got = bits.words()[w] & mask;
-        // The word's bit b is column shift + b, wanted at bit shift + b - c0.
-        out |= match shift >= c0 {
-            true => got << (shift - c0),
-            false => got >> (c0 - shift),
-        };
-    });
-    out
+    read64(bits.row(r), c0 as isize) & span_mask(0, c1 - c0)
 }
 
 /// True when `words` (word index, bits) hold every cell of rows r0..=r1,
