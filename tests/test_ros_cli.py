@@ -3,8 +3,10 @@ and their bad input (one line, exit code 2, nothing half-written)."""
 
 from __future__ import annotations
 
+import multiprocessing
 import subprocess
 import sys
+import time
 
 import pytest
 from robocover.cli import main
@@ -45,6 +47,34 @@ def test_a_run_folder_records_to_the_same_bag(recorded):
     # The same messages, byte for byte: plans rebuilt from the recorded lines.
     assert again.read_bytes() == bag.read_bytes()
     assert sorted(p.name for p in tmp.iterdir()) == ["again.mcap", "run", "run.mcap"]
+
+
+def test_a_bag_written_in_the_background_passes_its_errors_back(tmp_path):
+    from robocover.errors import RunError
+    from robocover.ros.bag import BagInBackground
+
+    with BagInBackground(tmp_path, tmp_path / "x.mcap", 2.0, 0) as writer:
+        with pytest.raises(RunError, match="not a run directory"):
+            writer.result()
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_run_that_fails_while_its_bag_is_written_leaves_no_bag(recorded, tmp_path):
+    from robocover.ros.bag import BagInBackground
+
+    tmp, _ = recorded
+    before = set(multiprocessing.active_children())
+    with pytest.raises(KeyboardInterrupt):
+        with BagInBackground(tmp / "run", tmp_path / "x.mcap", 2.0, 0):
+            # Stopped mid-write: once its partial file is there.
+            deadline = time.monotonic() + 60
+            while not list(tmp_path.iterdir()) and time.monotonic() < deadline:
+                time.sleep(0.001)
+            assert list(tmp_path.iterdir())
+            raise KeyboardInterrupt
+    # The writer was stopped, not left to finish, and took its partial file.
+    assert set(multiprocessing.active_children()) <= before
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_render_draws_a_bag_with_its_stamps(recorded, capsys):

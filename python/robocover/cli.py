@@ -32,13 +32,9 @@ def episode(
     seed: int,
     quiet: bool,
     record: bool = True,
-    stream: Any = None,
 ) -> tuple[dict, Recorder]:
-    """Runs one episode; returns its metrics and recording. A ``stream``
-    (robocover.ros.timeline.Stream) steps the env and publishes each step."""
+    """Runs one episode; returns its metrics and recording."""
     env.reset(seed=seed)
-    if stream is not None:
-        stream.begin()
     rec = Recorder(env, frames=record)
     limit = env.max_cycles
     live = sys.stdout.isatty()
@@ -51,10 +47,7 @@ def episode(
         if stats and stats.get("phase") != "cleanup":
             latency.append(stats["wall_ms"])
         line = plan_line(policy)
-        if stream is not None:
-            stream.step(actions, line)
-        else:
-            env.step(actions)
+        env.step(actions)
         rec.step(actions, line)
         last = not env.agents or t == limit
         if quiet or not (last or (t % 5 == 0 if live else t % 50 == 0)):
@@ -150,6 +143,15 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def run_into(out: Path, args: argparse.Namespace) -> int:
+    bag = None if args.bag is None else Path(args.bag)
+    if bag is not None:
+        from .ros.bag import BagInBackground, check_writable
+        from .ros.timeline import check_start, period_ns
+
+        # Checked before the run, not when its bag is written after it.
+        period_ns(args.rate)
+        start_ns = check_start(args.start_time)
+        check_writable(bag)
     env_args = env_args_of(args)
     env = parallel_env(**env_args)
     source = args.map if args.map else args.scenario
@@ -158,18 +160,7 @@ def run_into(out: Path, args: argparse.Namespace) -> int:
         f"seed {args.seed}"
     )
     policy = policy_of(args)
-    if args.bag is None:
-        metrics, rec = episode(env, policy, args.seed, args.quiet)
-    else:
-        from .ros.bag import BagWriter
-        from .ros.timeline import Stream, check_start, plans
-
-        stream = Stream(env, print, args.rate, check_start(args.start_time), plans(policy))
-        # The bag file is opened first, so an unwritable path fails at once.
-        with BagWriter(args.bag, stream.topics) as bag:
-            stream.emit = bag.write
-            metrics, rec = episode(env, policy, args.seed, args.quiet, stream=stream)
-        metrics["bag_messages"] = bag.messages
+    metrics, rec = episode(env, policy, args.seed, args.quiet)
     metrics.update(
         policy=args.policy,
         scenario=None if args.map else args.scenario,
@@ -179,11 +170,35 @@ def run_into(out: Path, args: argparse.Namespace) -> int:
     print(table(metrics, args.k))
     env_meta = {**env_args, "map": str(Path(args.map).resolve()) if args.map else None}
     rec.save(out, {"env": env_meta, "seed": args.seed, "policy": args.policy})
-    (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
     written = [out / "metrics.json", out / "episode.npz", out / "run.json"]
+    if bag is None:
+        written += draw_run(out, args, env, env_args, source, rec)
+    else:
+        # The bag is the saved run replayed in another process, on another
+        # core while this one draws. (Started with the run, its imports
+        # would slow the search more than they save here.)
+        with BagInBackground(out, bag, args.rate, start_ns) as writer:
+            written += draw_run(out, args, env, env_args, source, rec)
+            metrics["bag_messages"] = writer.result().messages
+        written.append(bag)
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+    print("  wrote " + ", ".join(str(p) for p in written))
+    return 0
+
+
+def draw_run(
+    out: Path,
+    args: argparse.Namespace,
+    env: CoverageEnv,
+    env_args: dict[str, Any],
+    source: str,
+    rec: Recorder,
+) -> list[Path]:
+    """The run's video and summary figure (beside a greedy run's curve)."""
+    drawn = []
     video = video_path(out, args.video)
     if video is not None:
-        written.append(write_video(rec.frames, video, FPS, captions(rec.cpr, args.k)))
+        drawn.append(write_video(rec.frames, video, FPS, captions(rec.cpr, args.k)))
     curves = {args.policy: rec.cpr}
     if args.compare and args.policy != "greedy":
         greedy, _ = episode(
@@ -193,7 +208,7 @@ def run_into(out: Path, args: argparse.Namespace) -> int:
     title = f"{source}: {robots(len(env.possible_agents))}, {args.policy}, seed {args.seed}"
     import numpy as np
 
-    written.append(
+    drawn.append(
         summary_figure(
             rec.frames[-1],
             np.stack(rec.poses),
@@ -204,31 +219,18 @@ def run_into(out: Path, args: argparse.Namespace) -> int:
             out / "summary.png",
         )
     )
-    if args.bag is not None:
-        written.append(Path(args.bag))
-    print("  wrote " + ", ".join(str(p) for p in written))
-    return 0
+    return drawn
 
 
 def cmd_record(args: argparse.Namespace) -> int:
-    from .ros.bag import BagWriter
-    from .ros.timeline import Stream, check_start
+    from .ros.bag import record_run
+    from .ros.timeline import check_start
 
-    run = Run(Path(args.run_dir))
-    start = check_start(args.start_time)
-    env = run.env()
-    stream = Stream(env, print, args.rate, start, plans=run.lines is not None)
-    with BagWriter(args.bag, stream.topics) as bag:
-        stream.emit = bag.write
-        stream.begin()
-        run.check(env, 0)
-        for t, actions in run.joint_actions(env):
-            stream.step(actions, run.lines[t - 1] if run.lines else None)
-            run.check(env, t)
-    plans = ", with MCTS plans" if run.lines else ""
+    done = record_run(Path(args.run_dir), Path(args.bag), args.rate, check_start(args.start_time))
+    plans = ", with MCTS plans" if done.plans else ""
     print(
-        f"robocover: replayed {len(run.actions)} steps{plans}; wrote {bag.messages} messages "
-        f"on {len(stream.topics)} topics at {args.rate:g} Hz to {args.bag}"
+        f"robocover: replayed {done.steps} steps{plans}; wrote {done.messages} messages "
+        f"on {done.topics} topics at {args.rate:g} Hz to {args.bag}"
     )
     return 0
 

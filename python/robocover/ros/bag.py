@@ -12,11 +12,21 @@ reads.
 A bag is written to a temporary file beside its target and renamed into
 place only when it is complete, so a run that fails or is interrupted leaves
 no bag that looks whole.
+
+A recorded run replays into the very bag written while it played
+(:func:`record_run`); ``robocover run --bag`` writes its bag that way, in a
+process of its own (:class:`BagInBackground`), while the run draws its
+video and summary: the bag then costs the run next to no time.
 """
 
 from __future__ import annotations
 
+import multiprocessing
 import os
+import signal
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
 from types import TracebackType
@@ -25,8 +35,10 @@ from typing import Any
 from .. import _core
 from ..errors import RobocoverError
 from ..files import publish_file, temporary_beside
+from ..record import Run
 from . import require
 from .messages import DISTRO, Message, definition
+from .timeline import Stream
 
 _writer = require("mcap.writer")
 _rosbag2_meta = require("rosbags.rosbag2.metadata")
@@ -70,6 +82,14 @@ class BagWriter:
         self.path = Path(path)
         fd, self._tmp = temporary_beside(self.path)
         self._file = os.fdopen(fd, "wb")
+        try:
+            self._start(topics)
+        except BaseException:
+            # Ctrl-C or a stop meanwhile too: the partial file goes.
+            self.abort()
+            raise
+
+    def _start(self, topics: dict[str, str]) -> None:
         self._writer = _writer.Writer(self._file)
         self._writer.start(profile="ros2", library=f"robocover {_core.__version__}")
         schemas: dict[str, int] = {}
@@ -127,6 +147,90 @@ class BagWriter:
             self.close()
         else:
             self.abort()
+
+
+@dataclass(frozen=True)
+class Recorded:
+    """What :func:`record_run` wrote."""
+
+    steps: int
+    messages: int
+    topics: int
+    plans: bool
+
+
+def record_run(run_dir: Path, bag: Path, rate: float, start_ns: int) -> Recorded:
+    """Replays the run recorded in ``run_dir`` into a bag at ``bag``, sampled
+    at ``rate`` Hz from ``start_ns``; each step is checked against the
+    recording, and MCTS plans are rebuilt from the recorded lines."""
+    run = Run(run_dir)
+    env = run.env()
+    stream = Stream(env, print, rate, start_ns, plans=run.lines is not None)
+    with BagWriter(bag, stream.topics) as writer:
+        stream.emit = writer.write
+        stream.begin()
+        run.check(env, 0)
+        for t, actions in run.joint_actions(env):
+            stream.step(actions, run.lines[t - 1] if run.lines else None)
+            run.check(env, t)
+    return Recorded(len(run.actions), writer.messages, len(stream.topics), run.lines is not None)
+
+
+def check_writable(path: Path) -> None:
+    """Fails now, with one line, where a bag could not be written later."""
+    fd, tmp = temporary_beside(path)
+    os.close(fd)
+    tmp.unlink()
+
+
+def _unwind_on_sigterm() -> None:
+    # A stopped writer unwinds as on Ctrl-C, so its BagWriter removes the
+    # partial file.
+    def stop(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, stop)
+
+
+class BagInBackground:
+    """:func:`record_run` in a process of its own, spawned (so that nothing
+    of this process, its thread pools above all, is copied into it).
+
+    Use as a context manager around what the caller does meanwhile, then
+    :meth:`result`; leaving by an exception stops the writer, which removes
+    its partial bag.
+    """
+
+    def __init__(self, run_dir: Path, bag: Path, rate: float, start_ns: int) -> None:
+        self._before = set(multiprocessing.active_children())
+        self._pool = ProcessPoolExecutor(
+            1, mp_context=multiprocessing.get_context("spawn"), initializer=_unwind_on_sigterm
+        )
+        self._future = self._pool.submit(record_run, run_dir, bag, rate, start_ns)
+
+    def result(self) -> Recorded:
+        """Waits for the bag; raises the writer's error as it raised it."""
+        try:
+            return self._future.result()
+        except BrokenProcessPool:
+            raise RobocoverError("the process writing the bag stopped before it was done") from None
+        finally:
+            self._pool.shutdown()
+
+    def __enter__(self) -> BagInBackground:
+        return self
+
+    def __exit__(
+        self,
+        kind: type[BaseException] | None,
+        err: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        if kind is not None:
+            for worker in set(multiprocessing.active_children()) - self._before:
+                worker.terminate()
+        # Joined by the pool only: two joins of one process race.
+        self._pool.shutdown(cancel_futures=True)
 
 
 def open_reader(path: str | os.PathLike[str]) -> tuple[Any, Any]:

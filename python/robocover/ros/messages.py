@@ -25,8 +25,6 @@ _typesys = require("rosbags.typesys")
 
 #: The ROS 2 distribution whose message definitions the bags carry.
 DISTRO = "humble"
-TYPESTORE = _typesys.get_typestore(_typesys.Stores.ROS2_HUMBLE)
-_T: Any = TYPESTORE.types
 
 FRAME = "map"
 #: Detection counts at which the heatmap saturates (as in the observation).
@@ -51,6 +49,17 @@ METRIC_KEYS = (
 )
 
 
+@cache
+def typestore() -> Any:
+    """The standard message definitions of :data:`DISTRO`, loaded on first
+    use: a command that only checks its arguments never pays for them."""
+    return _typesys.get_typestore(_typesys.Stores.ROS2_HUMBLE)
+
+
+def _msg(typename: str) -> Any:
+    return typestore().types[typename]
+
+
 @dataclass(frozen=True)
 class Message:
     """One serialised message: its topic, stamp (ns) and CDR bytes."""
@@ -64,7 +73,7 @@ class Message:
 def definition(typename: str) -> str:
     """The full concatenated ``ros2msg`` definition of a type, dependencies
     after it, as rosbag2 writes it into MCAP schemas."""
-    return TYPESTORE.generate_msgdef(typename, ros_version=2)[0]
+    return typestore().generate_msgdef(typename, ros_version=2)[0]
 
 
 def topic_types(agents: list[str], plans: bool = False) -> dict[str, str]:
@@ -87,7 +96,7 @@ def topic_types(agents: list[str], plans: bool = False) -> dict[str, str]:
 
 
 def _time(ns: int) -> Any:
-    stamp = _T["builtin_interfaces/msg/Time"](sec=0, nanosec=0)
+    stamp = _msg("builtin_interfaces/msg/Time")(sec=0, nanosec=0)
     _restamp(stamp, ns)
     return stamp
 
@@ -98,13 +107,13 @@ def _restamp(stamp: Any, ns: int) -> None:
 
 
 def _header(ns: int, frame: str) -> Any:
-    return _T["std_msgs/msg/Header"](stamp=_time(ns), frame_id=frame)
+    return _msg("std_msgs/msg/Header")(stamp=_time(ns), frame_id=frame)
 
 
 def _pose(x: float = 0.0, y: float = 0.0, yaw: float = 0.0) -> Any:
-    pose = _T["geometry_msgs/msg/Pose"](
-        position=_T["geometry_msgs/msg/Point"](x=0.0, y=0.0, z=0.0),
-        orientation=_T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
+    pose = _msg("geometry_msgs/msg/Pose")(
+        position=_msg("geometry_msgs/msg/Point")(x=0.0, y=0.0, z=0.0),
+        orientation=_msg("geometry_msgs/msg/Quaternion")(x=0.0, y=0.0, z=0.0, w=1.0),
     )
     _place(pose, float(x), float(y), float(yaw))
     return pose
@@ -117,7 +126,7 @@ def _place(pose: Any, x: float, y: float, yaw: float) -> None:
 
 
 def _zero_vector() -> Any:
-    return _T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
+    return _msg("geometry_msgs/msg/Vector3")(x=0.0, y=0.0, z=0.0)
 
 
 class Encoder:
@@ -154,19 +163,19 @@ class Encoder:
         self._plan_poses: list[list[Any]] = [[] for _ in self.agents]
 
     def _serialise(self, topic: str, ns: int, msg: Any) -> Message:
-        return Message(topic, ns, bytes(TYPESTORE.serialize_cdr(msg, self.topics[topic])))
+        return Message(topic, ns, bytes(typestore().serialize_cdr(msg, self.topics[topic])))
 
     def _grid(self, head: Any, data: np.ndarray | None) -> Any:
         m = self.map
         rows, cols = m.shape
-        info = _T["nav_msgs/msg/MapMetaData"](
+        info = _msg("nav_msgs/msg/MapMetaData")(
             map_load_time=head.stamp,
             resolution=float(m.resolution),
             width=cols,
             height=rows,
             origin=self._origin,
         )
-        return _T["nav_msgs/msg/OccupancyGrid"](header=head, info=info, data=data)
+        return _msg("nav_msgs/msg/OccupancyGrid")(header=head, info=info, data=data)
 
     def occupancy(self, ns: int) -> Message:
         """``/map``: free 0, occupied 100, unknown -1, as map_server publishes."""
@@ -178,9 +187,9 @@ class Encoder:
         refilling its changing fields costs a tenth of making it anew. Every
         header of a sample shares one stamp, :attr:`_stamp`."""
         self._stamp = _time(0)
-        head = _T["std_msgs/msg/Header"](stamp=self._stamp, frame_id=FRAME)
+        head = _msg("std_msgs/msg/Header")(stamp=self._stamp, frame_id=FRAME)
         rows, cols = self.map.shape
-        self._heatmap = _T["sensor_msgs/msg/Image"](
+        self._heatmap = _msg("sensor_msgs/msg/Image")(
             header=head,
             height=rows,
             width=cols,
@@ -191,17 +200,17 @@ class Encoder:
         )
         self._counts = self._grid(head, None)
         n = len(self.agents)
-        dim = _T["std_msgs/msg/MultiArrayDimension"]
-        layout = _T["std_msgs/msg/MultiArrayLayout"](
+        dim = _msg("std_msgs/msg/MultiArrayDimension")
+        layout = _msg("std_msgs/msg/MultiArrayLayout")(
             dim=[
                 dim(label="robots", size=n, stride=5 * n),
                 dim(label="x,y,theta,v,omega", size=5, stride=5),
             ],
             data_offset=0,
         )
-        self._states = _T["std_msgs/msg/Float32MultiArray"](layout=layout, data=None)
-        status = _T["diagnostic_msgs/msg/DiagnosticStatus"]
-        kv = _T["diagnostic_msgs/msg/KeyValue"]
+        self._states = _msg("std_msgs/msg/Float32MultiArray")(layout=layout, data=None)
+        status = _msg("diagnostic_msgs/msg/DiagnosticStatus")
+        kv = _msg("diagnostic_msgs/msg/KeyValue")
         self._status = status(
             level=status.OK,
             name="robocover: coverage",
@@ -209,21 +218,21 @@ class Encoder:
             hardware_id="robocover",
             values=[kv(key=k, value="") for k in METRIC_KEYS],
         )
-        self._diagnostics = _T["diagnostic_msgs/msg/DiagnosticArray"](
-            header=_T["std_msgs/msg/Header"](stamp=self._stamp, frame_id=""),
+        self._diagnostics = _msg("diagnostic_msgs/msg/DiagnosticArray")(
+            header=_msg("std_msgs/msg/Header")(stamp=self._stamp, frame_id=""),
             status=[self._status],
         )
         frames = [f"{agent}/base_link" for agent in self.agents]
         # A robot's odometry and its /tf transform share the orientation.
         self._odometry = [
-            _T["nav_msgs/msg/Odometry"](
+            _msg("nav_msgs/msg/Odometry")(
                 header=head,
                 child_frame_id=frame,
-                pose=_T["geometry_msgs/msg/PoseWithCovariance"](
+                pose=_msg("geometry_msgs/msg/PoseWithCovariance")(
                     pose=_pose(), covariance=_NO_COVARIANCE
                 ),
-                twist=_T["geometry_msgs/msg/TwistWithCovariance"](
-                    twist=_T["geometry_msgs/msg/Twist"](
+                twist=_msg("geometry_msgs/msg/TwistWithCovariance")(
+                    twist=_msg("geometry_msgs/msg/Twist")(
                         linear=_zero_vector(), angular=_zero_vector()
                     ),
                     covariance=_NO_COVARIANCE,
@@ -231,12 +240,12 @@ class Encoder:
             )
             for frame in frames
         ]
-        self._tf = _T["tf2_msgs/msg/TFMessage"](
+        self._tf = _msg("tf2_msgs/msg/TFMessage")(
             transforms=[
-                _T["geometry_msgs/msg/TransformStamped"](
+                _msg("geometry_msgs/msg/TransformStamped")(
                     header=head,
                     child_frame_id=frame,
-                    transform=_T["geometry_msgs/msg/Transform"](
+                    transform=_msg("geometry_msgs/msg/Transform")(
                         translation=_zero_vector(), rotation=odom.pose.pose.orientation
                     ),
                 )
@@ -245,8 +254,8 @@ class Encoder:
         )
         a = self.angles
         self._scans = [
-            _T["sensor_msgs/msg/LaserScan"](
-                header=_T["std_msgs/msg/Header"](stamp=self._stamp, frame_id=frame),
+            _msg("sensor_msgs/msg/LaserScan")(
+                header=_msg("std_msgs/msg/Header")(stamp=self._stamp, frame_id=frame),
                 angle_min=float(a[0]),
                 angle_max=float(a[-1]),
                 angle_increment=float(a[1] - a[0]),
@@ -310,7 +319,7 @@ class Encoder:
             head = _header(0, FRAME)
             self._plan_heads.append(head)
             for pool in self._plan_poses:
-                pool.append(_T["geometry_msgs/msg/PoseStamped"](header=head, pose=_pose()))
+                pool.append(_msg("geometry_msgs/msg/PoseStamped")(header=head, pose=_pose()))
         for head, t in zip(self._plan_heads, times):
             _restamp(head.stamp, base + round(t * 1e9))
         out = []
@@ -318,6 +327,6 @@ class Encoder:
         for agent, pool, robot in zip(self.agents, self._plan_poses, reference.poses.tolist()):
             for stamped, (x, y, yaw) in zip(pool, robot):
                 _place(stamped.pose, x, y, yaw)
-            path = _T["nav_msgs/msg/Path"](header=_header(ns, FRAME), poses=pool[: len(times)])
+            path = _msg("nav_msgs/msg/Path")(header=_header(ns, FRAME), poses=pool[: len(times)])
             out.append(self._serialise(f"/{agent}/plan", ns, path))
         return out
