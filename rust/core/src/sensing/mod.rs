@@ -34,4 +34,4 @@ mod tests;
 pub use footprint::{footprint_box, footprint_cells, footprint_rows, footprint_rows_in, gap};
 pub use geometry::Geometry;
 pub use in_sight::InSight;
-pub use visibility::{any_in_window, or_bin_view, or_window, Visibility};
+pub use visibility::{any_in_window, or_bin_view, or_window, Sight, Visibility};

@@ -99,9 +99,7 @@ fn seen(
     lo: f64,
     hi: f64,
 ) -> Vec<(usize, usize)> {
-    let views: Vec<Geometry> = (0..SUBS * SUBS)
-        .map(|sub| Geometry::viewed_from(range, fov, sub))
-        .collect();
+    let views = Sight::new(range, fov);
     let geo = &views[CENTRE_SUB];
     let vis = Visibility::build(map, &views).unwrap();
     let mut w = vec![0; geo.window_len()];
@@ -348,9 +346,7 @@ fn robust_windows_and_seers_agree_with_the_sub_cell_views() {
         ".##.......",
         "....#..#..",
     ]);
-    let views: Vec<Geometry> = (0..SUBS * SUBS)
-        .map(|sub| Geometry::viewed_from(6.0, 360.0, sub))
-        .collect();
+    let views = Sight::new(6.0, 360.0);
     let geo = &views[CENTRE_SUB];
     let vis = Visibility::build(&map, &views).unwrap();
     let cols = map.cols();
@@ -393,4 +389,75 @@ fn robust_windows_and_seers_agree_with_the_sub_cell_views() {
         partial > 0,
         "some offsets are seen from some sub-cells only"
     );
+}
+
+#[test]
+fn sub_cell_windows_are_the_sight_lines_that_no_blocked_cell_cuts() {
+    // Random maps, sparse to dense, with viewpoints along every edge; a
+    // range past 32 cells puts two words in a window row. Every window
+    // must hold exactly the viewpoint's cell and the offsets in the
+    // sub-cell's range, on the map, whose lines enter no blocked cell.
+    let mut seed = 0x2545_f491_4f6c_dd1du64;
+    let mut next = move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        seed
+    };
+    for (rows, cols, density, range, stride) in [
+        (9, 13, 0.3, 4.0, 1),
+        (23, 17, 0.15, 6.5, 1),
+        (12, 40, 0.45, 9.0, 1),
+        (31, 29, 0.2, 32.5, 11),
+    ] {
+        let text: Vec<String> = (0..rows)
+            .map(|_| {
+                (0..cols)
+                    .map(|_| {
+                        if next() % 1000 < (density * 1000.0) as u64 {
+                            '#'
+                        } else {
+                            '.'
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        let map = grid(&text.iter().map(String::as_str).collect::<Vec<_>>());
+        let sight = Sight::new(range, 270.0);
+        let vis = Visibility::build(&map, &sight).unwrap();
+        let mut checked = 0;
+        for r in 0..rows {
+            for c in 0..cols {
+                if map.blocks(r, c) || (r * cols + c) % stride != 0 {
+                    continue;
+                }
+                for (s, geo) in sight.iter().enumerate() {
+                    let mut want = vec![0u64; geo.window_len()];
+                    geo.set_bit(&mut want, 0, 0);
+                    for (j, o) in geo.offsets.iter().enumerate() {
+                        let (tr, tc) = (r as i32 + o.dr as i32, c as i32 + o.dc as i32);
+                        let on_map = tr >= 0 && tc >= 0 && tr < rows as i32 && tc < cols as i32;
+                        let clear = || {
+                            geo.line(j).iter().all(|&(dr, dc)| {
+                                let (lr, lc) = (r as i32 + dr as i32, c as i32 + dc as i32);
+                                !map.blocks(lr as usize, lc as usize)
+                            })
+                        };
+                        if on_map && clear() {
+                            geo.set_bit(&mut want, o.dr, o.dc);
+                        }
+                    }
+                    let got = vis.window(cols, r, c, s).unwrap();
+                    assert_eq!(
+                        got,
+                        &want[..],
+                        "{rows} x {cols}, range {range}: ({r}, {c}), sub {s}"
+                    );
+                }
+                checked += 1;
+            }
+        }
+        assert!(checked > 10, "{rows} x {cols}: {checked} cells checked");
+    }
 }

@@ -3,6 +3,9 @@
 //! them, and the cells that see this one from all of theirs. A view is a
 //! window minus the blind wedge behind the heading.
 
+use std::ops::Deref;
+use std::sync::OnceLock;
+
 use rayon::prelude::*;
 
 use super::geometry::{Geometry, SUBS};
@@ -10,6 +13,38 @@ use crate::error::{Error, Result};
 use crate::grid::bits::{or64, read64, GridBits};
 use crate::grid::map::Map;
 use crate::threads;
+
+/// One sensor's geometry from each sub-cell viewpoint, in sub-cell order,
+/// and (built on first use) their sight lines merged per offset. It
+/// depends on no map, so one is shared by every map the sensor is used on.
+#[derive(Debug)]
+pub struct Sight {
+    views: Vec<Geometry>,
+    lines: OnceLock<Lines>,
+}
+
+impl Sight {
+    pub fn new(range_cells: f64, fov_deg: f64) -> Sight {
+        Sight {
+            views: (0..SUBS * SUBS)
+                .map(|sub| Geometry::viewed_from(range_cells, fov_deg, sub))
+                .collect(),
+            lines: OnceLock::new(),
+        }
+    }
+
+    fn lines(&self) -> &Lines {
+        self.lines.get_or_init(|| Lines::of(&self.views))
+    }
+}
+
+impl Deref for Sight {
+    type Target = [Geometry];
+
+    fn deref(&self) -> &[Geometry] {
+        &self.views
+    }
+}
 
 /// Windows per free cell: one per sub-cell, the robust one and the seers.
 const PER_CELL: usize = SUBS * SUBS + 2;
@@ -59,9 +94,8 @@ impl Visibility {
         free_cells * PER_CELL * geo.window_len() * 8
     }
 
-    /// `views` holds one geometry per sub-cell, in sub-cell order.
-    pub fn build(map: &Map, views: &[Geometry]) -> Result<Visibility> {
-        assert_eq!(views.len(), SUBS * SUBS, "one geometry per sub-cell");
+    /// The tables of `map` as the sensor of `sight` sees it.
+    pub fn build(map: &Map, sight: &Sight) -> Result<Visibility> {
         let (rows, cols) = (map.rows(), map.cols());
         let mut slot = vec![NO_SLOT; rows * cols];
         let mut free = Vec::new();
@@ -73,9 +107,18 @@ impl Visibility {
                 }
             }
         }
+        let blocked = blocked_bits(map);
+        let views = &sight.views;
         let n = views[0].window_len();
-        let lines = Lines::of(views, cols)?;
-        let blocked: Vec<bool> = (0..rows * cols)
+        let lines = sight.lines();
+        // The line cells as offsets into this map's cells, and its cells'
+        // blocked flags, for the walks along shadow edges.
+        let flat: Vec<isize> = lines
+            .cells
+            .iter()
+            .map(|&(dr, dc)| dr as isize * cols as isize + dc as isize)
+            .collect();
+        let blocks: Vec<bool> = (0..rows * cols)
             .map(|i| map.blocks(i / cols, i % cols))
             .collect();
         let mut subs = zeroed(free.len() * SUBS * SUBS * n)?;
@@ -84,33 +127,27 @@ impl Visibility {
             subs.par_chunks_mut(SUBS * SUBS * n)
                 .zip(robust.par_chunks_mut(n))
                 .zip(free.par_iter())
-                .try_for_each(|((cell, all), &(r, c))| {
-                    threads::check_interrupt()?;
-                    lines.line_of_sight(map, &blocked, r, c, cell, &views[0]);
-                    all.copy_from_slice(&cell[..n]);
-                    for window in cell.chunks(n).skip(1) {
-                        for (a, b) in all.iter_mut().zip(window) {
-                            *a &= b;
+                .try_for_each_init(
+                    || vec![0u64; 2 * n],
+                    |shade, ((cell, all), &(r, c))| {
+                        threads::check_interrupt()?;
+                        let edges = Edges {
+                            flat: &flat,
+                            blocks: &blocks,
+                            base: (r * cols + c) as isize,
+                        };
+                        lines.line_of_sight(map, &blocked, &edges, r, c, cell, shade, &views[0]);
+                        all.copy_from_slice(&cell[..n]);
+                        for window in cell.chunks(n).skip(1) {
+                            for (a, b) in all.iter_mut().zip(window) {
+                                *a &= b;
+                            }
                         }
-                    }
-                    Ok(())
-                })
+                        Ok(())
+                    },
+                )
         })??;
-        let robust_of = |r: usize, c: usize| {
-            let s = slot[r * cols + c];
-            (s != NO_SLOT).then(|| &robust[s as usize * n..][..n])
-        };
-        let mut seers = zeroed(free.len() * n)?;
-        threads::install(|| {
-            seers
-                .par_chunks_mut(n)
-                .zip(free.par_iter())
-                .try_for_each(|(out, &(r, c))| {
-                    threads::check_interrupt()?;
-                    gather_seers(&views[0], rows, cols, r, c, robust_of, out);
-                    Ok(())
-                })
-        })??;
+        let seers = seers_of(&views[0], &slot, cols, &free, &robust)?;
         Ok(Visibility {
             slot,
             subs,
@@ -147,169 +184,296 @@ impl Visibility {
     }
 }
 
-/// Writes into `out` the cells (r + dr, c + dc) whose robust window
-/// (`robust_of`) holds (r, c): line of sight between cell centres is
-/// symmetric, between sub-cell viewpoints it is not.
-fn gather_seers<'a>(
+/// Per free cell (`free`, in slot order): the cells whose robust window
+/// holds it (line of sight between cell centres is symmetric, between
+/// sub-cell viewpoints it is not). Each robust window's cells are handed
+/// their seer in one pass, which costs what the windows hold, not what
+/// they could.
+fn seers_of(
     geo: &Geometry,
-    rows: usize,
+    slot: &[u32],
     cols: usize,
-    r: usize,
-    c: usize,
-    robust_of: impl Fn(usize, usize) -> Option<&'a [u64]>,
-    out: &mut [u64],
-) {
-    let rad = geo.radius as i16;
-    for dr in -rad..=rad {
-        for dc in -rad..=rad {
-            let (sr, sc) = (r as isize + dr as isize, c as isize + dc as isize);
-            if sr < 0 || sc < 0 || sr >= rows as isize || sc >= cols as isize {
-                continue;
-            }
-            if let Some(w) = robust_of(sr as usize, sc as usize) {
-                let (i, m) = geo.bit(-dr, -dc);
-                if w[i] & m != 0 {
-                    geo.set_bit(out, dr, dc);
+    free: &[(usize, usize)],
+    robust: &[u64],
+) -> Result<Vec<u64>> {
+    let (n, words) = (geo.window_len(), geo.words);
+    let rad = geo.radius as isize;
+    let mut seers = zeroed(free.len() * n)?;
+    for (window, &(r, c)) in robust.chunks(n).zip(free) {
+        threads::check_interrupt()?;
+        for (j, &word) in window.iter().enumerate() {
+            let mut bits = word;
+            while bits != 0 {
+                let b = bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                let (dr, dc) = (
+                    (j / words) as isize - rad,
+                    (64 * (j % words) + b) as isize - rad,
+                );
+                // Robust windows hold cells on the map only.
+                let seen = slot[(r as isize + dr) as usize * cols + (c as isize + dc) as usize];
+                if seen != NO_SLOT {
+                    let out = &mut seers[seen as usize * n..][..n];
+                    geo.set_bit(out, -dr as i16, -dc as i16);
                 }
             }
         }
     }
+    Ok(seers)
 }
 
 /// One offset's sight lines from every sub-cell whose range holds it.
+#[derive(Debug)]
 struct Target {
-    dr: i16,
-    dc: i16,
     /// Bit s: sub-cell s's range holds the offset.
     subs: u16,
-    /// `cells` ranges: what some line enters, what every line enters, and
-    /// each sub-cell's own line (empty where its range lacks the offset).
-    union: (u32, u32),
-    common: (u32, u32),
+    /// Each sub-cell's own line, a range of `cells` (empty where its range
+    /// lacks the offset).
     own: [(u32, u32); SUBS * SUBS],
 }
 
-/// The sight lines of all sub-cells, merged per offset, as flat offsets on
-/// a map of known width. The lines to one offset differ little: when no
-/// cell that any of them enters is blocked the offset is seen from every
-/// sub-cell, when a cell that all of them enter is blocked from none, and
-/// only in between are they walked one by one. That keeps building nine
-/// views per cell within a few times the cost of one.
+/// A window's rows [first, first + rows), `rows * words` words at `start`
+/// of a shade table; no rows: an empty window.
+#[derive(Clone, Copy, Debug, Default)]
+struct Shade {
+    first: u16,
+    rows: u16,
+    start: u32,
+}
+
+/// The sight lines of all sub-cells, merged per offset. The lines to one
+/// offset differ little: when no cell that any of them enters is blocked
+/// the offset is seen from every sub-cell, when a cell that all of them
+/// enter is blocked from none, and only in between (along the edges of
+/// shadows) are they walked one by one. Both tests are taken for all
+/// offsets at once: per window position, the offsets that some line, or
+/// every line, enters there are a shade, and the shades of a cell's
+/// blocked neighbours, ORed, are what it may not see and what it cannot.
+#[derive(Debug)]
 struct Lines {
     targets: Vec<Target>,
-    cells: Vec<isize>,
+    /// Line cells, as offsets from the viewpoint's cell.
+    cells: Vec<(i16, i16)>,
+    /// Per window position (row * side + column): its offset's target.
+    target_at: Vec<u32>,
+    /// Per window position: the offsets some line enters it on the way to.
+    some: Vec<Shade>,
+    /// Per window position: the offsets every line enters it on the way to.
+    every: Vec<Shade>,
+    shade_words: Vec<u64>,
+    /// Per sub-cell: the offsets in its range, as a window.
+    ranges: Vec<u64>,
 }
 
 impl Lines {
-    fn of(views: &[Geometry], cols: usize) -> Result<Lines> {
+    fn of(views: &[Geometry]) -> Lines {
+        assert_eq!(views.len(), SUBS * SUBS, "one geometry per sub-cell");
         let geo = &views[0];
-        let side = geo.side;
-        let flat = |&(r, c): &(i16, i16)| r as isize * cols as isize + c as isize;
-        let mut at = vec![u32::MAX; side * side];
-        let mut targets: Vec<(Target, [Option<usize>; SUBS * SUBS])> = Vec::new();
+        let (side, n) = (geo.side, geo.window_len());
+        let rad = geo.radius as isize;
+        let pos =
+            |dr: i16, dc: i16| (dr as isize + rad) as usize * side + (dc as isize + rad) as usize;
+        let mut target_at = vec![u32::MAX; side * side];
+        let mut ranges = vec![0u64; SUBS * SUBS * n];
+        // Per target: its offset, its sub-cells and each one's line.
+        type Found = ((i16, i16), u16, [Option<usize>; SUBS * SUBS]);
+        let mut found: Vec<Found> = Vec::new();
         for (s, view) in views.iter().enumerate() {
             for (j, o) in view.offsets.iter().enumerate() {
-                let k = (o.dr as isize + geo.radius as isize) as usize * side
-                    + (o.dc as isize + geo.radius as isize) as usize;
-                if at[k] == u32::MAX {
-                    at[k] = targets.len() as u32;
-                    let t = Target {
-                        dr: o.dr,
-                        dc: o.dc,
-                        subs: 0,
-                        union: (0, 0),
-                        common: (0, 0),
-                        own: [(0, 0); SUBS * SUBS],
-                    };
-                    targets.push((t, [None; SUBS * SUBS]));
+                let k = pos(o.dr, o.dc);
+                if target_at[k] == u32::MAX {
+                    target_at[k] = found.len() as u32;
+                    found.push(((o.dr, o.dc), 0, [None; SUBS * SUBS]));
                 }
-                let (t, own) = &mut targets[at[k] as usize];
-                t.subs |= 1 << s;
+                let (_, subs, own) = &mut found[target_at[k] as usize];
+                *subs |= 1 << s;
                 own[s] = Some(j);
+                geo.set_bit(&mut ranges[s * n..(s + 1) * n], o.dr, o.dc);
             }
         }
+        let mut some_of: Vec<Vec<(i16, i16)>> = vec![Vec::new(); side * side];
+        let mut every_of: Vec<Vec<(i16, i16)>> = vec![Vec::new(); side * side];
         let mut cells = Vec::new();
-        let push = |cells: &mut Vec<isize>, line: &[isize]| {
-            let start = cells.len() as u32;
-            cells.extend_from_slice(line);
-            (start, cells.len() as u32)
-        };
-        let targets = targets
+        let targets = found
             .into_iter()
-            .map(|(mut t, own)| {
-                threads::check_interrupt()?;
-                let lines: Vec<Vec<isize>> = own
+            .map(|(at, subs, own)| {
+                let lines: Vec<&[(i16, i16)]> = own
                     .iter()
                     .enumerate()
-                    .filter_map(|(s, j)| j.map(|j| views[s].line(j).iter().map(flat).collect()))
+                    .filter_map(|(s, j)| j.map(|j| views[s].line(j)))
                     .collect();
-                let mut union: Vec<isize> = lines.concat();
+                let mut union: Vec<(i16, i16)> = lines.concat();
                 union.sort_unstable();
                 union.dedup();
-                let common: Vec<isize> = union
-                    .iter()
-                    .copied()
-                    .filter(|cell| lines.iter().all(|l| l.contains(cell)))
-                    .collect();
-                t.union = push(&mut cells, &union);
-                t.common = push(&mut cells, &common);
-                let mut lines = lines.into_iter();
-                for (s, j) in own.iter().enumerate() {
-                    if j.is_some() {
-                        t.own[s] = push(&mut cells, &lines.next().unwrap_or_default());
+                for &cell in &union {
+                    some_of[pos(cell.0, cell.1)].push(at);
+                    if lines.iter().all(|l| l.contains(&cell)) {
+                        every_of[pos(cell.0, cell.1)].push(at);
                     }
                 }
-                Ok(t)
+                let mut t = Target {
+                    subs,
+                    own: [(0, 0); SUBS * SUBS],
+                };
+                for (s, j) in own.iter().enumerate() {
+                    if let Some(j) = j {
+                        let start = cells.len() as u32;
+                        cells.extend_from_slice(views[s].line(*j));
+                        t.own[s] = (start, cells.len() as u32);
+                    }
+                }
+                t
             })
-            .collect::<Result<_>>()?;
-        Ok(Lines { targets, cells })
+            .collect();
+        let mut shade_words = Vec::new();
+        let mut pack = |lists: Vec<Vec<(i16, i16)>>| -> Vec<Shade> {
+            lists
+                .into_iter()
+                .map(|offsets| {
+                    let rows = offsets.iter().map(|&(dr, _)| (dr as isize + rad) as usize);
+                    let (Some(first), Some(last)) = (rows.clone().min(), rows.max()) else {
+                        return Shade::default();
+                    };
+                    let start = shade_words.len();
+                    shade_words.resize(start + (last + 1 - first) * geo.words, 0);
+                    for &(dr, dc) in &offsets {
+                        let (i, m) = geo.bit(dr, dc);
+                        shade_words[start + i - first * geo.words] |= m;
+                    }
+                    Shade {
+                        first: first as u16,
+                        rows: (last + 1 - first) as u16,
+                        start: start as u32,
+                    }
+                })
+                .collect()
+        };
+        let some = pack(some_of);
+        let every = pack(every_of);
+        Lines {
+            targets,
+            cells,
+            target_at,
+            some,
+            every,
+            shade_words,
+            ranges,
+        }
     }
 
-    /// Writes into `windows` (one per sub-cell) what free cell (r, c) sees
-    /// from each of its sub-cells; `blocked` is the map's, row-major.
+    /// ORs `shade` into `window`.
+    #[inline]
+    fn cast(&self, shade: Shade, words: usize, window: &mut [u64]) {
+        let len = shade.rows as usize * words;
+        let at = shade.first as usize * words;
+        let from = &self.shade_words[shade.start as usize..][..len];
+        for (w, s) in window[at..at + len].iter_mut().zip(from) {
+            *w |= s;
+        }
+    }
+
+    /// Writes into `windows` (one per sub-cell, zeroed) what free cell
+    /// (r, c) sees from each of its sub-cells; `blocked` holds the map's
+    /// blocked cells and `scratch` is two windows' worth of words.
+    #[allow(clippy::too_many_arguments)]
     fn line_of_sight(
         &self,
         map: &Map,
-        blocked: &[bool],
+        blocked: &GridBits,
+        edges: &Edges,
         r: usize,
         c: usize,
         windows: &mut [u64],
+        scratch: &mut [u64],
         geo: &Geometry,
     ) {
-        let n = geo.window_len();
-        let (rows, cols) = (map.rows() as i32, map.cols() as i32);
-        let base = (r * map.cols() + c) as isize;
-        let any_blocked = |(a, b): (u32, u32)| {
-            self.cells[a as usize..b as usize]
-                .iter()
-                .any(|&o| blocked[(base + o) as usize])
-        };
-        let (i, m) = geo.bit(0, 0);
-        for s in 0..SUBS * SUBS {
-            windows[s * n + i] |= m;
-        }
-        let (r, c) = (r as i32, c as i32);
-        for t in &self.targets {
-            let (tr, tc) = (r + t.dr as i32, c + t.dc as i32);
-            if tr < 0 || tc < 0 || tr >= rows || tc >= cols {
-                continue;
-            }
-            let seen_by = if !any_blocked(t.union) {
-                t.subs
-            } else if any_blocked(t.common) {
-                0
-            } else {
-                (0..SUBS * SUBS)
-                    .filter(|&s| t.subs >> s & 1 == 1 && !any_blocked(t.own[s]))
-                    .fold(0u16, |m, s| m | 1 << s)
-            };
-            let (i, m) = geo.bit(t.dr, t.dc);
-            for s in 0..SUBS * SUBS {
-                if seen_by >> s & 1 == 1 {
-                    windows[s * n + i] |= m;
+        let (n, side, words) = (geo.window_len(), geo.side, geo.words);
+        let rad = geo.radius as isize;
+        let (some, every) = scratch.split_at_mut(n);
+        some.fill(0);
+        every.fill(0);
+        let (first, last) = geo.rows_on_map(r, map.rows());
+        let col0 = c as isize - rad;
+        // The window's columns on the map, per word of a row.
+        let lo = (rad - c as isize).max(0) as usize;
+        let hi = (map.cols() as isize - col0).min(side as isize) as usize;
+        let on_map = |w: usize| cols_mask(lo, hi, w);
+        for i in first..last {
+            let row = blocked.row((r as isize - rad + i as isize) as usize);
+            for w in 0..words {
+                let mut bits = read64(row, col0 + 64 * w as isize) & on_map(w);
+                while bits != 0 {
+                    let k = i * side + 64 * w + bits.trailing_zeros() as usize;
+                    bits &= bits - 1;
+                    self.cast(self.some[k], words, some);
+                    self.cast(self.every[k], words, every);
                 }
             }
         }
+        let (i0, m0) = geo.bit(0, 0);
+        for (window, range) in windows.chunks_mut(n).zip(self.ranges.chunks(n)) {
+            for i in first..last {
+                for w in 0..words {
+                    let j = i * words + w;
+                    window[j] = range[j] & on_map(w) & !some[j];
+                }
+            }
+            window[i0] |= m0;
+        }
+        // The lines to an offset on the map stay on it (inside the box of
+        // the two cells), so their flat offsets need no bounds.
+        let clear = |(a, b): (u32, u32)| {
+            edges.flat[a as usize..b as usize]
+                .iter()
+                .all(|&o| !edges.blocks[(edges.base + o) as usize])
+        };
+        for i in first..last {
+            for w in 0..words {
+                let j = i * words + w;
+                let mut edge = some[j] & !every[j] & on_map(w);
+                while edge != 0 {
+                    let b = edge.trailing_zeros();
+                    edge &= edge - 1;
+                    let t = &self.targets[self.target_at[i * side + 64 * w + b as usize] as usize];
+                    for s in 0..SUBS * SUBS {
+                        if t.subs >> s & 1 == 1 && clear(t.own[s]) {
+                            windows[s * n + j] |= 1 << b;
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+fn blocked_bits(map: &Map) -> GridBits {
+    let mut out = GridBits::new(map.rows(), map.cols());
+    for r in 0..map.rows() {
+        for c in 0..map.cols() {
+            if map.blocks(r, c) {
+                out.set(r, c);
+            }
+        }
+    }
+    out
+}
+
+/// A map's line cells as flat offsets, its blocked flags, and the flat
+/// index of the viewpoint's cell.
+struct Edges<'a> {
+    flat: &'a [isize],
+    blocks: &'a [bool],
+    base: isize,
+}
+
+/// The bits of word `w` of a window row that hold columns [lo, hi).
+#[inline]
+fn cols_mask(lo: usize, hi: usize, w: usize) -> u64 {
+    let (a, b) = (lo.max(64 * w), hi.min(64 * w + 64));
+    if a >= b {
+        0
+    } else {
+        (u64::MAX >> (64 - (b - a))) << (a - 64 * w)
     }
 }
 

@@ -4,12 +4,15 @@
 
 use std::sync::{Arc, Mutex, Weak};
 
+use rayon::prelude::*;
+
 use crate::config::{Config, SensorKind};
 use crate::error::{Error, Result};
 use crate::grid::bits::GridBits;
 use crate::grid::map::Map;
 use crate::sensing::geometry::SUBS;
-use crate::sensing::{Geometry, Visibility};
+use crate::sensing::{Geometry, Sight, Visibility};
+use crate::threads;
 
 /// Side of the coverage heatmap of the encoding.
 pub const HEATMAP: usize = 16;
@@ -27,8 +30,8 @@ pub const MAX_MODEL_CELLS: usize = 1 << 20;
 /// live model with the same range (in cells) and field of view: it depends
 /// on no map, takes about a tenth of a model's build, and a batch of envs on
 /// procedural maps would otherwise hold a copy of it (about 1 MB) per layout.
-fn shared_views(range_cells: f64, fov_deg: f64) -> Arc<[Geometry]> {
-    type Live = Vec<((u64, u64), Weak<[Geometry]>)>;
+fn shared_views(range_cells: f64, fov_deg: f64) -> Arc<Sight> {
+    type Live = Vec<((u64, u64), Weak<Sight>)>;
     static LIVE: Mutex<Live> = Mutex::new(Vec::new());
     let key = (range_cells.to_bits(), fov_deg.to_bits());
     let mut live = LIVE.lock().unwrap_or_else(|e| e.into_inner());
@@ -37,9 +40,7 @@ fn shared_views(range_cells: f64, fov_deg: f64) -> Arc<[Geometry]> {
     if let Some(views) = found.and_then(|(_, views)| views.upgrade()) {
         return views;
     }
-    let views: Arc<[Geometry]> = (0..SUBS * SUBS)
-        .map(|sub| Geometry::viewed_from(range_cells, fov_deg, sub))
-        .collect();
+    let views = Arc::new(Sight::new(range_cells, fov_deg));
     live.push((key, Arc::downgrade(&views)));
     views
 }
@@ -74,7 +75,7 @@ pub struct MapModel {
     cap: f64,
     /// The sensor geometry from each sub-cell viewpoint (see
     /// [`crate::sensing::geometry::SUBS`]), in sub-cell order.
-    pub views: Arc<[Geometry]>,
+    pub views: Arc<Sight>,
     /// Line of sight per free cell (empty for the footprint sensor).
     pub visibility: Option<Visibility>,
     /// Heatmap block (row-major from the lower-left) of each cell.
@@ -166,7 +167,7 @@ impl MapModel {
             }
         };
         let cap = clearance_cap(cfg, res);
-        let (clearance, centre_clearance) = clearances(&map, cap);
+        let (clearance, centre_clearance) = clearances(&map, cap)?;
         let block_of = (0..rows * cols)
             .map(|i| {
                 let (r, c) = (i / cols, i % cols);
@@ -378,31 +379,37 @@ fn disc_hits(m: &Map, x: f64, y: f64, radius: f64) -> bool {
 /// (row-major over the sub-cell grid) and from each cell's centre, capped
 /// at `cap`; 0 in blocked cells. A cell's points share the blocked cells
 /// near them, gathered once.
-fn clearances(m: &Map, cap: f64) -> (Vec<f32>, Vec<f32>) {
+fn clearances(m: &Map, cap: f64) -> Result<(Vec<f32>, Vec<f32>)> {
     let (rows, cols, res) = (m.rows(), m.cols(), m.resolution());
     let (ox, oy) = (m.origin()[0], m.origin()[1]);
     let step = res / SUB as f64;
     let mut subs = vec![0f32; rows * cols * SUB * SUB];
     let mut centres = vec![0f32; rows * cols];
-    let mut near = Vec::new();
-    for r in 0..rows {
-        for c in 0..cols {
-            if m.blocks(r, c) {
-                continue;
-            }
-            blocked_near(m, r, c, cap, &mut near);
-            let at = |x: f64, y: f64| clearance_among(m, &near, x, y, cap) as f32;
-            let (x, y) = m.centre(r, c);
-            centres[r * cols + c] = at(x, y);
-            for fr in r * SUB..(r + 1) * SUB {
-                for fc in c * SUB..(c + 1) * SUB {
-                    let (x, y) = (ox + (fc as f64 + 0.5) * step, oy + (fr as f64 + 0.5) * step);
-                    subs[fr * cols * SUB + fc] = at(x, y);
+    // A row of cells at a time: its SUB rows of sub-cells and its centres.
+    threads::install(|| {
+        subs.par_chunks_mut(SUB * cols * SUB)
+            .zip(centres.par_chunks_mut(cols))
+            .enumerate()
+            .for_each_init(Vec::new, |near, (r, (sub_rows, centre_row))| {
+                for (c, centre) in centre_row.iter_mut().enumerate() {
+                    if m.blocks(r, c) {
+                        continue;
+                    }
+                    blocked_near(m, r, c, cap, near);
+                    let at = |x: f64, y: f64| clearance_among(m, near, x, y, cap) as f32;
+                    let (x, y) = m.centre(r, c);
+                    *centre = at(x, y);
+                    for (i, fr) in (r * SUB..(r + 1) * SUB).enumerate() {
+                        for fc in c * SUB..(c + 1) * SUB {
+                            let (x, y) =
+                                (ox + (fc as f64 + 0.5) * step, oy + (fr as f64 + 0.5) * step);
+                            sub_rows[i * cols * SUB + fc] = at(x, y);
+                        }
+                    }
                 }
-            }
-        }
-    }
-    (subs, centres)
+            })
+    })?;
+    Ok((subs, centres))
 }
 
 /// The lower-left corners of the blocked cells that a point of cell (r, c)
@@ -433,7 +440,18 @@ fn clearance_among(m: &Map, near: &[(f64, f64)], x: f64, y: f64, cap: f64) -> f6
     for &(x0, y0) in near {
         let gx = (x0 - x).max(0.0).max(x - (x0 + res));
         let gy = (y0 - y).max(0.0).max(y - (y0 + res));
-        best = best.min(gx.hypot(gy));
+        // hypot(gx, gy) is at least the larger of the two, and exactly it
+        // where the other is 0: most cells settle without it.
+        if gx.max(gy) >= best {
+            continue;
+        }
+        best = best.min(if gx == 0.0 {
+            gy
+        } else if gy == 0.0 {
+            gx
+        } else {
+            gx.hypot(gy)
+        });
     }
     best
 }
@@ -488,7 +506,7 @@ mod tests {
             .collect();
         let map = Map::new(rows, cols, g, res, [-1.0, 2.0, 0.0]).unwrap();
         let cap = clearance_cap(&Config::default(), res);
-        let (subs, centres) = clearances(&map, cap);
+        let (subs, centres) = clearances(&map, cap).unwrap();
         let all: Vec<(f64, f64)> = (0..rows * cols)
             .filter(|&i| map.blocks(i / cols, i % cols))
             .map(|i| {
