@@ -1,6 +1,7 @@
 //! Checks of the sensing layer against independent references.
 
 use std::f64::consts::PI;
+use std::sync::Arc;
 
 use super::footprint::*;
 use super::geometry::*;
@@ -99,9 +100,9 @@ fn seen(
     lo: f64,
     hi: f64,
 ) -> Vec<(usize, usize)> {
-    let views = Sight::new(range, fov);
+    let views = Arc::new(Sight::new(range, fov));
     let geo = &views[CENTRE_SUB];
-    let vis = Visibility::build(map, &views).unwrap();
+    let vis = Visibility::build(map, views.clone()).unwrap();
     let mut w = vec![0; geo.window_len()];
     geo.clear_blind(
         vis.window(map.cols(), r, c, CENTRE_SUB).unwrap(),
@@ -346,9 +347,9 @@ fn robust_windows_and_seers_agree_with_the_sub_cell_views() {
         ".##.......",
         "....#..#..",
     ]);
-    let views = Sight::new(6.0, 360.0);
+    let views = Arc::new(Sight::new(6.0, 360.0));
     let geo = &views[CENTRE_SUB];
-    let vis = Visibility::build(&map, &views).unwrap();
+    let vis = Visibility::build(&map, views.clone()).unwrap();
     let cols = map.cols();
     let has = |w: &[u64], dr: i16, dc: i16| {
         let (i, m) = geo.bit(dr, dc);
@@ -424,8 +425,8 @@ fn sub_cell_windows_are_the_sight_lines_that_no_blocked_cell_cuts() {
             })
             .collect();
         let map = grid(&text.iter().map(String::as_str).collect::<Vec<_>>());
-        let sight = Sight::new(range, 270.0);
-        let vis = Visibility::build(&map, &sight).unwrap();
+        let sight = Arc::new(Sight::new(range, 270.0));
+        let vis = Visibility::build(&map, sight.clone()).unwrap();
         let mut checked = 0;
         for r in 0..rows {
             for c in 0..cols {

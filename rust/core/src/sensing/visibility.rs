@@ -4,7 +4,7 @@
 //! window minus the blind wedge behind the heading.
 
 use std::ops::Deref;
-use std::sync::OnceLock;
+use std::sync::{Arc, OnceLock};
 
 use rayon::prelude::*;
 
@@ -50,13 +50,15 @@ impl Deref for Sight {
 const PER_CELL: usize = SUBS * SUBS + 2;
 
 /// Per free cell: the line-of-sight windows, each kind in its own table in
-/// slot order, so the robust windows that every ranking reads sit together
-/// and a cell's sub-cell views, which sensing reads, sit together.
+/// slot order, so the robust windows that every ranking reads sit together.
+/// A cell's sub-cell views, which sensing reads, are made the first time
+/// they are asked for: robots stand in a fraction of the cells, and the
+/// views cost about as much again as the rest of the tables.
 #[derive(Clone, Debug)]
 pub struct Visibility {
     slot: Vec<u32>,
-    /// The `SUBS`^2 sub-cell windows of each cell.
-    subs: Vec<u64>,
+    /// The `SUBS`^2 sub-cell windows of each cell, once asked for.
+    subs: Vec<OnceLock<Box<[u64]>>>,
     /// The cells seen from every sub-cell of the cell: what a robot in the
     /// cell sees wherever in it it stands.
     robust: Vec<u64>,
@@ -64,6 +66,47 @@ pub struct Visibility {
     /// stand to see it.
     seers: Vec<u64>,
     window_len: usize,
+    sight: Arc<Sight>,
+    cells: Cells,
+}
+
+/// What the sight lines meet on one map: its blocked cells as bits and as
+/// flags, and the line cells as flat offsets into its cells.
+#[derive(Clone, Debug)]
+struct Cells {
+    rows: usize,
+    cols: usize,
+    blocked: GridBits,
+    blocks: Vec<bool>,
+    flat: Vec<isize>,
+}
+
+impl Cells {
+    fn of(map: &Map, lines: &Lines) -> Cells {
+        let (rows, cols) = (map.rows(), map.cols());
+        let mut blocked = GridBits::new(rows, cols);
+        let mut blocks = vec![false; rows * cols];
+        for r in 0..rows {
+            for c in 0..cols {
+                if map.blocks(r, c) {
+                    blocked.set(r, c);
+                    blocks[r * cols + c] = true;
+                }
+            }
+        }
+        let flat = lines
+            .cells
+            .iter()
+            .map(|&(dr, dc)| dr as isize * cols as isize + dc as isize)
+            .collect();
+        Cells {
+            rows,
+            cols,
+            blocked,
+            blocks,
+            flat,
+        }
+    }
 }
 
 const NO_SLOT: u32 = u32::MAX;
@@ -95,7 +138,7 @@ impl Visibility {
     }
 
     /// The tables of `map` as the sensor of `sight` sees it.
-    pub fn build(map: &Map, sight: &Sight) -> Result<Visibility> {
+    pub fn build(map: &Map, sight: Arc<Sight>) -> Result<Visibility> {
         let (rows, cols) = (map.rows(), map.cols());
         let mut slot = vec![NO_SLOT; rows * cols];
         let mut free = Vec::new();
@@ -107,53 +150,33 @@ impl Visibility {
                 }
             }
         }
-        let blocked = blocked_bits(map);
-        let views = &sight.views;
-        let n = views[0].window_len();
+        let geo = &sight.views[0];
+        let n = geo.window_len();
         let lines = sight.lines();
-        // The line cells as offsets into this map's cells, and its cells'
-        // blocked flags, for the walks along shadow edges.
-        let flat: Vec<isize> = lines
-            .cells
-            .iter()
-            .map(|&(dr, dc)| dr as isize * cols as isize + dc as isize)
-            .collect();
-        let blocks: Vec<bool> = (0..rows * cols)
-            .map(|i| map.blocks(i / cols, i % cols))
-            .collect();
-        let mut subs = zeroed(free.len() * SUBS * SUBS * n)?;
+        let cells = Cells::of(map, lines);
         let mut robust = zeroed(free.len() * n)?;
         threads::install(|| {
-            subs.par_chunks_mut(SUBS * SUBS * n)
-                .zip(robust.par_chunks_mut(n))
+            robust
+                .par_chunks_mut(n)
                 .zip(free.par_iter())
                 .try_for_each_init(
-                    || vec![0u64; 2 * n],
-                    |shade, ((cell, all), &(r, c))| {
+                    || vec![0u64; n],
+                    |some, (out, &(r, c))| {
                         threads::check_interrupt()?;
-                        let edges = Edges {
-                            flat: &flat,
-                            blocks: &blocks,
-                            base: (r * cols + c) as isize,
-                        };
-                        lines.line_of_sight(map, &blocked, &edges, r, c, cell, shade, &views[0]);
-                        all.copy_from_slice(&cell[..n]);
-                        for window in cell.chunks(n).skip(1) {
-                            for (a, b) in all.iter_mut().zip(window) {
-                                *a &= b;
-                            }
-                        }
+                        lines.robust(&cells, r, c, out, some, geo);
                         Ok(())
                     },
                 )
         })??;
-        let seers = seers_of(&views[0], &slot, cols, &free, &robust)?;
+        let seers = seers_of(geo, &slot, cols, &free, &robust)?;
         Ok(Visibility {
             slot,
-            subs,
+            subs: (0..free.len()).map(|_| OnceLock::new()).collect(),
             robust,
             seers,
             window_len: n,
+            sight,
+            cells,
         })
     }
 
@@ -167,8 +190,17 @@ impl Visibility {
     pub fn window(&self, cols: usize, r: usize, c: usize, sub: usize) -> Option<&[u64]> {
         debug_assert!(sub < SUBS * SUBS);
         let n = self.window_len;
-        self.slot_of(cols, r, c)
-            .map(|s| &self.subs[(s * SUBS * SUBS + sub) * n..][..n])
+        let s = self.slot_of(cols, r, c)?;
+        let views = self.subs[s].get_or_init(|| {
+            let geo = &self.sight.views[0];
+            let mut views = vec![0u64; SUBS * SUBS * n];
+            let mut scratch = vec![0u64; 2 * n];
+            self.sight
+                .lines()
+                .sub_windows(&self.cells, r, c, &mut views, &mut scratch, geo);
+            views.into_boxed_slice()
+        });
+        Some(&views[sub * n..][..n])
     }
 
     /// What free cell (r, c) sees from every one of its sub-cells.
@@ -263,6 +295,8 @@ struct Lines {
     shade_words: Vec<u64>,
     /// Per sub-cell: the offsets in its range, as a window.
     ranges: Vec<u64>,
+    /// The offsets in every sub-cell's range, as a window.
+    in_every_range: Vec<u64>,
 }
 
 impl Lines {
@@ -350,6 +384,12 @@ impl Lines {
         };
         let some = pack(some_of);
         let every = pack(every_of);
+        let mut in_every_range = ranges[..n].to_vec();
+        for range in ranges.chunks(n).skip(1) {
+            for (a, b) in in_every_range.iter_mut().zip(range) {
+                *a &= b;
+            }
+        }
         Lines {
             targets,
             cells,
@@ -358,6 +398,7 @@ impl Lines {
             every,
             shade_words,
             ranges,
+            in_every_range,
         }
     }
 
@@ -372,15 +413,67 @@ impl Lines {
         }
     }
 
-    /// Writes into `windows` (one per sub-cell, zeroed) what free cell
-    /// (r, c) sees from each of its sub-cells; `blocked` holds the map's
-    /// blocked cells and `scratch` is two windows' worth of words.
-    #[allow(clippy::too_many_arguments)]
-    fn line_of_sight(
+    /// ORs into `some` the offsets that some sub-cell's line from free
+    /// cell (r, c) reaches through a blocked cell, and into `every` (if
+    /// given) those that every one's does.
+    fn shadows(
         &self,
-        map: &Map,
-        blocked: &GridBits,
-        edges: &Edges,
+        cells: &Cells,
+        r: usize,
+        c: usize,
+        some: &mut [u64],
+        mut every: Option<&mut [u64]>,
+        geo: &Geometry,
+    ) {
+        let (side, words) = (geo.side, geo.words);
+        let on = OnMap::of(geo, cells, r, c);
+        for i in on.first..on.last {
+            let row = cells.blocked.row(r + i - geo.radius);
+            for w in 0..words {
+                let mut bits = read64(row, on.col0 + 64 * w as isize) & on.cols(w);
+                while bits != 0 {
+                    let k = i * side + 64 * w + bits.trailing_zeros() as usize;
+                    bits &= bits - 1;
+                    self.cast(self.some[k], words, some);
+                    if let Some(every) = every.as_deref_mut() {
+                        self.cast(self.every[k], words, every);
+                    }
+                }
+            }
+        }
+    }
+
+    /// Writes into `out` what free cell (r, c) sees from every one of its
+    /// sub-cells: the offsets in every range, on the map, that no line
+    /// reaches through a blocked cell (one that some line does, that
+    /// line's sub-cell does not see). `some` is a window's worth of words.
+    fn robust(
+        &self,
+        cells: &Cells,
+        r: usize,
+        c: usize,
+        out: &mut [u64],
+        some: &mut [u64],
+        geo: &Geometry,
+    ) {
+        some.fill(0);
+        self.shadows(cells, r, c, some, None, geo);
+        let on = OnMap::of(geo, cells, r, c);
+        for i in on.first..on.last {
+            for w in 0..geo.words {
+                let j = i * geo.words + w;
+                out[j] = self.in_every_range[j] & on.cols(w) & !some[j];
+            }
+        }
+        geo.set_bit(out, 0, 0);
+    }
+
+    /// Writes into `windows` (one per sub-cell, zeroed) what free cell
+    /// (r, c) sees from each of its sub-cells; `scratch` is two windows'
+    /// worth of words.
+    fn sub_windows(
+        &self,
+        cells: &Cells,
         r: usize,
         c: usize,
         windows: &mut [u64],
@@ -388,49 +481,32 @@ impl Lines {
         geo: &Geometry,
     ) {
         let (n, side, words) = (geo.window_len(), geo.side, geo.words);
-        let rad = geo.radius as isize;
         let (some, every) = scratch.split_at_mut(n);
         some.fill(0);
         every.fill(0);
-        let (first, last) = geo.rows_on_map(r, map.rows());
-        let col0 = c as isize - rad;
-        // The window's columns on the map, per word of a row.
-        let lo = (rad - c as isize).max(0) as usize;
-        let hi = (map.cols() as isize - col0).min(side as isize) as usize;
-        let on_map = |w: usize| cols_mask(lo, hi, w);
-        for i in first..last {
-            let row = blocked.row((r as isize - rad + i as isize) as usize);
-            for w in 0..words {
-                let mut bits = read64(row, col0 + 64 * w as isize) & on_map(w);
-                while bits != 0 {
-                    let k = i * side + 64 * w + bits.trailing_zeros() as usize;
-                    bits &= bits - 1;
-                    self.cast(self.some[k], words, some);
-                    self.cast(self.every[k], words, every);
-                }
-            }
-        }
-        let (i0, m0) = geo.bit(0, 0);
+        self.shadows(cells, r, c, some, Some(every), geo);
+        let on = OnMap::of(geo, cells, r, c);
         for (window, range) in windows.chunks_mut(n).zip(self.ranges.chunks(n)) {
-            for i in first..last {
+            for i in on.first..on.last {
                 for w in 0..words {
                     let j = i * words + w;
-                    window[j] = range[j] & on_map(w) & !some[j];
+                    window[j] = range[j] & on.cols(w) & !some[j];
                 }
             }
-            window[i0] |= m0;
+            geo.set_bit(window, 0, 0);
         }
         // The lines to an offset on the map stay on it (inside the box of
         // the two cells), so their flat offsets need no bounds.
+        let base = (r * cells.cols + c) as isize;
         let clear = |(a, b): (u32, u32)| {
-            edges.flat[a as usize..b as usize]
+            cells.flat[a as usize..b as usize]
                 .iter()
-                .all(|&o| !edges.blocks[(edges.base + o) as usize])
+                .all(|&o| !cells.blocks[(base + o) as usize])
         };
-        for i in first..last {
+        for i in on.first..on.last {
             for w in 0..words {
                 let j = i * words + w;
-                let mut edge = some[j] & !every[j] & on_map(w);
+                let mut edge = some[j] & !every[j] & on.cols(w);
                 while edge != 0 {
                     let b = edge.trailing_zeros();
                     edge &= edge - 1;
@@ -446,24 +522,36 @@ impl Lines {
     }
 }
 
-fn blocked_bits(map: &Map) -> GridBits {
-    let mut out = GridBits::new(map.rows(), map.cols());
-    for r in 0..map.rows() {
-        for c in 0..map.cols() {
-            if map.blocks(r, c) {
-                out.set(r, c);
-            }
-        }
-    }
-    out
+/// The part of a window centred on cell (r, c) that lies on the map:
+/// rows [first, last), and columns [lo, hi) (window column 0 is map
+/// column `col0`).
+struct OnMap {
+    first: usize,
+    last: usize,
+    lo: usize,
+    hi: usize,
+    col0: isize,
 }
 
-/// A map's line cells as flat offsets, its blocked flags, and the flat
-/// index of the viewpoint's cell.
-struct Edges<'a> {
-    flat: &'a [isize],
-    blocks: &'a [bool],
-    base: isize,
+impl OnMap {
+    fn of(geo: &Geometry, cells: &Cells, r: usize, c: usize) -> OnMap {
+        let (first, last) = geo.rows_on_map(r, cells.rows);
+        let rad = geo.radius as isize;
+        let col0 = c as isize - rad;
+        OnMap {
+            first,
+            last,
+            lo: (-col0).max(0) as usize,
+            hi: (cells.cols as isize - col0).min(geo.side as isize) as usize,
+            col0,
+        }
+    }
+
+    /// The bits of word `w` of a window row that lie on the map.
+    #[inline]
+    fn cols(&self, w: usize) -> u64 {
+        cols_mask(self.lo, self.hi, w)
+    }
 }
 
 /// The bits of word `w` of a window row that hold columns [lo, hi).

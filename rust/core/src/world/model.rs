@@ -163,7 +163,7 @@ impl MapModel {
                         MAX_TABLE_BYTES >> 20
                     )));
                 }
-                Some(Visibility::build(&map, &views)?)
+                Some(Visibility::build(&map, views.clone())?)
             }
         };
         let cap = clearance_cap(cfg, res);
