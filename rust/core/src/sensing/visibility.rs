@@ -228,25 +228,25 @@ fn seers_of(
     free: &[(usize, usize)],
     robust: &[u64],
 ) -> Result<Vec<u64>> {
-    let (n, words) = (geo.window_len(), geo.words);
+    let (n, words, side) = (geo.window_len(), geo.words, geo.side);
     let rad = geo.radius as isize;
     let mut seers = zeroed(free.len() * n)?;
     for (window, &(r, c)) in robust.chunks(n).zip(free) {
         threads::check_interrupt()?;
-        for (j, &word) in window.iter().enumerate() {
+        for (j, &word) in window.iter().enumerate().filter(|(_, &w)| w != 0) {
+            let (i, w) = (j / words, j % words);
+            // Robust windows hold cells on the map only. The seer sits at
+            // the mirrored offset of what it sees.
+            let row = (r as isize + i as isize - rad) * cols as isize + c as isize - rad;
+            let mirrored = (side - 1 - i) * words;
             let mut bits = word;
             while bits != 0 {
-                let b = bits.trailing_zeros() as usize;
+                let col = 64 * w + bits.trailing_zeros() as usize;
                 bits &= bits - 1;
-                let (dr, dc) = (
-                    (j / words) as isize - rad,
-                    (64 * (j % words) + b) as isize - rad,
-                );
-                // Robust windows hold cells on the map only.
-                let seen = slot[(r as isize + dr) as usize * cols + (c as isize + dc) as usize];
+                let seen = slot[(row + col as isize) as usize];
                 if seen != NO_SLOT {
-                    let out = &mut seers[seen as usize * n..][..n];
-                    geo.set_bit(out, -dr as i16, -dc as i16);
+                    let back = side - 1 - col;
+                    seers[seen as usize * n + mirrored + back / 64] |= 1 << (back % 64);
                 }
             }
         }
