@@ -57,7 +57,10 @@ const PER_CELL: usize = SUBS * SUBS + 2;
 #[derive(Clone, Debug)]
 pub struct Visibility {
     slot: Vec<u32>,
-    /// The `SUBS`^2 sub-cell windows of each cell, once asked for.
+    /// Per cell, once one of its views is asked for: its shadows (see
+    /// [`Lines::cell_shadows`]).
+    shadows: Vec<OnceLock<Box<[u64]>>>,
+    /// The `SUBS`^2 sub-cell windows of each cell, each once asked for.
     subs: Vec<OnceLock<Box<[u64]>>>,
     /// The cells seen from every sub-cell of the cell: what a robot in the
     /// cell sees wherever in it it stands.
@@ -171,7 +174,10 @@ impl Visibility {
         let seers = seers_of(geo, &slot, cols, &free, &robust)?;
         Ok(Visibility {
             slot,
-            subs: (0..free.len()).map(|_| OnceLock::new()).collect(),
+            shadows: (0..free.len()).map(|_| OnceLock::new()).collect(),
+            subs: (0..free.len() * SUBS * SUBS)
+                .map(|_| OnceLock::new())
+                .collect(),
             robust,
             seers,
             window_len: n,
@@ -191,16 +197,14 @@ impl Visibility {
         debug_assert!(sub < SUBS * SUBS);
         let n = self.window_len;
         let s = self.slot_of(cols, r, c)?;
-        let views = self.subs[s].get_or_init(|| {
-            let geo = &self.sight.views[0];
-            let mut views = vec![0u64; SUBS * SUBS * n];
-            let mut scratch = vec![0u64; 2 * n];
-            self.sight
-                .lines()
-                .sub_windows(&self.cells, r, c, &mut views, &mut scratch, geo);
-            views.into_boxed_slice()
+        let window = self.subs[s * SUBS * SUBS + sub].get_or_init(|| {
+            let (lines, geo) = (self.sight.lines(), &self.sight.views[0]);
+            let shadows =
+                self.shadows[s].get_or_init(|| lines.cell_shadows(&self.cells, r, c, geo));
+            lines.sub_window(&self.cells, r, c, sub, shadows, geo)
         });
-        Some(&views[sub * n..][..n])
+        debug_assert_eq!(window.len(), n);
+        Some(window)
     }
 
     /// What free cell (r, c) sees from every one of its sub-cells.
@@ -257,8 +261,6 @@ fn seers_of(
 /// One offset's sight lines from every sub-cell whose range holds it.
 #[derive(Debug)]
 struct Target {
-    /// Bit s: sub-cell s's range holds the offset.
-    subs: u16,
     /// Each sub-cell's own line, a range of `cells` (empty where its range
     /// lacks the offset).
     own: [(u32, u32); SUBS * SUBS],
@@ -309,19 +311,17 @@ impl Lines {
             |dr: i16, dc: i16| (dr as isize + rad) as usize * side + (dc as isize + rad) as usize;
         let mut target_at = vec![u32::MAX; side * side];
         let mut ranges = vec![0u64; SUBS * SUBS * n];
-        // Per target: its offset, its sub-cells and each one's line.
-        type Found = ((i16, i16), u16, [Option<usize>; SUBS * SUBS]);
+        // Per target: its offset, and each sub-cell's line to it.
+        type Found = ((i16, i16), [Option<usize>; SUBS * SUBS]);
         let mut found: Vec<Found> = Vec::new();
         for (s, view) in views.iter().enumerate() {
             for (j, o) in view.offsets.iter().enumerate() {
                 let k = pos(o.dr, o.dc);
                 if target_at[k] == u32::MAX {
                     target_at[k] = found.len() as u32;
-                    found.push(((o.dr, o.dc), 0, [None; SUBS * SUBS]));
+                    found.push(((o.dr, o.dc), [None; SUBS * SUBS]));
                 }
-                let (_, subs, own) = &mut found[target_at[k] as usize];
-                *subs |= 1 << s;
-                own[s] = Some(j);
+                found[target_at[k] as usize].1[s] = Some(j);
                 geo.set_bit(&mut ranges[s * n..(s + 1) * n], o.dr, o.dc);
             }
         }
@@ -330,7 +330,7 @@ impl Lines {
         let mut cells = Vec::new();
         let targets = found
             .into_iter()
-            .map(|(at, subs, own)| {
+            .map(|(at, own)| {
                 let lines: Vec<&[(i16, i16)]> = own
                     .iter()
                     .enumerate()
@@ -346,7 +346,6 @@ impl Lines {
                     }
                 }
                 let mut t = Target {
-                    subs,
                     own: [(0, 0); SUBS * SUBS],
                 };
                 for (s, j) in own.iter().enumerate() {
@@ -468,33 +467,36 @@ impl Lines {
         geo.set_bit(out, 0, 0);
     }
 
-    /// Writes into `windows` (one per sub-cell, zeroed) what free cell
-    /// (r, c) sees from each of its sub-cells; `scratch` is two windows'
-    /// worth of words.
-    fn sub_windows(
+    /// The offsets that some sub-cell's line from free cell (r, c) reaches
+    /// through a blocked cell, then those that every one's does: two
+    /// windows.
+    fn cell_shadows(&self, cells: &Cells, r: usize, c: usize, geo: &Geometry) -> Box<[u64]> {
+        let n = geo.window_len();
+        let mut both = vec![0u64; 2 * n];
+        let (some, every) = both.split_at_mut(n);
+        self.shadows(cells, r, c, some, Some(every), geo);
+        both.into_boxed_slice()
+    }
+
+    /// What free cell (r, c) sees from sub-cell `sub`, given its
+    /// [`Lines::cell_shadows`]: the offsets in the sub-cell's range, on the
+    /// map, that no line reaches through a blocked cell, and of those that
+    /// some lines do and not every line, the ones whose line from this
+    /// sub-cell is clear.
+    fn sub_window(
         &self,
         cells: &Cells,
         r: usize,
         c: usize,
-        windows: &mut [u64],
-        scratch: &mut [u64],
+        sub: usize,
+        shadows: &[u64],
         geo: &Geometry,
-    ) {
+    ) -> Box<[u64]> {
         let (n, side, words) = (geo.window_len(), geo.side, geo.words);
-        let (some, every) = scratch.split_at_mut(n);
-        some.fill(0);
-        every.fill(0);
-        self.shadows(cells, r, c, some, Some(every), geo);
+        let (some, every) = shadows.split_at(n);
+        let range = &self.ranges[sub * n..][..n];
+        let mut window = vec![0u64; n];
         let on = OnMap::of(geo, cells, r, c);
-        for (window, range) in windows.chunks_mut(n).zip(self.ranges.chunks(n)) {
-            for i in on.first..on.last {
-                for w in 0..words {
-                    let j = i * words + w;
-                    window[j] = range[j] & on.cols(w) & !some[j];
-                }
-            }
-            geo.set_bit(window, 0, 0);
-        }
         // The lines to an offset on the map stay on it (inside the box of
         // the two cells), so their flat offsets need no bounds.
         let base = (r * cells.cols + c) as isize;
@@ -506,19 +508,21 @@ impl Lines {
         for i in on.first..on.last {
             for w in 0..words {
                 let j = i * words + w;
-                let mut edge = some[j] & !every[j] & on.cols(w);
+                let in_view = range[j] & on.cols(w);
+                window[j] = in_view & !some[j];
+                let mut edge = in_view & some[j] & !every[j];
                 while edge != 0 {
                     let b = edge.trailing_zeros();
                     edge &= edge - 1;
                     let t = &self.targets[self.target_at[i * side + 64 * w + b as usize] as usize];
-                    for s in 0..SUBS * SUBS {
-                        if t.subs >> s & 1 == 1 && clear(t.own[s]) {
-                            windows[s * n + j] |= 1 << b;
-                        }
+                    if clear(t.own[sub]) {
+                        window[j] |= 1 << b;
                     }
                 }
             }
         }
+        geo.set_bit(&mut window, 0, 0);
+        window.into_boxed_slice()
     }
 }
 
