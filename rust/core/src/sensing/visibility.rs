@@ -66,8 +66,8 @@ pub struct Visibility {
     /// cell sees wherever in it it stands.
     robust: Vec<u64>,
     /// The cells whose robust window holds the cell: where a robot can
-    /// stand to see it.
-    seers: Vec<u64>,
+    /// stand to see it. Gathered once asked for.
+    seers: Vec<OnceLock<Box<[u64]>>>,
     window_len: usize,
     sight: Arc<Sight>,
     cells: Cells,
@@ -171,7 +171,6 @@ impl Visibility {
                     },
                 )
         })??;
-        let seers = seers_of(geo, &slot, cols, &free, &robust)?;
         Ok(Visibility {
             slot,
             shadows: (0..free.len()).map(|_| OnceLock::new()).collect(),
@@ -179,7 +178,7 @@ impl Visibility {
                 .map(|_| OnceLock::new())
                 .collect(),
             robust,
-            seers,
+            seers: (0..free.len()).map(|_| OnceLock::new()).collect(),
             window_len: n,
             sight,
             cells,
@@ -213,49 +212,36 @@ impl Visibility {
         self.slot_of(cols, r, c).map(|s| &self.robust[s * n..][..n])
     }
 
-    /// The cells whose robust window holds free cell (r, c).
+    /// The cells whose robust window holds free cell (r, c) (line of sight
+    /// between cell centres is symmetric, between sub-cell viewpoints it is
+    /// not), gathered the first time they are asked for: only the guidance
+    /// asks, for a few cells of each part of the map left to cover.
     pub fn seers(&self, cols: usize, r: usize, c: usize) -> Option<&[u64]> {
-        let n = self.window_len;
-        self.slot_of(cols, r, c).map(|s| &self.seers[s * n..][..n])
+        let s = self.slot_of(cols, r, c)?;
+        Some(self.seers[s].get_or_init(|| self.gather_seers(r, c)))
     }
-}
 
-/// Per free cell (`free`, in slot order): the cells whose robust window
-/// holds it (line of sight between cell centres is symmetric, between
-/// sub-cell viewpoints it is not). Each robust window's cells are handed
-/// their seer in one pass, which costs what the windows hold, not what
-/// they could.
-fn seers_of(
-    geo: &Geometry,
-    slot: &[u32],
-    cols: usize,
-    free: &[(usize, usize)],
-    robust: &[u64],
-) -> Result<Vec<u64>> {
-    let (n, words, side) = (geo.window_len(), geo.words, geo.side);
-    let rad = geo.radius as isize;
-    let mut seers = zeroed(free.len() * n)?;
-    for (window, &(r, c)) in robust.chunks(n).zip(free) {
-        threads::check_interrupt()?;
-        for (j, &word) in window.iter().enumerate().filter(|(_, &w)| w != 0) {
-            let (i, w) = (j / words, j % words);
-            // Robust windows hold cells on the map only. The seer sits at
-            // the mirrored offset of what it sees.
-            let row = (r as isize + i as isize - rad) * cols as isize + c as isize - rad;
-            let mirrored = (side - 1 - i) * words;
-            let mut bits = word;
-            while bits != 0 {
-                let col = 64 * w + bits.trailing_zeros() as usize;
-                bits &= bits - 1;
-                let seen = slot[(row + col as isize) as usize];
-                if seen != NO_SLOT {
-                    let back = side - 1 - col;
-                    seers[seen as usize * n + mirrored + back / 64] |= 1 << (back % 64);
+    fn gather_seers(&self, r: usize, c: usize) -> Box<[u64]> {
+        let geo = &self.sight.views[0];
+        let (rows, cols) = (self.cells.rows as isize, self.cells.cols as isize);
+        let rad = geo.radius as i16;
+        let mut out = vec![0u64; self.window_len];
+        for dr in -rad..=rad {
+            for dc in -rad..=rad {
+                let (sr, sc) = (r as isize + dr as isize, c as isize + dc as isize);
+                if sr < 0 || sc < 0 || sr >= rows || sc >= cols {
+                    continue;
+                }
+                if let Some(w) = self.robust(cols as usize, sr as usize, sc as usize) {
+                    let (i, m) = geo.bit(-dr, -dc);
+                    if w[i] & m != 0 {
+                        geo.set_bit(&mut out, dr, dc);
+                    }
                 }
             }
         }
+        out.into_boxed_slice()
     }
-    Ok(seers)
 }
 
 /// One offset's sight lines from every sub-cell whose range holds it.
