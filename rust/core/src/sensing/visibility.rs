@@ -74,18 +74,17 @@ pub struct Visibility {
 }
 
 /// What the sight lines meet on one map: its blocked cells as bits and as
-/// flags, and the line cells as flat offsets into its cells.
+/// flags.
 #[derive(Clone, Debug)]
 struct Cells {
     rows: usize,
     cols: usize,
     blocked: GridBits,
     blocks: Vec<bool>,
-    flat: Vec<isize>,
 }
 
 impl Cells {
-    fn of(map: &Map, lines: &Lines) -> Cells {
+    fn of(map: &Map) -> Cells {
         let (rows, cols) = (map.rows(), map.cols());
         let mut blocked = GridBits::new(rows, cols);
         let mut blocks = vec![false; rows * cols];
@@ -97,17 +96,11 @@ impl Cells {
                 }
             }
         }
-        let flat = lines
-            .cells
-            .iter()
-            .map(|&(dr, dc)| dr as isize * cols as isize + dc as isize)
-            .collect();
         Cells {
             rows,
             cols,
             blocked,
             blocks,
-            flat,
         }
     }
 }
@@ -156,7 +149,7 @@ impl Visibility {
         let geo = &sight.views[0];
         let n = geo.window_len();
         let lines = sight.lines();
-        let cells = Cells::of(map, lines);
+        let cells = Cells::of(map);
         let mut robust = zeroed(free.len() * n)?;
         threads::install(|| {
             robust
@@ -484,12 +477,12 @@ impl Lines {
         let mut window = vec![0u64; n];
         let on = OnMap::of(geo, cells, r, c);
         // The lines to an offset on the map stay on it (inside the box of
-        // the two cells), so their flat offsets need no bounds.
-        let base = (r * cells.cols + c) as isize;
+        // the two cells), so their cells need no bounds.
+        let (base, cols) = ((r * cells.cols + c) as isize, cells.cols as isize);
         let clear = |(a, b): (u32, u32)| {
-            cells.flat[a as usize..b as usize]
+            self.cells[a as usize..b as usize]
                 .iter()
-                .all(|&o| !cells.blocks[(base + o) as usize])
+                .all(|&(dr, dc)| !cells.blocks[(base + dr as isize * cols + dc as isize) as usize])
         };
         for i in on.first..on.last {
             for w in 0..words {
