@@ -3,7 +3,6 @@ and their bad input (one line, exit code 2, nothing half-written)."""
 
 from __future__ import annotations
 
-import multiprocessing
 import subprocess
 import sys
 import time
@@ -50,31 +49,39 @@ def test_a_run_folder_records_to_the_same_bag(recorded):
 
 
 def test_a_bag_written_in_the_background_passes_its_errors_back(tmp_path):
-    from robocover.errors import RunError
+    from robocover.errors import RobocoverError
     from robocover.ros.bag import BagInBackground
 
-    with BagInBackground(tmp_path, tmp_path / "x.mcap", 2.0, 0) as writer:
-        with pytest.raises(RunError, match="not a run directory"):
+    with BagInBackground(tmp_path, tmp_path / "x.mcap", 2.0, 0.0) as writer:
+        with pytest.raises(RobocoverError, match="not a run directory") as raised:
             writer.result()
+    assert "\n" not in str(raised.value)
     assert list(tmp_path.iterdir()) == []
 
 
-def test_a_run_that_fails_while_its_bag_is_written_leaves_no_bag(recorded, tmp_path):
+def writing(folder) -> bool:
+    return any(p.stat().st_size > 0 for p in folder.iterdir())
+
+
+def test_a_run_that_fails_while_its_bag_is_written_leaves_no_bag(tmp_path):
     from robocover.ros.bag import BagInBackground
 
-    tmp, _ = recorded
-    before = set(multiprocessing.active_children())
+    # Long enough that its bag takes a while to write.
+    run = ["run", "--policy", "greedy", "--steps", "80", "--video", "none", "--no-compare"]
+    assert main([*run, "--quiet", "--out", str(tmp_path / "run")]) == 0
+    bags = tmp_path / "bags"
+    bags.mkdir()
     with pytest.raises(KeyboardInterrupt):
-        with BagInBackground(tmp / "run", tmp_path / "x.mcap", 2.0, 0):
-            # Stopped mid-write: once its partial file is there.
+        with BagInBackground(tmp_path / "run", bags / "x.mcap", 2.0, 0.0) as writer:
+            # Stopped mid-write: once its partial file has its header.
             deadline = time.monotonic() + 60
-            while not list(tmp_path.iterdir()) and time.monotonic() < deadline:
+            while not writing(bags) and time.monotonic() < deadline:
                 time.sleep(0.001)
-            assert list(tmp_path.iterdir())
+            assert writing(bags)
             raise KeyboardInterrupt
     # The writer was stopped, not left to finish, and took its partial file.
-    assert set(multiprocessing.active_children()) <= before
-    assert list(tmp_path.iterdir()) == []
+    assert writer.process.returncode is not None
+    assert list(bags.iterdir()) == []
 
 
 def test_render_draws_a_bag_with_its_stamps(recorded, capsys):

@@ -150,7 +150,7 @@ def run_into(out: Path, args: argparse.Namespace) -> int:
 
         # Checked before the run, not when its bag is written after it.
         period_ns(args.rate)
-        start_ns = check_start(args.start_time)
+        check_start(args.start_time)
         check_writable(bag)
     env_args = env_args_of(args)
     env = parallel_env(**env_args)
@@ -170,6 +170,7 @@ def run_into(out: Path, args: argparse.Namespace) -> int:
     print(table(metrics, args.k))
     env_meta = {**env_args, "map": str(Path(args.map).resolve()) if args.map else None}
     rec.save(out, {"env": env_meta, "seed": args.seed, "policy": args.policy})
+    save_metrics(out, metrics)
     written = [out / "metrics.json", out / "episode.npz", out / "run.json"]
     if bag is None:
         written += draw_run(out, args, env, env_args, source, rec)
@@ -177,13 +178,17 @@ def run_into(out: Path, args: argparse.Namespace) -> int:
         # The bag is the saved run replayed in another process, on another
         # core while this one draws. (Started with the run, its imports
         # would slow the search more than they save here.)
-        with BagInBackground(out, bag, args.rate, start_ns) as writer:
+        with BagInBackground(out, bag, args.rate, args.start_time) as writer:
             written += draw_run(out, args, env, env_args, source, rec)
-            metrics["bag_messages"] = writer.result().messages
+            metrics["bag_messages"] = writer.result()
+        save_metrics(out, metrics)
         written.append(bag)
-    (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
     print("  wrote " + ", ".join(str(p) for p in written))
     return 0
+
+
+def save_metrics(out: Path, metrics: dict[str, Any]) -> None:
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
 
 
 def draw_run(

@@ -13,19 +13,17 @@ A bag is written to a temporary file beside its target and renamed into
 place only when it is complete, so a run that fails or is interrupted leaves
 no bag that looks whole.
 
-A recorded run replays into the very bag written while it played
-(:func:`record_run`); ``robocover run --bag`` writes its bag that way, in a
-process of its own (:class:`BagInBackground`), while the run draws its
-video and summary: the bag then costs the run next to no time.
+A recorded run replays into the bag that a stream of the run would have
+written (:func:`record_run`). ``robocover run --bag`` writes its bag that
+way, from its saved run folder, in a process of its own
+(:class:`BagInBackground`) while the run draws its video and summary.
 """
 
 from __future__ import annotations
 
-import multiprocessing
 import os
-import signal
-from concurrent.futures import ProcessPoolExecutor
-from concurrent.futures.process import BrokenProcessPool
+import subprocess
+import sys
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
@@ -124,9 +122,13 @@ class BagWriter:
 
     def close(self) -> Path:
         """Finishes the bag and moves it into place."""
-        self._writer.finish()
-        self._file.close()
-        publish_file(self._tmp, self.path)
+        try:
+            self._writer.finish()
+            self._file.close()
+            publish_file(self._tmp, self.path)
+        except BaseException:
+            self.abort()
+            raise
         return self.path
 
     def abort(self) -> None:
@@ -183,39 +185,42 @@ def check_writable(path: Path) -> None:
     tmp.unlink()
 
 
-def _unwind_on_sigterm() -> None:
-    # A stopped writer unwinds as on Ctrl-C, so its BagWriter removes the
-    # partial file.
-    def stop(signum: int, frame: Any) -> None:
-        raise KeyboardInterrupt
-
-    signal.signal(signal.SIGTERM, stop)
-
-
 class BagInBackground:
-    """:func:`record_run` in a process of its own, spawned (so that nothing
-    of this process, its thread pools above all, is copied into it).
+    """``robocover record`` of a saved run, in a process of its own, so that
+    the bag is written on another core while this one goes on.
 
-    Use as a context manager around what the caller does meanwhile, then
-    :meth:`result`; leaving by an exception stops the writer, which removes
-    its partial bag.
+    The process has a session of its own: a Ctrl-C reaches this process
+    alone, which stops the writer on leaving the context by an exception;
+    a stopped writer unwinds and removes its partial bag, as every
+    robocover command does on SIGTERM. Use as a context manager around
+    what the caller does meanwhile, then :meth:`result`.
     """
 
-    def __init__(self, run_dir: Path, bag: Path, rate: float, start_ns: int) -> None:
-        self._before = set(multiprocessing.active_children())
-        self._pool = ProcessPoolExecutor(
-            1, mp_context=multiprocessing.get_context("spawn"), initializer=_unwind_on_sigterm
+    def __init__(self, run_dir: Path, bag: Path, rate: float, start_time: float) -> None:
+        self.bag = Path(bag)
+        self.process = subprocess.Popen(
+            [sys.executable, "-m", "robocover.cli", "record", str(run_dir), str(bag)]
+            + ["--rate", repr(float(rate)), "--start-time", repr(float(start_time))],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+            start_new_session=True,
         )
-        self._future = self._pool.submit(record_run, run_dir, bag, rate, start_ns)
 
-    def result(self) -> Recorded:
-        """Waits for the bag; raises the writer's error as it raised it."""
-        try:
-            return self._future.result()
-        except BrokenProcessPool:
-            raise RobocoverError("the process writing the bag stopped before it was done") from None
-        finally:
-            self._pool.shutdown()
+    def result(self) -> int:
+        """Waits for the bag and returns its message count; raises the
+        writer's one-line error as a :class:`RobocoverError`."""
+        _, err = self.process.communicate()
+        if self.process.returncode != 0:
+            said = [line for line in err.splitlines() if line.strip()]
+            raise RobocoverError(
+                said[-1].removeprefix("robocover: error: ")
+                if said
+                else f"writing {self.bag} stopped (exit code {self.process.returncode})"
+            )
+        f, reader = open_reader(self.bag)
+        with f:
+            return reader.get_summary().statistics.message_count
 
     def __enter__(self) -> BagInBackground:
         return self
@@ -226,11 +231,9 @@ class BagInBackground:
         err: BaseException | None,
         tb: TracebackType | None,
     ) -> None:
-        if kind is not None:
-            for worker in set(multiprocessing.active_children()) - self._before:
-                worker.terminate()
-        # Joined by the pool only: two joins of one process race.
-        self._pool.shutdown(cancel_futures=True)
+        if self.process.poll() is None:
+            self.process.terminate()
+            self.process.communicate()
 
 
 def open_reader(path: str | os.PathLike[str]) -> tuple[Any, Any]:

@@ -56,6 +56,7 @@ def typestore() -> Any:
     return _typesys.get_typestore(_typesys.Stores.ROS2_HUMBLE)
 
 
+@cache
 def _msg(typename: str) -> Any:
     return typestore().types[typename]
 

@@ -409,7 +409,7 @@ fn sub_cell_windows_are_the_sight_lines_that_no_blocked_cell_cuts() {
         (9, 13, 0.3, 4.0, 1),
         (23, 17, 0.15, 6.5, 1),
         (12, 40, 0.45, 9.0, 1),
-        (31, 29, 0.2, 32.5, 11),
+        (21, 83, 0.03, 33.0, 7),
     ] {
         let text: Vec<String> = (0..rows)
             .map(|_| {
@@ -433,6 +433,7 @@ fn sub_cell_windows_are_the_sight_lines_that_no_blocked_cell_cuts() {
                 if map.blocks(r, c) || (r * cols + c) % stride != 0 {
                     continue;
                 }
+                let mut in_all = vec![u64::MAX; sight[0].window_len()];
                 for (s, geo) in sight.iter().enumerate() {
                     let mut want = vec![0u64; geo.window_len()];
                     geo.set_bit(&mut want, 0, 0);
@@ -455,7 +456,36 @@ fn sub_cell_windows_are_the_sight_lines_that_no_blocked_cell_cuts() {
                         &want[..],
                         "{rows} x {cols}, range {range}: ({r}, {c}), sub {s}"
                     );
+                    for (a, b) in in_all.iter_mut().zip(&want) {
+                        *a &= b;
+                    }
                 }
+                let robust = vis.robust(cols, r, c).unwrap();
+                assert_eq!(robust, &in_all[..], "robust, {rows} x {cols}: ({r}, {c})");
+                // Seers: the cells whose robust window holds this one.
+                let geo = &sight[CENTRE_SUB];
+                let rad = geo.radius as i32;
+                let mut seers = vec![0u64; geo.window_len()];
+                for dr in -rad..=rad {
+                    for dc in -rad..=rad {
+                        let (sr, sc) = (r as i32 + dr, c as i32 + dc);
+                        if sr < 0 || sc < 0 || sr >= rows as i32 || sc >= cols as i32 {
+                            continue;
+                        }
+                        let sees = vis.robust(cols, sr as usize, sc as usize).is_some_and(|w| {
+                            let (i, m) = geo.bit(-dr as i16, -dc as i16);
+                            w[i] & m != 0
+                        });
+                        if sees {
+                            geo.set_bit(&mut seers, dr as i16, dc as i16);
+                        }
+                    }
+                }
+                assert_eq!(
+                    vis.seers(cols, r, c).unwrap(),
+                    &seers[..],
+                    "seers: ({r}, {c})"
+                );
                 checked += 1;
             }
         }

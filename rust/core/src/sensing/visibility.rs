@@ -46,8 +46,9 @@ impl Deref for Sight {
     }
 }
 
-/// Windows per free cell: one per sub-cell, the robust one and the seers.
-const PER_CELL: usize = SUBS * SUBS + 2;
+/// Windows per free cell: one per sub-cell, the robust one, the seers and
+/// the two shadows.
+const PER_CELL: usize = SUBS * SUBS + 4;
 
 /// Per free cell: the line-of-sight windows, each kind in its own table in
 /// slot order, so the robust windows that every ranking reads sit together.
@@ -70,21 +71,21 @@ pub struct Visibility {
     seers: Vec<OnceLock<Box<[u64]>>>,
     window_len: usize,
     sight: Arc<Sight>,
-    cells: Cells,
+    obstacles: Obstacles,
 }
 
 /// What the sight lines meet on one map: its blocked cells as bits and as
 /// flags.
 #[derive(Clone, Debug)]
-struct Cells {
+struct Obstacles {
     rows: usize,
     cols: usize,
     blocked: GridBits,
     blocks: Vec<bool>,
 }
 
-impl Cells {
-    fn of(map: &Map) -> Cells {
+impl Obstacles {
+    fn of(map: &Map) -> Obstacles {
         let (rows, cols) = (map.rows(), map.cols());
         let mut blocked = GridBits::new(rows, cols);
         let mut blocks = vec![false; rows * cols];
@@ -96,7 +97,7 @@ impl Cells {
                 }
             }
         }
-        Cells {
+        Obstacles {
             rows,
             cols,
             blocked,
@@ -149,7 +150,7 @@ impl Visibility {
         let geo = &sight.views[0];
         let n = geo.window_len();
         let lines = sight.lines();
-        let cells = Cells::of(map);
+        let obstacles = Obstacles::of(map);
         let mut robust = zeroed(free.len() * n)?;
         threads::install(|| {
             robust
@@ -159,7 +160,7 @@ impl Visibility {
                     || vec![0u64; n],
                     |some, (out, &(r, c))| {
                         threads::check_interrupt()?;
-                        lines.robust(&cells, r, c, out, some, geo);
+                        lines.robust(&obstacles, r, c, out, some, geo);
                         Ok(())
                     },
                 )
@@ -174,7 +175,7 @@ impl Visibility {
             seers: (0..free.len()).map(|_| OnceLock::new()).collect(),
             window_len: n,
             sight,
-            cells,
+            obstacles,
         })
     }
 
@@ -192,8 +193,8 @@ impl Visibility {
         let window = self.subs[s * SUBS * SUBS + sub].get_or_init(|| {
             let (lines, geo) = (self.sight.lines(), &self.sight.views[0]);
             let shadows =
-                self.shadows[s].get_or_init(|| lines.cell_shadows(&self.cells, r, c, geo));
-            lines.sub_window(&self.cells, r, c, sub, shadows, geo)
+                self.shadows[s].get_or_init(|| lines.cell_shadows(&self.obstacles, r, c, geo));
+            lines.sub_window(&self.obstacles, r, c, sub, shadows, geo)
         });
         debug_assert_eq!(window.len(), n);
         Some(window)
@@ -216,7 +217,7 @@ impl Visibility {
 
     fn gather_seers(&self, r: usize, c: usize) -> Box<[u64]> {
         let geo = &self.sight.views[0];
-        let (rows, cols) = (self.cells.rows as isize, self.cells.cols as isize);
+        let (rows, cols) = (self.obstacles.rows as isize, self.obstacles.cols as isize);
         let rad = geo.radius as i16;
         let mut out = vec![0u64; self.window_len];
         for dr in -rad..=rad {
@@ -307,22 +308,30 @@ impl Lines {
         let mut some_of: Vec<Vec<(i16, i16)>> = vec![Vec::new(); side * side];
         let mut every_of: Vec<Vec<(i16, i16)>> = vec![Vec::new(); side * side];
         let mut cells = Vec::new();
+        let mut entered = vec![0u8; side * side];
         let targets = found
             .into_iter()
             .map(|(at, own)| {
-                let lines: Vec<&[(i16, i16)]> = own
-                    .iter()
-                    .enumerate()
-                    .filter_map(|(s, j)| j.map(|j| views[s].line(j)))
-                    .collect();
-                let mut union: Vec<(i16, i16)> = lines.concat();
-                union.sort_unstable();
-                union.dedup();
-                for &cell in &union {
-                    some_of[pos(cell.0, cell.1)].push(at);
-                    if lines.iter().all(|l| l.contains(&cell)) {
-                        every_of[pos(cell.0, cell.1)].push(at);
+                // A line enters a cell once: a cell every line enters is
+                // one entered as many times as there are lines.
+                let lines = own.iter().filter(|j| j.is_some()).count();
+                let mut union = Vec::new();
+                for (s, j) in own.iter().enumerate() {
+                    for &(dr, dc) in j.map_or(&[][..], |j| views[s].line(j)) {
+                        let k = pos(dr, dc);
+                        if entered[k] == 0 {
+                            union.push((dr, dc));
+                        }
+                        entered[k] += 1;
                     }
+                }
+                for &(dr, dc) in &union {
+                    let k = pos(dr, dc);
+                    some_of[k].push(at);
+                    if entered[k] as usize == lines {
+                        every_of[k].push(at);
+                    }
+                    entered[k] = 0;
                 }
                 let mut t = Target {
                     own: [(0, 0); SUBS * SUBS],
@@ -396,7 +405,7 @@ impl Lines {
     /// given) those that every one's does.
     fn shadows(
         &self,
-        cells: &Cells,
+        obstacles: &Obstacles,
         r: usize,
         c: usize,
         some: &mut [u64],
@@ -404,11 +413,11 @@ impl Lines {
         geo: &Geometry,
     ) {
         let (side, words) = (geo.side, geo.words);
-        let on = OnMap::of(geo, cells, r, c);
+        let on = OnMap::of(geo, obstacles, r, c);
         for i in on.first..on.last {
-            let row = cells.blocked.row(r + i - geo.radius);
+            let row = obstacles.blocked.row(r + i - geo.radius);
             for w in 0..words {
-                let mut bits = read64(row, on.col0 + 64 * w as isize) & on.cols(w);
+                let mut bits = read64(row, on.col0 + 64 * w as isize) & on.mask(w);
                 while bits != 0 {
                     let k = i * side + 64 * w + bits.trailing_zeros() as usize;
                     bits &= bits - 1;
@@ -427,7 +436,7 @@ impl Lines {
     /// line's sub-cell does not see). `some` is a window's worth of words.
     fn robust(
         &self,
-        cells: &Cells,
+        obstacles: &Obstacles,
         r: usize,
         c: usize,
         out: &mut [u64],
@@ -435,12 +444,12 @@ impl Lines {
         geo: &Geometry,
     ) {
         some.fill(0);
-        self.shadows(cells, r, c, some, None, geo);
-        let on = OnMap::of(geo, cells, r, c);
+        self.shadows(obstacles, r, c, some, None, geo);
+        let on = OnMap::of(geo, obstacles, r, c);
         for i in on.first..on.last {
             for w in 0..geo.words {
                 let j = i * geo.words + w;
-                out[j] = self.in_every_range[j] & on.cols(w) & !some[j];
+                out[j] = self.in_every_range[j] & on.mask(w) & !some[j];
             }
         }
         geo.set_bit(out, 0, 0);
@@ -449,11 +458,17 @@ impl Lines {
     /// The offsets that some sub-cell's line from free cell (r, c) reaches
     /// through a blocked cell, then those that every one's does: two
     /// windows.
-    fn cell_shadows(&self, cells: &Cells, r: usize, c: usize, geo: &Geometry) -> Box<[u64]> {
+    fn cell_shadows(
+        &self,
+        obstacles: &Obstacles,
+        r: usize,
+        c: usize,
+        geo: &Geometry,
+    ) -> Box<[u64]> {
         let n = geo.window_len();
         let mut both = vec![0u64; 2 * n];
         let (some, every) = both.split_at_mut(n);
-        self.shadows(cells, r, c, some, Some(every), geo);
+        self.shadows(obstacles, r, c, some, Some(every), geo);
         both.into_boxed_slice()
     }
 
@@ -464,7 +479,7 @@ impl Lines {
     /// sub-cell is clear.
     fn sub_window(
         &self,
-        cells: &Cells,
+        obstacles: &Obstacles,
         r: usize,
         c: usize,
         sub: usize,
@@ -475,19 +490,19 @@ impl Lines {
         let (some, every) = shadows.split_at(n);
         let range = &self.ranges[sub * n..][..n];
         let mut window = vec![0u64; n];
-        let on = OnMap::of(geo, cells, r, c);
+        let on = OnMap::of(geo, obstacles, r, c);
         // The lines to an offset on the map stay on it (inside the box of
         // the two cells), so their cells need no bounds.
-        let (base, cols) = ((r * cells.cols + c) as isize, cells.cols as isize);
+        let (base, cols) = ((r * obstacles.cols + c) as isize, obstacles.cols as isize);
         let clear = |(a, b): (u32, u32)| {
-            self.cells[a as usize..b as usize]
-                .iter()
-                .all(|&(dr, dc)| !cells.blocks[(base + dr as isize * cols + dc as isize) as usize])
+            self.cells[a as usize..b as usize].iter().all(|&(dr, dc)| {
+                !obstacles.blocks[(base + dr as isize * cols + dc as isize) as usize]
+            })
         };
         for i in on.first..on.last {
             for w in 0..words {
                 let j = i * words + w;
-                let in_view = range[j] & on.cols(w);
+                let in_view = range[j] & on.mask(w);
                 window[j] = in_view & !some[j];
                 let mut edge = in_view & some[j] & !every[j];
                 while edge != 0 {
@@ -517,22 +532,22 @@ struct OnMap {
 }
 
 impl OnMap {
-    fn of(geo: &Geometry, cells: &Cells, r: usize, c: usize) -> OnMap {
-        let (first, last) = geo.rows_on_map(r, cells.rows);
+    fn of(geo: &Geometry, obstacles: &Obstacles, r: usize, c: usize) -> OnMap {
+        let (first, last) = geo.rows_on_map(r, obstacles.rows);
         let rad = geo.radius as isize;
         let col0 = c as isize - rad;
         OnMap {
             first,
             last,
             lo: (-col0).max(0) as usize,
-            hi: (cells.cols as isize - col0).min(geo.side as isize) as usize,
+            hi: (obstacles.cols as isize - col0).min(geo.side as isize) as usize,
             col0,
         }
     }
 
     /// The bits of word `w` of a window row that lie on the map.
     #[inline]
-    fn cols(&self, w: usize) -> u64 {
+    fn mask(&self, w: usize) -> u64 {
         cols_mask(self.lo, self.hi, w)
     }
 }

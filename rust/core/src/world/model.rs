@@ -26,10 +26,10 @@ const SUB: usize = 4;
 /// Largest map a world is built on, cells (1024 x 1024).
 pub const MAX_MODEL_CELLS: usize = 1 << 20;
 
-/// The sensor's geometry from each sub-cell viewpoint, shared by every
-/// live model with the same range (in cells) and field of view: it depends
-/// on no map, takes about a tenth of a model's build, and a batch of envs on
-/// procedural maps would otherwise hold a copy of it (about 1 MB) per layout.
+/// The sensor's geometry from each sub-cell viewpoint and its merged sight
+/// lines ([`Sight`]), shared by every live model with the same range (in
+/// cells) and field of view: it depends on no map, and building it takes
+/// about as long as a map's tables.
 fn shared_views(range_cells: f64, fov_deg: f64) -> Arc<Sight> {
     type Live = Vec<((u64, u64), Weak<Sight>)>;
     static LIVE: Mutex<Live> = Mutex::new(Vec::new());
@@ -74,7 +74,8 @@ pub struct MapModel {
     /// How far clearances are measured (see `clearance_cap`).
     cap: f64,
     /// The sensor geometry from each sub-cell viewpoint (see
-    /// [`crate::sensing::geometry::SUBS`]), in sub-cell order.
+    /// [`crate::sensing::geometry::SUBS`]), in sub-cell order, and its
+    /// sight lines.
     pub views: Arc<Sight>,
     /// Line of sight per free cell (empty for the footprint sensor).
     pub visibility: Option<Visibility>,
