@@ -178,6 +178,12 @@ impl GridBits {
     }
 }
 
+/// Bits j..=k of a word set (j <= k < 64).
+#[inline]
+pub fn span_mask(j: usize, k: usize) -> u64 {
+    (u64::MAX >> (63 - (k - j))) << j
+}
+
 /// The 64 bits of `row` starting at column `start` (which may be negative
 /// or run past the end; missing columns read as zero).
 #[inline]

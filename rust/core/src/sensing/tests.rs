@@ -89,6 +89,18 @@ fn grid(rows: &[&str]) -> Map {
     Map::new(h, w, g, 1.0, [0.0; 3]).unwrap()
 }
 
+fn blocked_of(map: &Map) -> GridBits {
+    let mut bits = GridBits::new(map.rows(), map.cols());
+    for r in 0..map.rows() {
+        for c in 0..map.cols() {
+            if map.blocks(r, c) {
+                bits.set(r, c);
+            }
+        }
+    }
+    bits
+}
+
 /// What a sensor of `range` cells and `fov` degrees at the centre of cell
 /// (r, c) sees over headings [lo, hi].
 fn seen(
@@ -102,7 +114,7 @@ fn seen(
 ) -> Vec<(usize, usize)> {
     let views = Arc::new(Sight::new(range, fov));
     let geo = &views[CENTRE_SUB];
-    let vis = Visibility::build(map, views.clone()).unwrap();
+    let vis = Visibility::build(&blocked_of(map), views.clone()).unwrap();
     let mut w = vec![0; geo.window_len()];
     geo.clear_blind(
         vis.window(map.cols(), r, c, CENTRE_SUB).unwrap(),
@@ -349,7 +361,7 @@ fn robust_windows_and_seers_agree_with_the_sub_cell_views() {
     ]);
     let views = Arc::new(Sight::new(6.0, 360.0));
     let geo = &views[CENTRE_SUB];
-    let vis = Visibility::build(&map, views.clone()).unwrap();
+    let vis = Visibility::build(&blocked_of(&map), views.clone()).unwrap();
     let cols = map.cols();
     let has = |w: &[u64], dr: i16, dc: i16| {
         let (i, m) = geo.bit(dr, dc);
@@ -426,7 +438,7 @@ fn sub_cell_windows_are_the_sight_lines_that_no_blocked_cell_cuts() {
             .collect();
         let map = grid(&text.iter().map(String::as_str).collect::<Vec<_>>());
         let sight = Arc::new(Sight::new(range, 270.0));
-        let vis = Visibility::build(&map, sight.clone()).unwrap();
+        let vis = Visibility::build(&blocked_of(&map), sight.clone()).unwrap();
         let mut checked = 0;
         for r in 0..rows {
             for c in 0..cols {

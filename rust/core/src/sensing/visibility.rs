@@ -10,8 +10,7 @@ use rayon::prelude::*;
 
 use super::geometry::{Geometry, SUBS};
 use crate::error::{Error, Result};
-use crate::grid::bits::{or64, read64, GridBits};
-use crate::grid::map::Map;
+use crate::grid::bits::{or64, read64, span_mask, GridBits};
 use crate::threads;
 
 /// One sensor's geometry from each sub-cell viewpoint, in sub-cell order,
@@ -71,39 +70,8 @@ pub struct Visibility {
     seers: Vec<OnceLock<Box<[u64]>>>,
     window_len: usize,
     sight: Arc<Sight>,
-    obstacles: Obstacles,
-}
-
-/// What the sight lines meet on one map: its blocked cells as bits and as
-/// flags.
-#[derive(Clone, Debug)]
-struct Obstacles {
-    rows: usize,
-    cols: usize,
+    /// The map's blocked cells, which the views are made from.
     blocked: GridBits,
-    blocks: Vec<bool>,
-}
-
-impl Obstacles {
-    fn of(map: &Map) -> Obstacles {
-        let (rows, cols) = (map.rows(), map.cols());
-        let mut blocked = GridBits::new(rows, cols);
-        let mut blocks = vec![false; rows * cols];
-        for r in 0..rows {
-            for c in 0..cols {
-                if map.blocks(r, c) {
-                    blocked.set(r, c);
-                    blocks[r * cols + c] = true;
-                }
-            }
-        }
-        Obstacles {
-            rows,
-            cols,
-            blocked,
-            blocks,
-        }
-    }
 }
 
 const NO_SLOT: u32 = u32::MAX;
@@ -134,14 +102,15 @@ impl Visibility {
         free_cells * PER_CELL * geo.window_len() * 8
     }
 
-    /// The tables of `map` as the sensor of `sight` sees it.
-    pub fn build(map: &Map, sight: Arc<Sight>) -> Result<Visibility> {
-        let (rows, cols) = (map.rows(), map.cols());
+    /// The tables of a map whose blocked cells are `blocked`, as the
+    /// sensor of `sight` sees it.
+    pub fn build(blocked: &GridBits, sight: Arc<Sight>) -> Result<Visibility> {
+        let (rows, cols) = (blocked.rows(), blocked.cols());
         let mut slot = vec![NO_SLOT; rows * cols];
         let mut free = Vec::new();
         for r in 0..rows {
             for c in 0..cols {
-                if !map.blocks(r, c) {
+                if !blocked.get(r, c) {
                     slot[r * cols + c] = free.len() as u32;
                     free.push((r, c));
                 }
@@ -150,7 +119,6 @@ impl Visibility {
         let geo = &sight.views[0];
         let n = geo.window_len();
         let lines = sight.lines();
-        let obstacles = Obstacles::of(map);
         let mut robust = zeroed(free.len() * n)?;
         threads::install(|| {
             robust
@@ -160,7 +128,7 @@ impl Visibility {
                     || vec![0u64; n],
                     |some, (out, &(r, c))| {
                         threads::check_interrupt()?;
-                        lines.robust(&obstacles, r, c, out, some, geo);
+                        lines.robust(blocked, r, c, out, some, geo);
                         Ok(())
                     },
                 )
@@ -175,7 +143,7 @@ impl Visibility {
             seers: (0..free.len()).map(|_| OnceLock::new()).collect(),
             window_len: n,
             sight,
-            obstacles,
+            blocked: blocked.clone(),
         })
     }
 
@@ -193,8 +161,8 @@ impl Visibility {
         let window = self.subs[s * SUBS * SUBS + sub].get_or_init(|| {
             let (lines, geo) = (self.sight.lines(), &self.sight.views[0]);
             let shadows =
-                self.shadows[s].get_or_init(|| lines.cell_shadows(&self.obstacles, r, c, geo));
-            lines.sub_window(&self.obstacles, r, c, sub, shadows, geo)
+                self.shadows[s].get_or_init(|| lines.cell_shadows(&self.blocked, r, c, geo));
+            lines.sub_window(&self.blocked, r, c, sub, shadows, geo)
         });
         debug_assert_eq!(window.len(), n);
         Some(window)
@@ -217,7 +185,7 @@ impl Visibility {
 
     fn gather_seers(&self, r: usize, c: usize) -> Box<[u64]> {
         let geo = &self.sight.views[0];
-        let (rows, cols) = (self.obstacles.rows as isize, self.obstacles.cols as isize);
+        let (rows, cols) = (self.blocked.rows() as isize, self.blocked.cols() as isize);
         let rad = geo.radius as i16;
         let mut out = vec![0u64; self.window_len];
         for dr in -rad..=rad {
@@ -405,7 +373,7 @@ impl Lines {
     /// given) those that every one's does.
     fn shadows(
         &self,
-        obstacles: &Obstacles,
+        blocked: &GridBits,
         r: usize,
         c: usize,
         some: &mut [u64],
@@ -413,9 +381,9 @@ impl Lines {
         geo: &Geometry,
     ) {
         let (side, words) = (geo.side, geo.words);
-        let on = OnMap::of(geo, obstacles, r, c);
+        let on = OnMap::of(geo, blocked, r, c);
         for i in on.first..on.last {
-            let row = obstacles.blocked.row(r + i - geo.radius);
+            let row = blocked.row(r + i - geo.radius);
             for w in 0..words {
                 let mut bits = read64(row, on.col0 + 64 * w as isize) & on.mask(w);
                 while bits != 0 {
@@ -436,7 +404,7 @@ impl Lines {
     /// line's sub-cell does not see). `some` is a window's worth of words.
     fn robust(
         &self,
-        obstacles: &Obstacles,
+        blocked: &GridBits,
         r: usize,
         c: usize,
         out: &mut [u64],
@@ -444,8 +412,8 @@ impl Lines {
         geo: &Geometry,
     ) {
         some.fill(0);
-        self.shadows(obstacles, r, c, some, None, geo);
-        let on = OnMap::of(geo, obstacles, r, c);
+        self.shadows(blocked, r, c, some, None, geo);
+        let on = OnMap::of(geo, blocked, r, c);
         for i in on.first..on.last {
             for w in 0..geo.words {
                 let j = i * geo.words + w;
@@ -458,17 +426,11 @@ impl Lines {
     /// The offsets that some sub-cell's line from free cell (r, c) reaches
     /// through a blocked cell, then those that every one's does: two
     /// windows.
-    fn cell_shadows(
-        &self,
-        obstacles: &Obstacles,
-        r: usize,
-        c: usize,
-        geo: &Geometry,
-    ) -> Box<[u64]> {
+    fn cell_shadows(&self, blocked: &GridBits, r: usize, c: usize, geo: &Geometry) -> Box<[u64]> {
         let n = geo.window_len();
         let mut both = vec![0u64; 2 * n];
         let (some, every) = both.split_at_mut(n);
-        self.shadows(obstacles, r, c, some, Some(every), geo);
+        self.shadows(blocked, r, c, some, Some(every), geo);
         both.into_boxed_slice()
     }
 
@@ -479,7 +441,7 @@ impl Lines {
     /// sub-cell is clear.
     fn sub_window(
         &self,
-        obstacles: &Obstacles,
+        blocked: &GridBits,
         r: usize,
         c: usize,
         sub: usize,
@@ -490,13 +452,13 @@ impl Lines {
         let (some, every) = shadows.split_at(n);
         let range = &self.ranges[sub * n..][..n];
         let mut window = vec![0u64; n];
-        let on = OnMap::of(geo, obstacles, r, c);
+        let on = OnMap::of(geo, blocked, r, c);
         // The lines to an offset on the map stay on it (inside the box of
         // the two cells), so their cells need no bounds.
-        let (base, cols) = ((r * obstacles.cols + c) as isize, obstacles.cols as isize);
         let clear = |(a, b): (u32, u32)| {
             self.cells[a as usize..b as usize].iter().all(|&(dr, dc)| {
-                !obstacles.blocks[(base + dr as isize * cols + dc as isize) as usize]
+                let (lr, lc) = (r as isize + dr as isize, c as isize + dc as isize);
+                !blocked.get(lr as usize, lc as usize)
             })
         };
         for i in on.first..on.last {
@@ -532,15 +494,15 @@ struct OnMap {
 }
 
 impl OnMap {
-    fn of(geo: &Geometry, obstacles: &Obstacles, r: usize, c: usize) -> OnMap {
-        let (first, last) = geo.rows_on_map(r, obstacles.rows);
+    fn of(geo: &Geometry, blocked: &GridBits, r: usize, c: usize) -> OnMap {
+        let (first, last) = geo.rows_on_map(r, blocked.rows());
         let rad = geo.radius as isize;
         let col0 = c as isize - rad;
         OnMap {
             first,
             last,
             lo: (-col0).max(0) as usize,
-            hi: (obstacles.cols as isize - col0).min(geo.side as isize) as usize,
+            hi: (blocked.cols() as isize - col0).min(geo.side as isize) as usize,
             col0,
         }
     }
@@ -559,7 +521,7 @@ fn cols_mask(lo: usize, hi: usize, w: usize) -> u64 {
     if a >= b {
         0
     } else {
-        (u64::MAX >> (64 - (b - a))) << (a - 64 * w)
+        span_mask(a - 64 * w, b - 1 - 64 * w)
     }
 }
 

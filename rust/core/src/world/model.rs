@@ -164,7 +164,7 @@ impl MapModel {
                         MAX_TABLE_BYTES >> 20
                     )));
                 }
-                Some(Visibility::build(&map, views.clone())?)
+                Some(Visibility::build(&blocked, views.clone())?)
             }
         };
         let cap = clearance_cap(cfg, res);

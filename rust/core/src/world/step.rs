@@ -407,13 +407,13 @@ impl World {
         self.coverage.add(&self.model, seen);
     }
 
-    /// ORs into `seen` what a robot sees from `poses`.
     /// Whether robots see by line of sight (the LiDAR with its visibility
     /// tables) rather than by their footprint.
     fn senses_by_sight(&self) -> bool {
         self.model.visibility.is_some() && self.cfg.sensor == SensorKind::Lidar
     }
 
+    /// ORs into `seen` what a robot sees from `poses`.
     pub(super) fn sense(&self, poses: &[State], seen: &mut GridBits, window: &mut [u64]) {
         let model = &self.model;
         let map = &model.map;

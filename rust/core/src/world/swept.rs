@@ -1,7 +1,7 @@
 //! The cells a robot disc sweeps along a step's poses, as bitmap words:
 //! what the step marks as swept and what footprint candidates score.
 
-use crate::grid::bits::{read64, GridBits};
+use crate::grid::bits::{read64, span_mask, GridBits};
 use crate::grid::map::Map;
 use crate::robot::kinematics::State;
 use crate::sensing::{footprint_box, footprint_rows_in, gap};
@@ -115,11 +115,6 @@ impl Near {
             false => counted.map(|(&h, _)| h.count_ones()).sum(),
         })
     }
-}
-
-/// Bits j..=k set.
-fn span_mask(j: usize, k: usize) -> u64 {
-    (u64::MAX >> (63 - (k - j))) << j
 }
 
 /// Columns c0..=c1 (at most 64) of row `r` of `bits`, column c0 at bit 0.
