@@ -35,13 +35,15 @@ def test_a_forked_child_builds_and_steps_envs():
     vec.reset(seed=0)
     pid = os.fork()
     if pid == 0:
+        code = 1  # an exception in the child fails the test too
         try:
             child = robocover.parallel_env(scenario="random")
             child.reset(seed=1)
             vec.reset(seed=1)
             robocover.MCTSPolicy(iterations=20, threads=2).act(env)
+            code = 0
         finally:
-            os._exit(0)
+            os._exit(code)
     status = _wait(pid, 60)
     if status is None:
         os.kill(pid, 9)

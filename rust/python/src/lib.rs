@@ -16,7 +16,11 @@ use pyo3::prelude::*;
 
 // The engine allocates small scratch buffers on every step from every
 // thread; glibc's allocator serialises them (a batched step ran 1.3x
-// faster on two threads instead of 2x), mimalloc does not.
+// faster on two threads instead of 2x), mimalloc does not. Its 2.x line
+// (the crate's `v2` feature): mimalloc 3.3 crashes a thread's first
+// allocation once the thread that loaded the extension has ended
+// (microsoft/mimalloc#1287, #1356; tests/test_threads.py), and was no
+// faster here.
 #[global_allocator]
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
