@@ -217,6 +217,9 @@ pub struct MotionTable {
     poses: Vec<[f64; 5]>,
     /// [from][cand]: path length, metres.
     lengths: Vec<f64>,
+    /// [from][cand]: the box the sub-step positions stay in, as its centre
+    /// and half-widths (cx, cy, hx, hy) in the start frame.
+    extents: Vec<[f64; 4]>,
     /// [from]: bit cand set when the limits let a robot at that velocity
     /// reach candidate cand's command ([`reachable`]).
     reachable: Vec<u64>,
@@ -227,6 +230,7 @@ impl MotionTable {
         let n = commands.len();
         let mut poses = Vec::with_capacity(n * n * substeps);
         let mut lengths = Vec::with_capacity(n * n);
+        let mut extents = Vec::with_capacity(n * n);
         let mut traj = Vec::with_capacity(substeps);
         debug_assert!(n <= 64, "reachable sets are u64 bit masks");
         let mut reach = Vec::with_capacity(n);
@@ -253,6 +257,13 @@ impl MotionTable {
                     poses.push([s.x, s.y, s.theta, s.v, s.omega]);
                 }
                 lengths.push(length);
+                let span = |of: fn(&State) -> f64| {
+                    let lo = traj.iter().map(of).fold(f64::INFINITY, f64::min);
+                    let hi = traj.iter().map(of).fold(f64::NEG_INFINITY, f64::max);
+                    ((lo + hi) / 2.0, (hi - lo) / 2.0)
+                };
+                let ((cx, hx), (cy, hy)) = (span(|s| s.x), span(|s| s.y));
+                extents.push([cx, cy, hx, hy]);
             }
         }
         MotionTable {
@@ -260,8 +271,26 @@ impl MotionTable {
             substeps,
             poses,
             lengths,
+            extents,
             reachable: reach,
         }
+    }
+
+    /// A box, in the world, that every sub-step position of candidate
+    /// `cand` from `start` (whose velocity is row `from`) lies in: its
+    /// centre and half-widths (x, y, hx, hy). The start frame's box turned
+    /// by the start heading, widened by far more than placing a pose
+    /// rounds off.
+    pub fn bounds(&self, start: &StartFrame, from: usize, cand: usize) -> [f64; 4] {
+        const ROUNDING: f64 = 1e-9;
+        let [cx, cy, hx, hy] = self.extents[from * self.commands.len() + cand];
+        let (c, s) = (start.cos.abs(), start.sin.abs());
+        [
+            start.x + start.cos * cx - start.sin * cy,
+            start.y + start.sin * cx + start.cos * cy,
+            c * hx + s * hy + ROUNDING,
+            s * hx + c * hy + ROUNDING,
+        ]
     }
 
     /// The candidates reachable from row `from`, as bits.

@@ -32,6 +32,20 @@ pub fn footprint_box(
     y: f64,
     radius: f64,
 ) -> Option<(usize, usize, usize, usize)> {
+    cell_box(map, x, y, radius, radius)
+}
+
+/// The cells (r0, r1, c0, c1) that the box of half-widths (rx, ry) about
+/// (x, y) overlaps, clipped to the map; None where it misses the map. A
+/// box inside another has its cells inside the other's.
+#[inline]
+pub fn cell_box(
+    map: &Map,
+    x: f64,
+    y: f64,
+    rx: f64,
+    ry: f64,
+) -> Option<(usize, usize, usize, usize)> {
     let (ox, oy) = (map.origin()[0], map.origin()[1]);
     // Truncation differs from floor only in (-1, 0), which the clip at
     // zero maps to 0 either way. Casts to i64 (and of n through u32) are
@@ -48,8 +62,8 @@ pub fn footprint_box(
             (b as i64).min(n as i64 - 1) as usize,
         ))
     };
-    let (c0, c1) = span(x - radius - ox, x + radius - ox, map.cols())?;
-    let (r0, r1) = span(y - radius - oy, y + radius - oy, map.rows())?;
+    let (c0, c1) = span(x - rx - ox, x + rx - ox, map.cols())?;
+    let (r0, r1) = span(y - ry - oy, y + ry - oy, map.rows())?;
     Some((r0, r1, c0, c1))
 }
 

@@ -31,7 +31,9 @@ pub mod visibility;
 #[cfg(test)]
 mod tests;
 
-pub use footprint::{footprint_box, footprint_cells, footprint_rows, footprint_rows_in, gap};
+pub use footprint::{
+    cell_box, footprint_box, footprint_cells, footprint_rows, footprint_rows_in, gap,
+};
 pub use geometry::Geometry;
 pub use in_sight::InSight;
 pub use visibility::{any_in_window, or_bin_view, or_window, Sight, Visibility};

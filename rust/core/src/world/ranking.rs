@@ -15,7 +15,10 @@
 //! rounded to 1/32 turn; for the footprint sensor, the cells its disc
 //! sweeps on the way) and cost = 1 + cost_length * path / (v_max dt) +
 //! cost_turn * |turn| / (omega_max dt) is at least 1, so a zero-length or
-//! zero-turn candidate never divides by zero.
+//! zero-turn candidate never divides by zero. A footprint gain, a walk of
+//! the disc along the path, is counted for `Top3` only when a cheap upper
+//! bound (the uncovered cells in the box the path's discs stay in) could
+//! still rank the candidate.
 
 use crate::config::{ActionSet, Config, CountRule, SensorKind, HOLD, N_CANDIDATES};
 use crate::grid::angle::{heading_bin, HEADING_BINS};
@@ -25,7 +28,7 @@ use crate::rng::Rng;
 use crate::robot::candidates::{command, path_length, trajectory, Start};
 use crate::robot::comm;
 use crate::robot::kinematics::{reachable, simulate, MotionTable, State};
-use crate::sensing::InSight;
+use crate::sensing::{cell_box, InSight, Visibility};
 use crate::world::coverage::Coverage;
 use crate::world::model::MapModel;
 use crate::world::swept::{Near, SweptWords};
@@ -40,11 +43,14 @@ pub struct Ranking {
     /// Bit i set when candidate i was checked and found feasible.
     pub feasible: u16,
     /// Score of each candidate the limits let the robot reach; 0 for the
-    /// others and for those checked and found infeasible.
+    /// others and for those checked and found infeasible. A footprint
+    /// `Top3` ranking leaves the candidates that could not rank at a bound
+    /// (see [`coverage_ranking`]).
     pub scores: [f32; N_CANDIDATES],
     /// Uncovered cells each reachable candidate would count (see
-    /// [`gains`]); 0 for the others. Kept for the action features, which
-    /// would otherwise sense from every end again.
+    /// [`gains`]), at least, where its score is a bound; 0 for the others.
+    /// Kept for the action features, which would otherwise sense from
+    /// every end again: every action's candidate has its count.
     pub gains: [u32; N_CANDIDATES],
 }
 
@@ -247,9 +253,15 @@ pub fn action_features(ctx: &Context, i: usize, ranking: &Ranking, out: &mut [f3
 pub fn coverage_scores(moves: &Moves, gains: &[u32; N_CANDIDATES]) -> [f32; N_CANDIDATES] {
     let mut scores = [0f32; N_CANDIDATES];
     for cand in moves.iter() {
-        scores[cand] = (gains[cand] as f64 / moves.costs[cand]) as f32;
+        scores[cand] = coverage_score(moves, gains[cand], cand);
     }
     scores
+}
+
+/// Candidate `cand`'s coverage score for `gain`: never lower for a larger
+/// gain, so that a bound on the gain bounds the score.
+fn coverage_score(moves: &Moves, gain: u32, cand: usize) -> f32 {
+    (gain as f64 / moves.costs[cand]) as f32
 }
 
 /// Guided scores: how much nearer along the target's field a move ends,
@@ -336,6 +348,24 @@ pub fn check(
     scores: &[f32; N_CANDIDATES],
     traj: &mut Vec<State>,
 ) -> Ranking {
+    // Nothing pending: `exact` is never asked.
+    check_counting(ctx, i, moves, scores, 0, |_, _| 0.0, traj)
+}
+
+/// [`check`] where the candidates of `pending` (bits) hold upper bounds in
+/// `scores`, and `exact(cand, traj)` counts one's score when it comes up
+/// for a place: it then goes back in line at that score. A bound not
+/// above the scores of the candidates taken is never counted, and the
+/// order is the one the exact scores give.
+fn check_counting(
+    ctx: &Context,
+    i: usize,
+    moves: &Moves,
+    scores: &[f32; N_CANDIDATES],
+    mut pending: u16,
+    mut exact: impl FnMut(usize, &mut Vec<State>) -> f32,
+    traj: &mut Vec<State>,
+) -> Ranking {
     let (cfg, model) = (ctx.cfg, ctx.model);
     let start = moves.start.state;
     let mut ranking = Ranking {
@@ -350,15 +380,18 @@ pub fn check(
     // Candidates are taken smallest key first until the set is full, which
     // seldom takes more than a few of them.
     const TAKEN: u64 = u64::MAX;
-    let mut keys = [TAKEN; N_CANDIDATES];
-    for c in moves.iter() {
-        let bits = scores[c].to_bits();
+    let key = |score: f32, c: usize| {
+        let bits = score.to_bits();
         let ordered = if bits >> 31 == 1 {
             !bits
         } else {
             bits | 1 << 31
         };
-        keys[c] = (u64::from(!ordered) << 8) | c as u64;
+        (u64::from(!ordered) << 8) | c as u64
+    };
+    let mut keys = [TAKEN; N_CANDIDATES];
+    for c in moves.iter() {
+        keys[c] = key(scores[c], c);
     }
     // No sub-step gets farther from the start than the candidate's path
     // length: a start with more room than that, to obstacles or to every
@@ -375,11 +408,18 @@ pub fn check(
     let wanted = cfg.action_set.size();
     let mut n = 0;
     while n < wanted {
-        let key = keys.iter().copied().min().unwrap_or(TAKEN);
-        if key == TAKEN {
+        let first = keys.iter().copied().min().unwrap_or(TAKEN);
+        if first == TAKEN {
             break;
         }
-        let cand = key as u8 as usize;
+        let cand = first as u8 as usize;
+        if pending >> cand & 1 == 1 {
+            pending &= !(1 << cand);
+            let score = exact(cand, traj);
+            ranking.scores[cand] = score;
+            keys[cand] = key(score, cand);
+            continue;
+        }
         keys[cand] = TAKEN;
         // The clearance table is f32: 1e-6 covers its rounding.
         let length = moves.lengths[cand];
@@ -649,45 +689,14 @@ pub fn gains(ctx: &Context, moves: &Moves, traj: &mut Vec<State>) -> [u32; N_CAN
     let map = &model.map;
     let cols = map.cols();
     let uncovered = ctx.coverage.uncovered();
-    let i = moves.robot;
-    // What a move ending in `cell` would not count again: what the robot
-    // has looked at from there, under the new-viewpoint rule.
-    let fresh_rule = ctx.cfg.count_rule == CountRule::NewViewpoint;
-    let seen_from = |cell: usize| (fresh_rule && cell == ctx.viewpoints[i]).then(|| &ctx.looked[i]);
     let mut gains = [0u32; N_CANDIDATES];
-    let vis = match (ctx.cfg.sensor, &model.visibility) {
-        (SensorKind::Lidar, Some(vis)) => vis,
-        _ => {
-            // No sub-step gets further from the start than its path is
-            // long, so every disc lies in the box that far out (and a cell
-            // more, for rounding): its uncovered cells are all a move can
-            // gain, and with none, as on most moves across covered ground,
-            // every gain is 0.
-            let travel = moves.iter().map(|c| moves.lengths[c]).fold(0.0, f64::max);
-            let start = &ctx.robots[i];
-            let reach = travel + model.radius + map.resolution();
-            let looked = fresh_rule.then(|| &ctx.looked[i]);
-            let near = Near::gather(map, uncovered, looked, (start.x, start.y), reach);
-            if near.as_ref().is_some_and(|n| !n.any()) {
-                return gains;
-            }
-            let mut disc = None;
+    let Some(vis) = sight(ctx) else {
+        if let Some(mut sweeps) = Sweeps::new(ctx, moves) {
             for cand in moves.iter() {
-                let end = &moves.ends[cand];
-                let Some((r, c)) = map.cell_of(end.x, end.y) else {
-                    continue;
-                };
-                trajectory(ctx.motions, ctx.cfg, &moves.start, cand, traj);
-                let seen = seen_from(r * cols + c);
-                let swept = near
-                    .as_ref()
-                    .and_then(|n| n.swept(map, model.radius, traj, seen.is_some()));
-                gains[cand] = swept.unwrap_or_else(|| {
-                    swept_gain(map, model.radius, traj, uncovered, seen, &mut disc)
-                });
+                gains[cand] = sweeps.gain(ctx, moves, cand, traj);
             }
-            return gains;
         }
+        return gains;
     };
     // Each end's cell as a flat index, grouped by bitmasks of candidates.
     // A cell's score is what it sees from wherever in it the move ends (its
@@ -716,7 +725,7 @@ pub fn gains(ctx: &Context, moves: &Moves, traj: &mut Vec<State>) -> [u32; N_CAN
         let Some(window) = vis.robust(cols, r, c) else {
             continue;
         };
-        let seen = seen_from(cell as usize);
+        let seen = seen_from(ctx, moves.robot, cell as usize);
         let sight = InSight::new(geo, window, r, c, uncovered, seen, &mut rows);
         let mut by_bin = [None; HEADING_BINS];
         while same != 0 {
@@ -727,6 +736,135 @@ pub fn gains(ctx: &Context, moves: &Moves, traj: &mut Vec<State>) -> [u32; N_CAN
         }
     }
     gains
+}
+
+/// The LiDAR's visibility tables, or None where robots see by their
+/// footprint.
+fn sight<'c>(ctx: &Context<'c>) -> Option<&'c Visibility> {
+    match (ctx.cfg.sensor, &ctx.model.visibility) {
+        (SensorKind::Lidar, Some(vis)) => Some(vis),
+        _ => None,
+    }
+}
+
+/// What a move of robot `i` ending in `cell` would not count again: what
+/// it has looked at from there, under the new-viewpoint rule.
+fn seen_from<'c>(ctx: &Context<'c>, i: usize, cell: usize) -> Option<&'c GridBits> {
+    (ctx.cfg.count_rule == CountRule::NewViewpoint && cell == ctx.viewpoints[i])
+        .then(|| &ctx.looked[i])
+}
+
+/// A footprint robot's gains (see [`gains`]), counted one move at a time,
+/// and upper bounds on them that need no walk along the move's path.
+pub struct Sweeps {
+    near: Option<Near>,
+    disc: Option<GridBits>,
+}
+
+impl Sweeps {
+    /// None when no move can gain anything.
+    pub fn new(ctx: &Context, moves: &Moves) -> Option<Sweeps> {
+        let (model, i) = (ctx.model, moves.robot);
+        let map = &model.map;
+        // No sub-step gets further from the start than its path is long,
+        // so every disc lies in the box that far out (and a cell more, for
+        // rounding): its uncovered cells are all a move can gain, and with
+        // none, as on most moves across covered ground, every gain is 0.
+        let travel = moves.iter().map(|c| moves.lengths[c]).fold(0.0, f64::max);
+        let start = &ctx.robots[i];
+        let reach = travel + model.radius + map.resolution();
+        let fresh_rule = ctx.cfg.count_rule == CountRule::NewViewpoint;
+        let looked = fresh_rule.then(|| &ctx.looked[i]);
+        let uncovered = ctx.coverage.uncovered();
+        let near = Near::gather(map, uncovered, looked, (start.x, start.y), reach);
+        if near.as_ref().is_some_and(|n| !n.any()) {
+            return None;
+        }
+        Some(Sweeps { near, disc: None })
+    }
+
+    /// Candidate `cand`'s gain. `traj` is scratch.
+    pub fn gain(
+        &mut self,
+        ctx: &Context,
+        moves: &Moves,
+        cand: usize,
+        traj: &mut Vec<State>,
+    ) -> u32 {
+        let (model, map) = (ctx.model, &ctx.model.map);
+        let end = &moves.ends[cand];
+        let Some((r, c)) = map.cell_of(end.x, end.y) else {
+            return 0;
+        };
+        trajectory(ctx.motions, ctx.cfg, &moves.start, cand, traj);
+        let seen = seen_from(ctx, moves.robot, r * map.cols() + c);
+        let swept = self
+            .near
+            .as_ref()
+            .and_then(|n| n.swept(map, model.radius, traj, seen.is_some()));
+        swept.unwrap_or_else(|| {
+            let uncovered = ctx.coverage.uncovered();
+            swept_gain(map, model.radius, traj, uncovered, seen, &mut self.disc)
+        })
+    }
+
+    /// At least candidate `cand`'s gain: the uncovered cells in the box its
+    /// discs stay in along the path. None where there is no such bound to
+    /// hand (a velocity off the motion table, or a box past the cells
+    /// gathered near the robot).
+    pub fn bound(&self, ctx: &Context, moves: &Moves, cand: usize) -> Option<u32> {
+        let (near, row) = (self.near.as_ref()?, moves.start.row?);
+        let [x, y, hx, hy] = ctx.motions.bounds(&moves.start.frame, row, cand);
+        let r = ctx.model.radius;
+        near.in_box(cell_box(&ctx.model.map, x, y, hx + r, hy + r)?)
+    }
+}
+
+/// Robot `i`'s ranking by its coverage scores ([`coverage_scores`] of its
+/// [`gains`], then [`check`]), or None when no move gains anything, and
+/// the gains. With the footprint sensor and `Top3`, a move's gain is
+/// counted only once its bound could rank it (most of the time it cannot:
+/// three moves are wanted of up to fifteen); the gains of the others are
+/// left as their bounds. The order is the one counting every gain gives.
+pub fn coverage_ranking(
+    ctx: &Context,
+    i: usize,
+    moves: &Moves,
+    traj: &mut Vec<State>,
+) -> (Option<Ranking>, [u32; N_CANDIDATES]) {
+    if sight(ctx).is_some() || ctx.cfg.action_set != ActionSet::Top3 {
+        let gains = gains(ctx, moves, traj);
+        let scores = coverage_scores(moves, &gains);
+        let sees = scores.iter().any(|&s| s > 0.0);
+        return (sees.then(|| check(ctx, i, moves, &scores, traj)), gains);
+    }
+    let mut gains = [0u32; N_CANDIDATES];
+    let Some(mut sweeps) = Sweeps::new(ctx, moves) else {
+        return (None, gains);
+    };
+    let mut pending = 0u16;
+    for cand in moves.iter() {
+        match sweeps.bound(ctx, moves, cand) {
+            Some(bound) => {
+                gains[cand] = bound;
+                pending |= 1 << cand;
+            }
+            None => gains[cand] = sweeps.gain(ctx, moves, cand, traj),
+        }
+    }
+    let scores = coverage_scores(moves, &gains);
+    // From counted gains only: when none gains anything, every move left
+    // at its bound ranked below three that gain nothing, so its bound, and
+    // its gain, is 0.
+    let mut sees = moves.iter().any(|c| pending >> c & 1 == 0 && gains[c] > 0);
+    let exact = |cand: usize, traj: &mut Vec<State>| {
+        let gain = sweeps.gain(ctx, moves, cand, traj);
+        gains[cand] = gain;
+        sees |= gain > 0;
+        coverage_score(moves, gain, cand)
+    };
+    let ranking = check_counting(ctx, i, moves, &scores, pending, exact, traj);
+    (sees.then_some(ranking), gains)
 }
 
 /// Uncovered cells, less `seen`, that the disc of `radius` overlaps at some

@@ -37,11 +37,9 @@ struct Scratch {
     /// What a robot saw, and a line-of-sight window's worth of words.
     seen: GridBits,
     window: Vec<u64>,
-    /// Per robot: its moves, their gains and coverage scores, its ranking
-    /// so far.
+    /// Per robot: its moves, their gains, its ranking so far.
     moves: Vec<ranking::Moves>,
     gains: Vec<[u32; N_CANDIDATES]>,
-    scores: Vec<[f32; N_CANDIDATES]>,
     ranked: Vec<Option<Ranking>>,
     /// Robots ranked by guidance.
     idle: Vec<usize>,
@@ -582,7 +580,6 @@ impl World {
             traj,
             moves,
             gains,
-            scores,
             ranked,
             idle,
             ..
@@ -594,24 +591,15 @@ impl World {
         moves.clear();
         moves.extend((0..n).map(|i| ranking::moves(&ctx, i, traj)));
         gains.clear();
-        gains.extend(moves.iter().map(|m| ranking::gains(&ctx, m, traj)));
-        scores.clear();
-        scores.extend(
-            moves
-                .iter()
-                .zip(gains.iter())
-                .map(|(m, g)| ranking::coverage_scores(m, g)),
-        );
-        // A robot none of whose moves sees anything uncovered is ranked by
-        // the way to its share of what is left, and so is one whose only
-        // moves that do turn out infeasible.
-        let sees_some = |i: usize| scores[i].iter().any(|&s| s > 0.0);
         ranked.clear();
-        ranked.extend(
-            (0..n).map(|i| {
-                sees_some(i).then(|| ranking::check(&ctx, i, &moves[i], &scores[i], traj))
-            }),
-        );
+        for (i, m) in moves.iter().enumerate() {
+            // A robot none of whose moves sees anything uncovered is ranked
+            // by the way to its share of what is left, and so is one whose
+            // only moves that do turn out infeasible.
+            let (ranking, g) = ranking::coverage_ranking(&ctx, i, m, traj);
+            ranked.push(ranking);
+            gains.push(g);
+        }
         idle.clear();
         idle.extend((0..n).filter(|&i| match &ranked[i] {
             None => true,
@@ -637,7 +625,7 @@ impl World {
         // coverage scores, all zero.
         rankings.clear();
         rankings.extend(ranked.iter().enumerate().map(|(i, r)| {
-            r.unwrap_or_else(|| ranking::check(&ctx, i, &moves[i], &scores[i], traj))
+            r.unwrap_or_else(|| ranking::check(&ctx, i, &moves[i], &[0.0; N_CANDIDATES], traj))
         }));
         for (r, g) in rankings.iter_mut().zip(gains.iter()) {
             r.gains = *g;
@@ -748,8 +736,10 @@ mod tests {
         Map::new(n, n, grid, 0.5, [0.0; 3]).unwrap()
     }
 
-    /// The gains a ranking keeps (what the action features read) are those
-    /// of the world it ranks, sensed again from scratch, after every step.
+    /// The gains a ranking keeps are those of the world it ranks, sensed
+    /// again from scratch, after every step: exactly for every action's
+    /// move (what the action features read), and at least for the moves
+    /// no action stands for (footprint `Top3` leaves them at a bound).
     #[test]
     fn rankings_keep_the_gains_of_their_world() {
         let mut rng = Rng::new(5);
@@ -779,12 +769,69 @@ mod tests {
                     for (i, r) in world.rankings().iter().enumerate() {
                         let moves = ranking::moves(&ctx, i, &mut traj);
                         let fresh = ranking::gains(&ctx, &moves, &mut traj);
-                        assert_eq!(r.gains, fresh, "{sensor:?} {action_set:?}");
+                        for action in 0..action_set.size() {
+                            if let Some(cand) = r.candidate(action_set, action) {
+                                assert_eq!(r.gains[cand], fresh[cand], "{sensor:?} {action_set:?}");
+                            }
+                        }
+                        let at_least = r.gains.iter().zip(&fresh).all(|(kept, g)| kept >= g);
+                        assert!(at_least, "{sensor:?} {action_set:?}");
+                        if action_set == ActionSet::Raw {
+                            assert_eq!(r.gains, fresh, "{sensor:?}");
+                        }
                         gaining += fresh.iter().any(|&g| g > 0) as usize;
                     }
                 }
                 assert!(gaining > 0, "{sensor:?} {action_set:?}: nothing to gain");
             }
         }
+    }
+
+    /// Counting a footprint move's gain only when its bound could rank it
+    /// ranks as counting every gain does, with the same gains for the
+    /// moves ranked; and it does leave moves uncounted.
+    #[test]
+    fn footprint_moves_counted_when_they_could_rank_rank_as_all_counted() {
+        let mut rng = Rng::new(11);
+        let (mut actions, mut traj) = (Vec::new(), Vec::new());
+        let starts = [[1.5, 1.5, 0.0], [10.5, 1.5, 3.0], [2.5, 10.5, -1.0]];
+        let (mut left_at_bounds, mut seeing_nothing) = (0, 0);
+        for count_rule in [CountRule::NewViewpoint, CountRule::EveryStep] {
+            let cfg = Config {
+                sensor: SensorKind::Footprint,
+                k: 1,
+                count_rule,
+                ..Config::default()
+            };
+            let model = MapModel::new(rooms(), &cfg).unwrap();
+            let mut world = World::new(model, Arc::new(cfg), &starts).unwrap();
+            for _ in 0..150 {
+                let ctx = world.context();
+                for i in 0..world.robots().len() {
+                    let moves = ranking::moves(&ctx, i, &mut traj);
+                    let all = ranking::gains(&ctx, &moves, &mut traj);
+                    let scores = ranking::coverage_scores(&moves, &all);
+                    let sees = scores.iter().any(|&s| s > 0.0);
+                    let counted = sees.then(|| ranking::check(&ctx, i, &moves, &scores, &mut traj));
+                    let (lazy, gains) = ranking::coverage_ranking(&ctx, i, &moves, &mut traj);
+                    let key = |r: &Ranking| (r.order, r.n_feasible, r.feasible);
+                    assert_eq!(lazy.as_ref().map(key), counted.as_ref().map(key));
+                    if let Some(r) = &counted {
+                        for &cand in &r.order[..r.n_feasible as usize] {
+                            assert_eq!(gains[cand as usize], all[cand as usize]);
+                        }
+                    }
+                    assert!(gains.iter().zip(&all).all(|(g, a)| g >= a));
+                    left_at_bounds += (gains != all) as usize;
+                    seeing_nothing += (!sees) as usize;
+                }
+                world.random_actions(&mut rng, &mut actions);
+                if world.step(&actions).unwrap().terminated {
+                    break;
+                }
+            }
+        }
+        assert!(left_at_bounds > 0, "every gain was counted");
+        assert!(seeing_nothing > 0, "no robot ever saw nothing");
     }
 }

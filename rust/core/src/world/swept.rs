@@ -70,6 +70,18 @@ impl Near {
         self.uncovered.iter().any(|&w| w != 0)
     }
 
+    /// The uncovered cells in the cells (r0, r1, c0, c1), at least what
+    /// [`Near::swept`] counts for a path whose discs stay in them; None when
+    /// they leave this box.
+    pub fn in_box(&self, (r0, r1, c0, c1): (usize, usize, usize, usize)) -> Option<u32> {
+        if r0 < self.r0 || r1 > self.r1 || c0 < self.c0 || c1 > self.c1 {
+            return None;
+        }
+        let cols = span_mask(c0 - self.c0, c1 - self.c0);
+        let rows = &self.uncovered[r0 - self.r0..=r1 - self.r0];
+        Some(rows.iter().map(|&w| (w & cols).count_ones()).sum())
+    }
+
     /// The uncovered cells (less those looked at, with `less_looked`) that
     /// the disc of `radius` overlaps at some pose of `path`: what
     /// [`SweptWords::gather`] would gather, counted. None when a pose's
