@@ -140,6 +140,8 @@ pub fn settle(s: &State) -> State {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::config::Config;
+    use crate::rng::Rng;
 
     const P: fn() -> RobotParams = RobotParams::default;
 
@@ -197,6 +199,34 @@ mod tests {
         assert!(reachable(&s, 0.5, 0.0, &P(), 1.0));
         assert!(!reachable(&State { omega: 0.8, ..s }, 0.0, -0.8, &P(), 1.0));
         assert!(reachable(&State { v: 0.7, ..s }, 0.0, 0.0, &P(), 1.0));
+    }
+
+    /// Every sub-step a table places lies in the box `bounds` gives, from
+    /// starts near the origin to starts far past any map's (where a fixed
+    /// margin would be rounded away).
+    #[test]
+    fn placed_sub_steps_stay_in_their_bounds() {
+        let cfg = Config::default();
+        let table = crate::robot::candidates::motion_table(&cfg);
+        let (mut rng, mut traj) = (Rng::new(3), Vec::new());
+        let rows = table.commands.len();
+        for far in [1.0, 1e3, 1e6, 1e7, 1e8] {
+            for _ in 0..300 {
+                let (x, y) = (rng.uniform(-far, far), rng.uniform(-far, far));
+                let start = StartFrame::new(&State::at_rest(x, y, rng.uniform(-4.0, 4.0)));
+                for from in 0..rows {
+                    for cand in 0..rows {
+                        let [bx, by, hx, hy] = table.bounds(&start, from, cand);
+                        table.trajectory(&start, from, cand, &mut traj);
+                        // Near each other, so the differences are exact.
+                        let inside = traj
+                            .iter()
+                            .all(|p| (p.x - bx).abs() <= hx && (p.y - by).abs() <= hy);
+                        assert!(inside, "start ({x}, {y}), row {from}, candidate {cand}");
+                    }
+                }
+            }
+        }
     }
 }
 
@@ -282,14 +312,17 @@ impl MotionTable {
     /// by the start heading, widened by far more than placing a pose
     /// rounds off.
     pub fn bounds(&self, start: &StartFrame, from: usize, cand: usize) -> [f64; 4] {
-        const ROUNDING: f64 = 1e-9;
         let [cx, cy, hx, hy] = self.extents[from * self.commands.len() + cand];
         let (c, s) = (start.cos.abs(), start.sin.abs());
+        // A few roundings at the size of the coordinates involved, here and
+        // in the cell arithmetic after (with a metre's worth of ulps).
+        let size = start.x.abs() + start.y.abs() + cx.abs() + cy.abs() + hx + hy + 1.0;
+        let rounding = 64.0 * f64::EPSILON * size;
         [
             start.x + start.cos * cx - start.sin * cy,
             start.y + start.sin * cx + start.cos * cy,
-            c * hx + s * hy + ROUNDING,
-            s * hx + c * hy + ROUNDING,
+            c * hx + s * hy + rounding,
+            s * hx + c * hy + rounding,
         ]
     }
 
