@@ -207,7 +207,11 @@ mod tests {
     #[test]
     fn placed_sub_steps_stay_in_their_bounds() {
         let cfg = Config::default();
-        let table = crate::robot::candidates::motion_table(&cfg);
+        let commands: Vec<_> = [0.0, 0.2, 0.5]
+            .iter()
+            .flat_map(|&v| [-1.0, -0.4, 0.0, 0.4, 1.0].map(|w| (v, w)))
+            .collect();
+        let table = MotionTable::new(&commands, &cfg.robot, cfg.dt, cfg.substeps);
         let (mut rng, mut traj) = (Rng::new(3), Vec::new());
         let rows = table.commands.len();
         for far in [1.0, 1e3, 1e6, 1e7, 1e8] {
