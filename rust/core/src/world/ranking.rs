@@ -852,6 +852,11 @@ pub fn coverage_ranking(
             None => gains[cand] = sweeps.gain(ctx, moves, cand, traj),
         }
     }
+    // Bounds of 0 and counts of 0 throughout: nothing to gain, no ranking
+    // to make.
+    if moves.iter().all(|c| gains[c] == 0) {
+        return (None, gains);
+    }
     let scores = coverage_scores(moves, &gains);
     // From counted gains only: when none gains anything, every move left
     // at its bound ranked below three that gain nothing, so its bound, and
