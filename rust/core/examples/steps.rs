@@ -1,5 +1,6 @@
-//! Steps a warehouse world with random legal actions and prints steps/s.
-//! `cargo run --release --example steps -- [steps]`; also a profiling target.
+//! Steps a world with random legal actions and prints steps/s.
+//! `cargo run --release --example steps -- [steps] [scenario]` (the
+//! warehouse unless given); also a profiling target.
 
 use std::time::Instant;
 
@@ -16,11 +17,14 @@ fn main() {
         .nth(1)
         .and_then(|s| s.parse().ok())
         .unwrap_or(200_000);
+    let scenario = std::env::args()
+        .nth(2)
+        .unwrap_or_else(|| "warehouse".into());
     let spec = EnvSpec {
-        scenario: Some("warehouse".into()),
+        scenario: Some(scenario.clone()),
         ..EnvSpec::default()
     };
-    let mut env = Env::new(spec, Config::default(), 1).expect("warehouse builds");
+    let mut env = Env::new(spec, Config::default(), 1).expect("a built-in scenario");
     let mut rng = Rng::new(2);
     let mut actions = Vec::new();
     let mut episodes = 1u64;
@@ -35,7 +39,7 @@ fn main() {
     }
     let secs = t.elapsed().as_secs_f64();
     println!(
-        "{steps} steps, {episodes} episodes in {secs:.3} s: {:.0} steps/s",
+        "{scenario}: {steps} steps, {episodes} episodes in {secs:.3} s: {:.0} steps/s",
         steps as f64 / secs
     );
 }
