@@ -109,14 +109,14 @@ impl Line {
 /// cutoff was taken from (see [`cutoff`]).
 fn play_out(world: &World, first: &[usize], cutoff: Option<u32>) -> Result<Option<Line>> {
     let mut world = world.clone();
-    let mut info = world.step(first)?;
+    let mut info = world.step_for_playout(first)?;
     let mut cprs = vec![world.cpr()];
     while !world.done() {
         if cutoff.is_some_and(|c| world.steps() >= c) {
             return Ok(None);
         }
         crate::threads::check_interrupt()?;
-        info = world.step(&world.best_actions())?;
+        info = world.step_for_playout(&world.best_actions())?;
         cprs.push(world.cpr());
     }
     let overlapping = overlap_max(&world) > OVERLAP_LIMIT;

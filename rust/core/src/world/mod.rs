@@ -77,6 +77,9 @@ pub struct World {
     /// The uncovered components, once asked for, until cells are covered.
     components: OnceLock<Vec<Component>>,
     rankings: Vec<Ranking>,
+    /// True when `rankings` hold only each robot's best moves (see
+    /// [`World::step_for_playout`]).
+    best_only: bool,
     /// Cells each robot's disc has swept (for overlap_max).
     swept: Vec<GridBits>,
     /// Per robot, the cell it last counted from and what it has counted
@@ -142,6 +145,7 @@ impl World {
             shared_sweeps: 0,
             path_length: vec![0.0; n],
             rankings: Vec::with_capacity(n),
+            best_only: false,
             coverage: cover,
             reach,
             fields: None,
@@ -196,6 +200,10 @@ impl World {
     }
 
     pub fn rankings(&self) -> &[Ranking] {
+        debug_assert!(
+            !self.best_only,
+            "a playout's world is ranked for its best moves only"
+        );
         &self.rankings
     }
 
@@ -234,6 +242,10 @@ impl World {
 
     /// One legal action per robot, each drawn uniformly from its mask.
     pub fn random_actions(&self, rng: &mut Rng, out: &mut Vec<usize>) {
+        debug_assert!(
+            !self.best_only,
+            "a playout's world is ranked for its best moves only"
+        );
         let set = self.cfg.action_set;
         out.clear();
         out.extend(self.rankings.iter().map(|r| r.random_legal(set, rng)));
@@ -241,6 +253,10 @@ impl World {
 
     /// Action masks of every robot, row-major (n_robots x action space).
     pub fn masks(&self, out: &mut [i8]) {
+        debug_assert!(
+            !self.best_only,
+            "a playout's world is ranked for its best moves only"
+        );
         let a = self.cfg.action_set.size();
         out.fill(0);
         for (ranking, row) in self.rankings.iter().zip(out.chunks_exact_mut(a)) {

@@ -138,6 +138,11 @@ pub struct Context<'a> {
     /// to have seen there already.
     pub viewpoints: &'a [usize],
     pub looked: &'a [GridBits],
+    /// How many feasible candidates a ranking looks for: the action set's
+    /// size, or two where only the best move will be played (see
+    /// `World::step_for_playout`; the second tells a guided hold whether
+    /// it had a choice).
+    pub wanted: usize,
 }
 
 /// A robot's candidates that the acceleration limits let it reach, with
@@ -405,7 +410,7 @@ fn check_counting(
         .map(|(_, mate)| ((mate.x - start.x).powi(2) + (mate.y - start.y).powi(2)).sqrt())
         .fold(f64::INFINITY, f64::min)
         - 2.0 * model.radius;
-    let wanted = cfg.action_set.size();
+    let wanted = ctx.wanted;
     let mut n = 0;
     while n < wanted {
         let first = keys.iter().copied().min().unwrap_or(TAKEN);

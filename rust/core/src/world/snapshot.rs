@@ -150,6 +150,7 @@ impl World {
             fields,
             components: OnceLock::new(),
             rankings,
+            best_only: false,
             swept,
             viewpoint,
             counted,

@@ -65,10 +65,21 @@ fn mark_swept(swept: &mut [GridBits], i: usize, words: &[(usize, u64)]) -> u32 {
     shared
 }
 
+/// How far the step ranks the candidates of the step after it.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Next {
+    /// Every ranked action, for masks, features and any choice.
+    Full,
+    /// Each robot's best move only (see [`World::step_for_playout`]).
+    Best,
+    /// Not at all (see [`World::step_last`]).
+    Unranked,
+}
+
 impl World {
     /// Executes one joint action (one action index per robot).
     pub fn step(&mut self, actions: &[usize]) -> Result<StepInfo> {
-        self.step_inner(actions, true, None)
+        self.step_inner(actions, Next::Full, None)
     }
 
     /// [`World::step`], also writing every robot's state after each
@@ -76,14 +87,25 @@ impl World {
     /// that stopped early repeats its resting state).
     pub fn step_traced(&mut self, actions: &[usize], trace: &mut Vec<State>) -> Result<StepInfo> {
         trace.clear();
-        self.step_inner(actions, true, Some(trace))
+        self.step_inner(actions, Next::Full, Some(trace))
     }
 
     /// [`World::step`] for a world that is only looked at afterwards (the
     /// last step of a rollout): the next step's candidates are not ranked,
     /// so `rankings` and `masks` are empty until the next `step` ranks them.
     pub fn step_last(&mut self, actions: &[usize]) -> Result<StepInfo> {
-        self.step_inner(actions, false, None)
+        self.step_inner(actions, Next::Unranked, None)
+    }
+
+    /// [`World::step`] for a playout of the guidance, whose every later step
+    /// plays each robot's best-ranked action: the next step's candidates
+    /// are ranked only until each robot's best feasible move is known (and
+    /// whether it has a second), which the full ranking would put first
+    /// too. Masks, features and the rankings of such a world cover those
+    /// moves only; a step that plays any other action ranks the world in
+    /// full before it plays.
+    pub(crate) fn step_for_playout(&mut self, actions: &[usize]) -> Result<StepInfo> {
+        self.step_inner(actions, Next::Best, None)
     }
 
     /// Plays `line` (joint actions) on a copy of the world, stopping early
@@ -123,10 +145,15 @@ impl World {
     fn step_inner(
         &mut self,
         actions: &[usize],
-        rank_next: bool,
+        next: Next,
         trace: Option<&mut Vec<State>>,
     ) -> Result<StepInfo> {
-        if self.rankings.len() != self.robots.len() {
+        let set = self.cfg.action_set;
+        let beyond_best = || {
+            let best = self.rankings.iter().map(|r| r.best(set));
+            actions.len() != self.robots.len() || actions.iter().zip(best).any(|(&a, b)| a != b)
+        };
+        if self.rankings.len() != self.robots.len() || (self.best_only && beyond_best()) {
             self.rank_all();
         }
         if self.done {
@@ -141,7 +168,6 @@ impl World {
                 actions.len()
             )));
         }
-        let set = self.cfg.action_set;
         let mut masked = 0u64;
         let mut chosen = [HOLD; MAX_ROBOTS];
         for (i, &a) in actions.iter().enumerate() {
@@ -172,10 +198,10 @@ impl World {
         let reward_coverage = w.coverage * (self.coverage.cpr() - before);
         let reward_time = -w.time;
         let reward_contact = -w.contact * contacts as f64;
-        if rank_next {
-            self.rank_all();
-        } else {
-            self.rankings.clear();
+        match next {
+            Next::Full => self.rank_all(),
+            Next::Best => self.rank_best(),
+            Next::Unranked => self.rankings.clear(),
         }
         Ok(StepInfo {
             reward: reward_coverage + reward_time + reward_contact,
@@ -544,6 +570,10 @@ impl World {
     /// [`ranking::ACTION_FEATURES`], see [`ranking::action_features`]);
     /// zeros for a world left unranked by `step_last`.
     pub fn action_features(&self, out: &mut [f32]) {
+        debug_assert!(
+            !self.best_only,
+            "a playout's world is ranked for its best moves only"
+        );
         let per_robot = self.cfg.action_set.size() * ranking::ACTION_FEATURES;
         out.fill(0.0);
         let ctx = self.context();
@@ -568,14 +598,25 @@ impl World {
             steps: self.steps,
             viewpoints: &self.viewpoint,
             looked: &self.looked,
+            wanted: self.cfg.action_set.size(),
         }
     }
 
     pub(super) fn rank_all(&mut self) {
-        SCRATCH.with_borrow_mut(|scratch| self.rank_with(scratch));
+        let wanted = self.cfg.action_set.size();
+        SCRATCH.with_borrow_mut(|scratch| self.rank_with(scratch, wanted));
+        self.best_only = false;
     }
 
-    fn rank_with(&mut self, scratch: &mut Scratch) {
+    /// Ranks each robot's candidates only until its best feasible move and
+    /// a second one are known (see [`World::step_for_playout`]).
+    fn rank_best(&mut self) {
+        let wanted = self.cfg.action_set.size().min(2);
+        SCRATCH.with_borrow_mut(|scratch| self.rank_with(scratch, wanted));
+        self.best_only = true;
+    }
+
+    fn rank_with(&mut self, scratch: &mut Scratch, wanted: usize) {
         let Scratch {
             traj,
             moves,
@@ -586,7 +627,10 @@ impl World {
         } = scratch;
         // Taken out while the context borrows the world, and refilled.
         let mut rankings = std::mem::take(&mut self.rankings);
-        let ctx = self.context();
+        let ctx = Context {
+            wanted,
+            ..self.context()
+        };
         let n = self.robots.len();
         moves.clear();
         moves.extend((0..n).map(|i| ranking::moves(&ctx, i, traj)));
@@ -783,6 +827,72 @@ mod tests {
                     }
                 }
                 assert!(gaining > 0, "{sensor:?} {action_set:?}: nothing to gain");
+            }
+        }
+    }
+
+    /// A playout's world, ranked for its best moves only, plays the same
+    /// line as a world ranked in full, on both sensors and action sets;
+    /// it does rank less; and once it is given an action other than its
+    /// best, it ranks in full again before playing it.
+    #[test]
+    fn playouts_ranked_for_the_best_moves_play_the_fully_ranked_line() {
+        let starts = [[1.5, 1.5, 0.0], [10.5, 1.5, 3.0], [2.5, 10.5, -1.0]];
+        for (sensor, k) in [(SensorKind::Lidar, 2), (SensorKind::Footprint, 1)] {
+            for action_set in [ActionSet::Top3, ActionSet::Raw] {
+                let cfg = Config {
+                    sensor,
+                    k,
+                    action_set,
+                    ..Config::default()
+                };
+                let model = MapModel::new(rooms(), &cfg).unwrap();
+                let mut full = World::new(model, Arc::new(cfg), &starts).unwrap();
+                let mut best = full.clone();
+                let (mut fewer, mut switched) = (0, false);
+                for step in 0..80 {
+                    let actions = full.best_actions();
+                    assert_eq!(
+                        best.best_actions(),
+                        actions,
+                        "{sensor:?} {action_set:?} {step}"
+                    );
+                    let (a, b) = (
+                        full.step(&actions).unwrap(),
+                        best.step_for_playout(&actions).unwrap(),
+                    );
+                    assert_eq!((a.reward, a.masked), (b.reward, b.masked));
+                    assert_eq!(full.robots, best.robots);
+                    assert_eq!(full.coverage.counts(), best.coverage.counts());
+                    if full.done() {
+                        break;
+                    }
+                    let found = |w: &World| w.rankings.iter().map(|r| r.n_feasible).sum::<u8>();
+                    fewer += (found(&best) < found(&full)) as usize;
+                    // A ranked action beyond the two a playout ranks: ranked
+                    // in full first, so the step is the one the fully ranked
+                    // world takes (unranked, it would run as a masked hold).
+                    let (i, r) = (full.rankings.iter().enumerate())
+                        .max_by_key(|(_, r)| r.n_feasible)
+                        .unwrap();
+                    if !switched && r.n_feasible >= 3 {
+                        let mut other = full.best_actions();
+                        other[i] = r.action_at(action_set, 2);
+                        let (mut f, mut b) = (full.clone(), best.clone());
+                        f.step(&other).unwrap();
+                        b.step(&other).unwrap();
+                        assert!(f.same_state(&b), "{sensor:?} {action_set:?}");
+                        switched = true;
+                    }
+                }
+                assert!(
+                    fewer > 0,
+                    "{sensor:?} {action_set:?}: ranked as much as in full"
+                );
+                assert!(
+                    switched,
+                    "{sensor:?} {action_set:?}: never three ranked actions"
+                );
             }
         }
     }
