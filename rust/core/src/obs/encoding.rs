@@ -25,13 +25,16 @@ pub fn obs_len(n: usize) -> usize {
 }
 
 /// The parts every agent's observation shares.
-struct Shared<'a> {
-    heat: &'a [f32],
+struct Shared {
+    heat: [f32; HEAT_LEN],
     comps: [f32; MAX_COMPONENTS * COMPONENT_LEN],
 }
 
-fn shared(world: &World) -> Shared<'_> {
-    let heat = world.coverage().heatmap();
+fn shared(world: &World) -> Shared {
+    let mut heat = [0f32; HEAT_LEN];
+    for (h, v) in heat.iter_mut().zip(world.coverage().heatmap()) {
+        *h = v;
+    }
     let map = &world.model().map;
     let (ox, oy) = (map.origin()[0], map.origin()[1]);
     let mut comps = [0f32; MAX_COMPONENTS * COMPONENT_LEN];
@@ -77,7 +80,7 @@ pub fn state(world: &World, out: &mut [f32]) {
 
 fn write(world: &World, sh: &Shared, ego: usize, out: &mut [f32]) {
     let n = world.n_robots();
-    out[..HEAT_LEN].copy_from_slice(sh.heat);
+    out[..HEAT_LEN].copy_from_slice(&sh.heat);
     let order = (ego < n)
         .then_some(ego)
         .into_iter()

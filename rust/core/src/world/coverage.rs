@@ -154,8 +154,6 @@ pub struct Coverage {
     block_sum: Vec<u32>,
     /// Per heatmap block: number of coverable cells.
     block_cells: Arc<Vec<u32>>,
-    /// Per heatmap block: its value (see [`Coverage::heatmap`]).
-    heat: Vec<f32>,
 }
 
 impl Coverage {
@@ -173,10 +171,6 @@ impl Coverage {
             n_covered: 0,
             n_seen: 0,
             block_sum: vec![0; HEATMAP * HEATMAP],
-            heat: block_cells
-                .iter()
-                .map(|&n| if n == 0 { 1.0 } else { 0.0 })
-                .collect(),
             block_cells: Arc::new(block_cells),
         }
     }
@@ -237,16 +231,6 @@ impl Coverage {
             }
         }
         cov.counts[..counts.len()].copy_from_slice(counts);
-        for ((heat, &sum), &cells) in cov
-            .heat
-            .iter_mut()
-            .zip(&cov.block_sum)
-            .zip(cov.block_cells.iter())
-        {
-            if cells > 0 {
-                *heat = sum as f32 / (HEAT_CLIP as f32 * cells as f32);
-            }
-        }
         cov
     }
 
@@ -282,10 +266,7 @@ impl Coverage {
             while warm != 0 {
                 let run = model.run_of[base + warm.trailing_zeros() as usize];
                 let (mask, b) = runs[run as usize];
-                let b = b as usize;
-                self.block_sum[b] += (warm & mask).count_ones();
-                self.heat[b] =
-                    self.block_sum[b] as f32 / (HEAT_CLIP as f32 * self.block_cells[b] as f32);
+                self.block_sum[b as usize] += (warm & mask).count_ones();
                 warm &= !mask;
             }
             let uncovered = &mut self.uncovered.words_mut()[w];
@@ -301,7 +282,6 @@ impl Coverage {
             + self.uncovered.heap_bytes()
             + self.at_least.capacity() * std::mem::size_of::<[u64; LEVELS]>()
             + self.block_sum.capacity() * 4
-            + self.heat.capacity() * 4
     }
 
     pub fn k(&self) -> u8 {
@@ -339,9 +319,25 @@ impl Coverage {
     }
 
     /// Heatmap values per block: mean of min(count, 5) / 5 over the
-    /// block's coverable cells, 1.0 for a block without any.
-    pub fn heatmap(&self) -> &[f32] {
-        &self.heat
+    /// block's coverable cells, 1.0 for a block without any. Worked out
+    /// when asked for: only observations read it, and a planner's steps,
+    /// which never do, would pay a division per block they see into.
+    pub fn heatmap(&self) -> impl Iterator<Item = f32> + '_ {
+        self.block_sum
+            .iter()
+            .zip(self.block_cells.iter())
+            .map(|(&sum, &cells)| {
+                // Divided for an empty block too (0 / 0) and then replaced,
+                // so that the loop has no branch to keep it from vectorising;
+                // through i32, which vectorises (block counts lie far below
+                // 2^31, where the two conversions agree).
+                let mean = sum as i32 as f32 / (HEAT_CLIP as f32 * cells as i32 as f32);
+                if cells == 0 {
+                    1.0
+                } else {
+                    mean
+                }
+            })
     }
 }
 
@@ -435,7 +431,7 @@ mod tests {
                 cov.add(&model, &seen);
                 let (covered, once, heat) = reference(&model, &cov);
                 assert_eq!((cov.n_covered(), cov.n_seen), (covered, once), "k = {k}");
-                assert_eq!(cov.heatmap(), &heat[..], "k = {k}");
+                assert_eq!(cov.heatmap().collect::<Vec<_>>(), heat, "k = {k}");
                 let mut uncovered = (*coverable).clone();
                 cov.coverable().for_each(|r, c| {
                     if cov.counts()[r * cols + c] >= k {
@@ -450,7 +446,7 @@ mod tests {
                 assert_eq!(again.at_least, cov.at_least, "k = {k}");
                 assert_eq!((again.n_covered, again.n_seen), (cov.n_covered, cov.n_seen));
                 assert_eq!(again.block_sum, cov.block_sum, "k = {k}");
-                let bits = |c: &Coverage| c.heat.iter().map(|h| h.to_bits()).collect::<Vec<_>>();
+                let bits = |c: &Coverage| c.heatmap().map(f32::to_bits).collect::<Vec<_>>();
                 assert_eq!(bits(&again), bits(&cov), "k = {k}");
             }
         }

@@ -126,6 +126,7 @@ pub struct Target<'a> {
 }
 
 /// Everything `rank` reads, borrowed from the world.
+#[derive(Clone, Copy)]
 pub struct Context<'a> {
     pub model: &'a MapModel,
     pub cfg: &'a Config,
@@ -139,9 +140,8 @@ pub struct Context<'a> {
     pub viewpoints: &'a [usize],
     pub looked: &'a [GridBits],
     /// How many feasible candidates a ranking looks for: the action set's
-    /// size, or two where only the best move will be played (see
-    /// `World::step_for_playout`; the second tells a guided hold whether
-    /// it had a choice).
+    /// size, or one where only the best move will be played (see
+    /// `World::step_for_playout`).
     pub wanted: usize,
 }
 

@@ -99,9 +99,9 @@ impl World {
 
     /// [`World::step`] for a playout of the guidance, whose every later step
     /// plays each robot's best-ranked action: the next step's candidates
-    /// are ranked only until each robot's best feasible move is known (and
-    /// whether it has a second), which the full ranking would put first
-    /// too. Masks, features and the rankings of such a world cover those
+    /// are ranked only until each robot's best feasible move is known
+    /// (and, for a robot the guidance steers, whether it has a second),
+    /// which the full ranking would put first too. Masks, features and the rankings of such a world cover those
     /// moves only; a step that plays any other action ranks the world in
     /// full before it plays.
     pub(crate) fn step_for_playout(&mut self, actions: &[usize]) -> Result<StepInfo> {
@@ -608,10 +608,10 @@ impl World {
         self.best_only = false;
     }
 
-    /// Ranks each robot's candidates only until its best feasible move and
-    /// a second one are known (see [`World::step_for_playout`]).
+    /// Ranks each robot's candidates only until its best feasible move is
+    /// known (see [`World::step_for_playout`]).
     fn rank_best(&mut self) {
-        let wanted = self.cfg.action_set.size().min(2);
+        let wanted = 1;
         SCRATCH.with_borrow_mut(|scratch| self.rank_with(scratch, wanted));
         self.best_only = true;
     }
@@ -747,6 +747,11 @@ fn guided_ranking(
     target: &ranking::Target,
     traj: &mut Vec<State>,
 ) -> Option<Ranking> {
+    // Whether a guided hold had a choice takes a second feasible move.
+    let ctx = &Context {
+        wanted: ctx.wanted.max(2),
+        ..*ctx
+    };
     let scores = ranking::guided_scores(ctx, moves, target, false)?;
     let ranked = ranking::check(ctx, i, moves, &scores, traj);
     if ranked.n_feasible > 1 && ranked.order[0] as usize == HOLD && !ranking::gives_way(ctx, i) {
@@ -869,8 +874,8 @@ mod tests {
                     }
                     let found = |w: &World| w.rankings.iter().map(|r| r.n_feasible).sum::<u8>();
                     fewer += (found(&best) < found(&full)) as usize;
-                    // A ranked action beyond the two a playout ranks: ranked
-                    // in full first, so the step is the one the fully ranked
+                    // A ranked action beyond those a playout ranks: ranked in
+                    // full first, so the step is the one the fully ranked
                     // world takes (unranked, it would run as a masked hold).
                     let (i, r) = (full.rankings.iter().enumerate())
                         .max_by_key(|(_, r)| r.n_feasible)
