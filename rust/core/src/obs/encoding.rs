@@ -32,7 +32,9 @@ struct Shared {
 
 fn shared(world: &World) -> Shared {
     let mut heat = [0f32; HEAT_LEN];
-    for (h, v) in heat.iter_mut().zip(world.coverage().heatmap()) {
+    let values = world.coverage().heatmap();
+    debug_assert_eq!(values.len(), HEAT_LEN);
+    for (h, v) in heat.iter_mut().zip(values) {
         *h = v;
     }
     let map = &world.model().map;

@@ -322,7 +322,7 @@ impl Coverage {
     /// block's coverable cells, 1.0 for a block without any. Worked out
     /// when asked for: only observations read it, and a planner's steps,
     /// which never do, would pay a division per block they see into.
-    pub fn heatmap(&self) -> impl Iterator<Item = f32> + '_ {
+    pub fn heatmap(&self) -> impl ExactSizeIterator<Item = f32> + '_ {
         self.block_sum
             .iter()
             .zip(self.block_cells.iter())

@@ -78,8 +78,10 @@ pub struct World {
     components: OnceLock<Vec<Component>>,
     rankings: Vec<Ranking>,
     /// True when `rankings` hold only each robot's best moves (see
-    /// [`World::step_for_playout`]).
+    /// [`World::step_for_playout`]), and the guidance fields that ranking
+    /// began from, from which the full ranking is made when it is needed.
     best_only: bool,
+    fields_before_best: Option<Arc<Fields>>,
     /// Cells each robot's disc has swept (for overlap_max).
     swept: Vec<GridBits>,
     /// Per robot, the cell it last counted from and what it has counted
@@ -146,6 +148,7 @@ impl World {
             path_length: vec![0.0; n],
             rankings: Vec::with_capacity(n),
             best_only: false,
+            fields_before_best: None,
             coverage: cover,
             reach,
             fields: None,
@@ -268,6 +271,7 @@ impl World {
     /// configuration, robots, rankings, counts, sweeps and step (what a
     /// planner checks before reusing a subtree or a playout).
     pub fn same_state(&self, other: &World) -> bool {
+        debug_assert!(!self.best_only && !other.best_only, "a playout's world");
         self.steps == other.steps
             && self.robots == other.robots
             && self.rankings == other.rankings

@@ -9,8 +9,8 @@
 //! resolves them.
 //! Candidates the limits let the robot reach are scored, then checked for
 //! feasibility best first until the action set is full (for `Top3`, until
-//! three are found), so the costly sub-step checks run only where they can
-//! change the answer. Score = gain / cost, where gain counts the
+//! three are found; in a playout, which plays only the best, until one is),
+//! so the costly sub-step checks run only where they can change the answer. Score = gain / cost, where gain counts the
 //! not-yet-covered cells visible from the end pose (line of sight, heading
 //! rounded to 1/32 turn; for the footprint sensor, the cells its disc
 //! sweeps on the way) and cost = 1 + cost_length * path / (v_max dt) +
@@ -37,7 +37,8 @@ use crate::world::swept::{Near, SweptWords};
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Ranking {
     /// Feasible candidates, best first (ties by candidate index). With
-    /// `Top3` only the three best feasible ones are looked for.
+    /// `Top3` only the three best feasible ones are looked for (fewer in a
+    /// playout, see [`Context::wanted`]).
     pub order: [u8; N_CANDIDATES],
     pub n_feasible: u8,
     /// Bit i set when candidate i was checked and found feasible.
@@ -140,8 +141,9 @@ pub struct Context<'a> {
     pub viewpoints: &'a [usize],
     pub looked: &'a [GridBits],
     /// How many feasible candidates a ranking looks for: the action set's
-    /// size, or one where only the best move will be played (see
-    /// `World::step_for_playout`).
+    /// size, or, where only the best move will be played (see
+    /// `World::step_for_playout`), one (two for a robot the guidance
+    /// steers, whose hold rule asks whether it had a choice).
     pub wanted: usize,
 }
 
@@ -343,7 +345,7 @@ pub fn guided_scores(
 }
 
 /// Orders robot `i`'s moves by `scores` and checks them best first until
-/// the action set is full. `traj` is scratch. The ranking's gains are left
+/// `ctx.wanted` are found feasible. `traj` is scratch. The ranking's gains are left
 /// 0: the world's ranking pass sets them, once per robot, whichever scores
 /// ranked it.
 pub fn check(

@@ -22,6 +22,10 @@ impl World {
     }
 
     pub fn write_state(&self, w: &mut Writer) {
+        debug_assert!(
+            !self.best_only,
+            "a playout's world is ranked for its best moves only"
+        );
         w.u32(self.cfg.max_cycles);
         w.len(self.robots.len());
         for s in &self.robots {
@@ -151,6 +155,7 @@ impl World {
             components: OnceLock::new(),
             rankings,
             best_only: false,
+            fields_before_best: None,
             swept,
             viewpoint,
             counted,

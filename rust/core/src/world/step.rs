@@ -101,9 +101,11 @@ impl World {
     /// plays each robot's best-ranked action: the next step's candidates
     /// are ranked only until each robot's best feasible move is known
     /// (and, for a robot the guidance steers, whether it has a second),
-    /// which the full ranking would put first too. Masks, features and the rankings of such a world cover those
-    /// moves only; a step that plays any other action ranks the world in
-    /// full before it plays.
+    /// which the full ranking would put first too. Masks, features and the
+    /// rankings of such a world cover those moves only; a step that plays
+    /// any other action first makes the full ranking, from the guidance
+    /// fields the partial one began with, so it plays what a fully ranked
+    /// world would.
     pub(crate) fn step_for_playout(&mut self, actions: &[usize]) -> Result<StepInfo> {
         self.step_inner(actions, Next::Best, None)
     }
@@ -153,7 +155,12 @@ impl World {
             let best = self.rankings.iter().map(|r| r.best(set));
             actions.len() != self.robots.len() || actions.iter().zip(best).any(|(&a, b)| a != b)
         };
-        if self.rankings.len() != self.robots.len() || (self.best_only && beyond_best()) {
+        if self.best_only && beyond_best() {
+            // Ranking refreshes the guidance fields: the full ranking starts
+            // from the fields the partial one began with.
+            self.fields = self.fields_before_best.take();
+            self.rank_all();
+        } else if self.rankings.len() != self.robots.len() {
             self.rank_all();
         }
         if self.done {
@@ -530,6 +537,10 @@ impl World {
                 "steer needs a ranked world (not one left by step_last)".into(),
             ));
         }
+        debug_assert!(
+            !self.best_only,
+            "a playout's world is ranked for its best moves only"
+        );
         let cells = self.model.map.cells();
         if let Some(bad) = targets.iter().flatten().find(|&&c| c >= cells) {
             return Err(Error::Action(format!(
@@ -606,11 +617,13 @@ impl World {
         let wanted = self.cfg.action_set.size();
         SCRATCH.with_borrow_mut(|scratch| self.rank_with(scratch, wanted));
         self.best_only = false;
+        self.fields_before_best = None;
     }
 
     /// Ranks each robot's candidates only until its best feasible move is
     /// known (see [`World::step_for_playout`]).
     fn rank_best(&mut self) {
+        self.fields_before_best = self.fields.clone();
         let wanted = 1;
         SCRATCH.with_borrow_mut(|scratch| self.rank_with(scratch, wanted));
         self.best_only = true;
@@ -838,8 +851,8 @@ mod tests {
 
     /// A playout's world, ranked for its best moves only, plays the same
     /// line as a world ranked in full, on both sensors and action sets;
-    /// it does rank less; and once it is given an action other than its
-    /// best, it ranks in full again before playing it.
+    /// it does rank less; and given an action other than its best, it
+    /// plays the step the fully ranked world plays.
     #[test]
     fn playouts_ranked_for_the_best_moves_play_the_fully_ranked_line() {
         let starts = [[1.5, 1.5, 0.0], [10.5, 1.5, 3.0], [2.5, 10.5, -1.0]];
@@ -875,8 +888,9 @@ mod tests {
                     let found = |w: &World| w.rankings.iter().map(|r| r.n_feasible).sum::<u8>();
                     fewer += (found(&best) < found(&full)) as usize;
                     // A ranked action beyond those a playout ranks: ranked in
-                    // full first, so the step is the one the fully ranked
-                    // world takes (unranked, it would run as a masked hold).
+                    // full first, from the fields the partial ranking began
+                    // with, so the step is the one the fully ranked world
+                    // takes (unranked, it would run as a masked hold).
                     let (i, r) = (full.rankings.iter().enumerate())
                         .max_by_key(|(_, r)| r.n_feasible)
                         .unwrap();
