@@ -202,11 +202,17 @@ impl World {
         &self.reach
     }
 
-    pub fn rankings(&self) -> &[Ranking] {
+    /// Readers of rankings, masks and features want a world ranked in full,
+    /// not a playout's (see [`World::step_for_playout`]).
+    fn debug_assert_fully_ranked(&self) {
         debug_assert!(
             !self.best_only,
             "a playout's world is ranked for its best moves only"
         );
+    }
+
+    pub fn rankings(&self) -> &[Ranking] {
+        self.debug_assert_fully_ranked();
         &self.rankings
     }
 
@@ -245,10 +251,7 @@ impl World {
 
     /// One legal action per robot, each drawn uniformly from its mask.
     pub fn random_actions(&self, rng: &mut Rng, out: &mut Vec<usize>) {
-        debug_assert!(
-            !self.best_only,
-            "a playout's world is ranked for its best moves only"
-        );
+        self.debug_assert_fully_ranked();
         let set = self.cfg.action_set;
         out.clear();
         out.extend(self.rankings.iter().map(|r| r.random_legal(set, rng)));
@@ -256,10 +259,7 @@ impl World {
 
     /// Action masks of every robot, row-major (n_robots x action space).
     pub fn masks(&self, out: &mut [i8]) {
-        debug_assert!(
-            !self.best_only,
-            "a playout's world is ranked for its best moves only"
-        );
+        self.debug_assert_fully_ranked();
         let a = self.cfg.action_set.size();
         out.fill(0);
         for (ranking, row) in self.rankings.iter().zip(out.chunks_exact_mut(a)) {
@@ -271,7 +271,8 @@ impl World {
     /// configuration, robots, rankings, counts, sweeps and step (what a
     /// planner checks before reusing a subtree or a playout).
     pub fn same_state(&self, other: &World) -> bool {
-        debug_assert!(!self.best_only && !other.best_only, "a playout's world");
+        self.debug_assert_fully_ranked();
+        other.debug_assert_fully_ranked();
         self.steps == other.steps
             && self.robots == other.robots
             && self.rankings == other.rankings

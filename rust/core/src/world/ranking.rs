@@ -10,7 +10,8 @@
 //! Candidates the limits let the robot reach are scored, then checked for
 //! feasibility best first until the action set is full (for `Top3`, until
 //! three are found; in a playout, which plays only the best, until one is),
-//! so the costly sub-step checks run only where they can change the answer. Score = gain / cost, where gain counts the
+//! so the costly sub-step checks run only where they can change the answer.
+//! Score = gain / cost, where gain counts the
 //! not-yet-covered cells visible from the end pose (line of sight, heading
 //! rounded to 1/32 turn; for the footprint sensor, the cells its disc
 //! sweeps on the way) and cost = 1 + cost_length * path / (v_max dt) +
@@ -345,9 +346,9 @@ pub fn guided_scores(
 }
 
 /// Orders robot `i`'s moves by `scores` and checks them best first until
-/// `ctx.wanted` are found feasible. `traj` is scratch. The ranking's gains are left
-/// 0: the world's ranking pass sets them, once per robot, whichever scores
-/// ranked it.
+/// `ctx.wanted` are found feasible. `traj` is scratch. The ranking's gains
+/// are left 0: the world's ranking pass sets them, once per robot,
+/// whichever scores ranked it.
 pub fn check(
     ctx: &Context,
     i: usize,

@@ -22,10 +22,7 @@ impl World {
     }
 
     pub fn write_state(&self, w: &mut Writer) {
-        debug_assert!(
-            !self.best_only,
-            "a playout's world is ranked for its best moves only"
-        );
+        self.debug_assert_fully_ranked();
         w.u32(self.cfg.max_cycles);
         w.len(self.robots.len());
         for s in &self.robots {

@@ -151,9 +151,10 @@ impl World {
         trace: Option<&mut Vec<State>>,
     ) -> Result<StepInfo> {
         let set = self.cfg.action_set;
+        // A wrong number of actions is refused below, ranked or not.
         let beyond_best = || {
             let best = self.rankings.iter().map(|r| r.best(set));
-            actions.len() != self.robots.len() || actions.iter().zip(best).any(|(&a, b)| a != b)
+            actions.iter().zip(best).any(|(&a, b)| a != b)
         };
         if self.best_only && beyond_best() {
             // Ranking refreshes the guidance fields: the full ranking starts
@@ -537,10 +538,7 @@ impl World {
                 "steer needs a ranked world (not one left by step_last)".into(),
             ));
         }
-        debug_assert!(
-            !self.best_only,
-            "a playout's world is ranked for its best moves only"
-        );
+        self.debug_assert_fully_ranked();
         let cells = self.model.map.cells();
         if let Some(bad) = targets.iter().flatten().find(|&&c| c >= cells) {
             return Err(Error::Action(format!(
@@ -581,10 +579,7 @@ impl World {
     /// [`ranking::ACTION_FEATURES`], see [`ranking::action_features`]);
     /// zeros for a world left unranked by `step_last`.
     pub fn action_features(&self, out: &mut [f32]) {
-        debug_assert!(
-            !self.best_only,
-            "a playout's world is ranked for its best moves only"
-        );
+        self.debug_assert_fully_ranked();
         let per_robot = self.cfg.action_set.size() * ranking::ACTION_FEATURES;
         out.fill(0.0);
         let ctx = self.context();
